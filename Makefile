@@ -1,0 +1,25 @@
+# Two commands do everything:  `make run` (install + the main job)  and  `make test` (install + the test suite).
+VENV   ?= .venv
+PYTHON ?= python3.11
+PY      = $(VENV)/bin/python
+
+.PHONY: setup run test clean
+
+setup: $(VENV)/.installed
+
+# torch==2.13.0 first: the CPU build lies on this disk; letting pip resolve torch itself could pull a CUDA build.
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+run: setup
+	$(PY) -m harness.train cartpole_dqn
+
+test: setup
+	$(PY) -m pytest -q
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,138 @@
+"""run(experiment, seed): the one training path. Train, tune and benchmark all come through here.
+
+Seeds: the training envs are seeded `seed, seed+1, ...` (one per parallel env) and SB3 seeds Python, NumPy and
+torch with `seed`; periodic evaluations use an env seeded `seed + EVAL_SEED_OFFSET`, and the final evaluation a
+fresh env seeded `seed + FINAL_EVAL_SEED_OFFSET`. On the CPU a run is fully determined by (experiment, seed).
+"""
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from harness import runfolder
+from harness.algos import build_model
+from harness.callbacks import CurveEvalCallback, EvaluationHook, RecordEvaluation
+from harness.config import Experiment
+from harness.environments import make_envs
+from harness.fileio import write_json, write_text, write_toml
+from harness.provenance import git_state, machine, package_versions
+
+EVAL_SEED_OFFSET = 1_000_000
+FINAL_EVAL_SEED_OFFSET = 2_000_000
+
+
+@dataclass
+class RunResult:
+    path: Path
+    seed: int
+    skipped: bool  # True when a complete run was already there
+    final_mean: float
+    final_std: float
+    wall_seconds: float
+    fps: float
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _result(path: Path) -> RunResult:
+    run = runfolder.load_run(path)
+    return RunResult(path=path, seed=run.seed, skipped=True, final_mean=run.final["mean_return"],
+                     final_std=run.final["std_return"], wall_seconds=run.meta["wall_seconds"], fps=run.meta["fps"])
+
+
+def run(
+    exp: Experiment,
+    seed: int,
+    results: Path,
+    *,
+    force: bool = False,
+    progress_bar: bool = False,
+    command: str | None = None,
+    on_evaluation: EvaluationHook | None = None,
+    path: Path | None = None,
+) -> RunResult:
+    """Train `exp` with `seed` into its run folder (or `path`), evaluate the final policy, mark it complete.
+
+    A complete folder is reused unless `force`; anything else there is wiped and retrained. On an exception or
+    Ctrl-C the folder is left without its `complete` marker and meta.json says why.
+    """
+    path = Path(path) if path is not None else runfolder.run_dir(results, exp, seed)
+    if runfolder.is_complete(path) and not force:
+        return _result(path)
+
+    torch.set_num_threads(1)
+    runfolder.reset(path)
+    write_toml(path / runfolder.EXPERIMENT, exp.to_dict(),
+               header=f"# resolved experiment {exp.name}, config-id {exp.config_id()}\n")
+    meta = {
+        "name": exp.name, "config_id": exp.config_id(), "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
+        "eval_seed": seed + EVAL_SEED_OFFSET, "final_eval_seed": seed + FINAL_EVAL_SEED_OFFSET,
+        "command": command or shlex.join([Path(sys.executable).name, *sys.argv]),
+        "packages": package_versions(), "git": git_state(), "machine": machine(),
+        "started_at": _now(), "status": "running",
+    }
+    write_json(path / runfolder.META, meta)
+
+    train_env = eval_env = final_env = None
+    wall_start = time.perf_counter()
+    try:
+        train_env = make_envs(exp.env_id, exp.env_kwargs, exp.n_envs, seed, exp.vec_env,
+                              monitor_dir=str(path / runfolder.MONITOR_DIR))
+        eval_env = make_envs(exp.env_id, exp.env_kwargs, 1, seed + EVAL_SEED_OFFSET)
+        model = build_model(exp.algo_spec(), exp.policy, train_env, seed, exp.sb3_hyperparams())
+        recorder = RecordEvaluation(path / runfolder.EVALUATIONS, on_evaluation)
+        evaluator = CurveEvalCallback(
+            eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
+            eval_freq=max(exp.eval_freq // exp.n_envs, 1) if exp.eval_freq else 0,
+            log_path=str(path), callback_after_eval=recorder,
+        )
+        learn_start = time.perf_counter()
+        model.learn(total_timesteps=exp.total_timesteps, callback=evaluator, progress_bar=progress_bar)
+        learn_seconds = time.perf_counter() - learn_start
+
+        final_env = make_envs(exp.env_id, exp.env_kwargs, 1, seed + FINAL_EVAL_SEED_OFFSET)
+        returns, lengths = evaluate_policy(model, final_env, n_eval_episodes=exp.final_eval_episodes,
+                                           deterministic=True, return_episode_rewards=True, warn=False)
+        returns, lengths = np.asarray(returns, float), np.asarray(lengths, float)
+        final = {
+            "timesteps": int(model.num_timesteps), "episodes": len(returns),
+            "mean_return": float(returns.mean()), "std_return": float(returns.std()),
+            "mean_length": float(lengths.mean()), "returns": returns.tolist(), "lengths": lengths.astype(int).tolist(),
+        }
+        _save_model(model, path)
+        write_json(path / runfolder.FINAL, final)
+        train_seconds = max(learn_seconds - evaluator.eval_seconds, 1e-9)
+        meta.update(
+            status="complete", ended_at=_now(), wall_seconds=round(time.perf_counter() - wall_start, 3),
+            learn_seconds=round(learn_seconds, 3), eval_seconds=round(evaluator.eval_seconds, 3),
+            timesteps=int(model.num_timesteps), fps=round(model.num_timesteps / train_seconds, 1),
+        )
+        write_json(path / runfolder.META, meta)
+        write_text(path / runfolder.COMPLETE, _now() + "\n")
+    except BaseException as exc:
+        meta.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
+                    ended_at=_now(), error=f"{type(exc).__name__}: {exc}")
+        write_json(path / runfolder.META, meta)
+        raise
+    finally:
+        for env in (train_env, eval_env, final_env):
+            if env is not None:
+                env.close()
+    return RunResult(path=path, seed=seed, skipped=False, final_mean=final["mean_return"],
+                     final_std=final["std_return"], wall_seconds=meta["wall_seconds"], fps=meta["fps"])
+
+
+def _save_model(model, path: Path) -> None:
+    tmp = path / "model.tmp.zip"
+    model.save(tmp)
+    tmp.replace(path / runfolder.MODEL)

@@ -1,0 +1,88 @@
+"""Run folders: `results/runs/<name>/<config-id>/seed_<k>/`, each describing itself.
+
+    experiment.toml   the resolved experiment (SB3 hyperparameter names, plain values)
+    meta.json         seed, eval seeds, package versions, git commit, command line, host, start/end, wall, FPS, status
+    evaluations.csv   one row per evaluation: timesteps, mean/std return, mean/std episode length, episode returns
+    monitor/          SB3 Monitor CSVs of the training envs (one per env)
+    final.json        final evaluation of the last policy: mean/std return over `final_eval_episodes` episodes
+    model.zip         the trained model (ignored by git)
+    complete          written last; a folder without it is not a result
+"""
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import pandas as pd
+
+from harness.config import Experiment, experiment_from_dict, read_toml
+
+COMPLETE = "complete"
+EXPERIMENT = "experiment.toml"
+META = "meta.json"
+EVALUATIONS = "evaluations.csv"
+FINAL = "final.json"
+MODEL = "model.zip"
+MONITOR_DIR = "monitor"
+EVAL_COLUMNS = ["timesteps", "mean_return", "std_return", "mean_length", "std_length", "returns"]
+
+
+def runs_root(results: Path) -> Path:
+    return Path(results) / "runs"
+
+
+def run_dir(results: Path, exp: Experiment, seed: int) -> Path:
+    return runs_root(results) / exp.name / exp.config_id() / f"seed_{seed}"
+
+
+def is_complete(path: Path) -> bool:
+    return (Path(path) / COMPLETE).is_file()
+
+
+def reset(path: Path) -> None:
+    """Empty a run folder before (re)training into it, so nothing stale from an interrupted run survives."""
+    path = Path(path)
+    if path.exists():
+        shutil.rmtree(path)
+    path.mkdir(parents=True)
+
+
+@dataclass
+class Run:
+    """A run folder read back from disk."""
+
+    path: Path
+    experiment: Experiment
+    meta: dict[str, Any]
+    final: dict[str, Any] | None
+    complete: bool
+
+    @property
+    def seed(self) -> int:
+        return int(self.meta["seed"])
+
+    def evaluations(self) -> pd.DataFrame:
+        path = self.path / EVALUATIONS
+        return pd.read_csv(path) if path.is_file() else pd.DataFrame(columns=EVAL_COLUMNS)
+
+
+def load_run(path: Path) -> Run:
+    """Read one run folder. Raises ValueError (naming the folder) if it is corrupt."""
+    path = Path(path)
+    try:
+        exp = experiment_from_dict(read_toml(path / EXPERIMENT, "experiment file"))
+        meta = json.loads((path / META).read_text())
+        final = json.loads((path / FINAL).read_text()) if (path / FINAL).is_file() else None
+    except Exception as exc:  # corrupt folders are reported, never crash a report
+        raise ValueError(f"corrupt run folder {path}: {exc}") from exc
+    complete = is_complete(path) and final is not None
+    return Run(path=path, experiment=exp, meta=meta, final=final, complete=complete)
+
+
+def iter_run_dirs(results: Path) -> Iterator[Path]:
+    root = runs_root(results)
+    if root.is_dir():
+        yield from sorted(p for p in root.glob("*/*/seed_*") if p.is_dir())
