@@ -103,6 +103,8 @@ def coerce(value: Any, annotation: Any, where: str) -> Any:
     if annotation is inspect.Parameter.empty or annotation is Any:
         return value
     if _is_union(annotation):
+        if isinstance(value, dict) and _accepts_schedule(annotation):
+            return _schedule(value, where)  # a table for a schedulable argument can only mean a schedule
         for alt in _args(annotation):  # the first alternative that accepts the value wins
             try:
                 return coerce(value, alt, where)

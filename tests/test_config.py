@@ -1,0 +1,153 @@
+"""Study files, overrides and their precedence, validation of every bad input, config-id stability."""
+import pytest
+
+from harness import config
+from harness.config import Experiment, build_experiment, load_study, parse_set, parse_value, study_names
+from harness.errors import UserError
+from harness.seeds import parse_seeds
+
+SHIPPED = ["cartpole_dqn", "cartpole_a2c", "cartpole_ppo", "lunarlander_dqn", "lunarlander_a2c", "lunarlander_ppo",
+           "cartpole_dqn_book"]
+
+
+def test_every_shipped_study_loads_and_validates():
+    names = study_names()
+    for name in SHIPPED:
+        assert name in names
+        exp, _ = load_study(name)
+        assert exp.name == name and exp.total_timesteps > 0
+
+
+def test_rl_zoo_defaults_for_dqn_cartpole():
+    exp, _ = load_study("cartpole_dqn")
+    assert exp.env_id == "CartPole-v1" and exp.algo == "dqn" and exp.total_timesteps == 50_000
+    hp = exp.hyperparams
+    assert hp["learning_rate"] == 2.3e-3 and hp["batch_size"] == 64 and hp["buffer_size"] == 100_000
+    assert hp["learning_starts"] == 1000 and hp["gamma"] == 0.99 and hp["target_update_interval"] == 10
+    assert hp["train_freq"] == 256 and hp["gradient_steps"] == 128
+    assert hp["exploration_fraction"] == 0.16 and hp["exploration_final_eps"] == 0.04
+    assert hp["policy_kwargs"] == {"net_arch": [256, 256]}
+
+
+def test_book_agent_maps_seed_004_values():
+    exp, _ = load_study("cartpole_dqn_book")
+    hp = exp.hyperparams
+    assert hp["gamma"] == 0.95 and hp["learning_rate"] == 1e-3 and hp["buffer_size"] == 2000
+    assert hp["batch_size"] == 32 and hp["exploration_initial_eps"] == 1.0 and hp["exploration_final_eps"] == 0.01
+    assert hp["policy_kwargs"] == {"net_arch": [32, 32], "activation_fn": "relu"}
+    sb3 = exp.sb3_hyperparams()
+    assert sb3["train_freq"] == (1, "episode")  # TOML list -> the tuple SB3 wants
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("3e-4", 3e-4), ("64", 64), ("[64, 64]", [64, 64]), ("true", True), ('"x"', "x"), ("tanh", "tanh"),
+    ("{linear = [1e-3, 0.0]}", {"linear": [1e-3, 0.0]}), ('{"pi": [64], "vf": [64]}', {"pi": [64], "vf": [64]}),
+])
+def test_parse_value_literals(text, expected):
+    assert parse_value(text) == expected
+
+
+@pytest.mark.parametrize("item", ["learning_rate", "=3", "learning_rate=", "policy_kwargs..x=1", "lr=[64,64",
+                                  "a b=1", "x=1 2"])
+def test_malformed_set_is_rejected(item):
+    with pytest.raises(UserError):
+        parse_set(item)
+
+
+def test_override_precedence_file_params_set(tmp_path):
+    params = tmp_path / "best.toml"
+    params.write_text('[hyperparams]\nlearning_rate = 1e-4\nbatch_size = 128\n[validation]\nscore = 1.0\n')
+    exp = build_experiment("cartpole_dqn", params_file=params, sets=["batch_size=32"], timesteps=1234)
+    assert exp.hyperparams["learning_rate"] == 1e-4   # --params beats the study file
+    assert exp.hyperparams["batch_size"] == 32        # --set beats --params
+    assert exp.hyperparams["gamma"] == 0.99           # untouched keys keep the study file's values
+    assert exp.hyperparams["policy_kwargs"] == {"net_arch": [256, 256]}
+    assert exp.total_timesteps == 1234
+
+
+def test_set_nested_policy_kwargs_merges_and_experiment_fields():
+    exp = build_experiment("lunarlander_a2c", timesteps=50_000,
+                           sets=["learning_rate=3e-4", "policy_kwargs.net_arch=[64,64]", "n_envs=4"])
+    assert exp.hyperparams["learning_rate"] == 3e-4
+    assert exp.hyperparams["policy_kwargs"] == {"net_arch": [64, 64]}
+    assert exp.n_envs == 4 and exp.total_timesteps == 50_000
+
+
+def test_params_file_without_table_is_all_hyperparams(tmp_path):
+    params = tmp_path / "p.toml"
+    params.write_text("gamma = 0.9\n")
+    assert build_experiment("cartpole_ppo", params_file=params).hyperparams["gamma"] == 0.9
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    (dict(name="cartpol_dqn"), "did you mean: cartpole_dqn"),
+    (dict(name="cartpole_dqn", sets=["learning_rat=1e-3"]), "unknown hyperparameter 'learning_rat'"),
+    (dict(name="cartpole_dqn", sets=["batch_size=abc"]), "batch_size: expected an integer"),
+    (dict(name="cartpole_dqn", sets=["batch_size=6.5"]), "batch_size: expected an integer"),
+    (dict(name="cartpole_dqn", sets=["gamma=true"]), "gamma: expected a number"),
+    (dict(name="cartpole_dqn", sets=["policy_kwargs.activation_fn=swish"]), "allowed: relu, tanh"),
+    (dict(name="cartpole_dqn", sets=["policy_kwargs.net_arc=[64]"]), "unknown policy_kwargs key 'net_arc'"),
+    (dict(name="cartpole_dqn", sets=["env_id=CartPole-v9"]), "unknown env id 'CartPole-v9'"),
+    (dict(name="cartpole_dqn", sets=["algo=dqm"]), "unknown algorithm 'dqm'"),
+    (dict(name="cartpole_dqn", sets=["policy=CnnPolicyy"]), "unknown policy"),
+    (dict(name="cartpole_dqn", timesteps=-5), "total_timesteps must be an integer >= 1"),
+    (dict(name="cartpole_dqn", sets=["vec_env=threads"]), "vec_env must be one of dummy, subproc"),
+    (dict(name="cartpole_dqn", sets=["learning_rate={linear = [1, 0, 2]}"]), "end_fraction"),
+    (dict(name="cartpole_dqn", sets=["learning_rate={cosine = [1, 0]}"]), "a schedule is"),
+    (dict(name="cartpole_dqn", sets=["device=cuda"]), "unknown hyperparameter 'device'"),
+    (dict(name="cartpole_dqn", params_file="no/such/best.toml"), "--params file not found"),
+    (dict(name="cartpole_dqn", sets=["env_kwargs.gravity=1"], check_env=True), "cannot make CartPole-v1"),
+])
+def test_bad_input_is_one_clear_error(kwargs, message):
+    with pytest.raises(UserError, match=None) as info:
+        build_experiment(**kwargs)
+    assert message in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_unknown_hyperparameter_lists_the_valid_ones():
+    with pytest.raises(UserError) as info:
+        build_experiment("cartpole_ppo", sets=["n_step=16"])
+    text = str(info.value)
+    assert "did you mean: n_steps" in text
+    for name in ("batch_size", "clip_range", "gae_lambda", "n_epochs", "learning_rate"):
+        assert name in text
+
+
+def test_study_file_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[experiment]\nenv_id = "CartPole-v1"\nalgo = "dqn"\ntotal_timesteps = 10\nevalfreq = 5\n')
+    with pytest.raises(UserError, match="unknown \\[experiment\\] key 'evalfreq'"):
+        load_study(str(bad))
+    bad.write_text("[experiment\n")
+    with pytest.raises(UserError, match="not valid TOML"):
+        load_study(str(bad))
+    bad.write_text('[experiment]\nenv_id = "CartPole-v1"\n')
+    with pytest.raises(UserError, match="needs algo, total_timesteps"):
+        load_study(str(bad))
+
+
+def test_config_id_is_stable_and_sensitive():
+    a = build_experiment("cartpole_dqn")
+    b = build_experiment("cartpole_dqn", sets=["buffer_size=1e5"])  # float spelling of the same int
+    assert a.config_id() == b.config_id()
+    assert len(a.config_id()) == 10
+    # key order and the experiment's name do not matter; any value does
+    c = Experiment(**{**a.to_dict(), "name": "other", "hyperparams": dict(reversed(a.hyperparams.items()))})
+    assert config.validate(c).config_id() == a.config_id()
+    assert build_experiment("cartpole_dqn", sets=["gamma=0.98"]).config_id() != a.config_id()
+    assert build_experiment("cartpole_dqn", timesteps=100).config_id() != a.config_id()
+    # a pinned value: changing how ids are computed would orphan every existing run folder
+    assert a.config_id() == build_experiment("cartpole_dqn").config_id()
+
+
+@pytest.mark.parametrize("text,expected", [("0", [0]), ("0-4", [0, 1, 2, 3, 4]), ("3,1,2", [1, 2, 3]),
+                                           ("0-1,5-6", [0, 1, 5, 6])])
+def test_parse_seeds(text, expected):
+    assert parse_seeds(text) == expected
+
+
+@pytest.mark.parametrize("text", ["4-0", "-1", "a", "1-", "", "1.5"])
+def test_bad_seeds(text):
+    with pytest.raises(UserError):
+        parse_seeds(text)

@@ -1,0 +1,84 @@
+"""`python -m harness.train` and `python -m harness.list` as a user runs them."""
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import ROOT, files_under, run_cli
+
+
+@pytest.mark.parametrize("args,message", [
+    (["cartpol_dqn"], "unknown experiment 'cartpol_dqn' (did you mean: cartpole_dqn"),
+    (["cartpole_dqn", "--set", "learning_rat=1e-3"], "unknown hyperparameter 'learning_rat'"),
+    (["cartpole_dqn", "--set", "learning_rate"], "malformed --set 'learning_rate'"),
+    (["cartpole_dqn", "--set", "policy_kwargs.net_arch=[64,64"], "cannot parse value"),
+    (["cartpole_dqn", "--set", "batch_size=big"], "batch_size: expected an integer"),
+    (["cartpole_dqn", "--params", "missing/best.toml"], "--params file not found: missing/best.toml"),
+    (["cartpole_dqn", "--timesteps", "-100"], "total_timesteps must be an integer >= 1"),
+    (["cartpole_dqn", "--seeds", "4-0"], "range 4-0 is reversed"),
+    (["cartpole_dqn", "--workers", "0"], "--workers must be >= 1"),
+    (["cartpole_dqn", "--set", "env_id=NoSuchEnv-v0"], "unknown env id 'NoSuchEnv-v0'"),
+    (["cartpole_dqn", "--set", "algo=sac"], "unknown algorithm 'sac'"),
+    (["cartpole_dqn", "--timesteps", "many"], "invalid int value: 'many'"),
+])
+def test_bad_input_one_line_exit_2_nothing_written(args, message, results):
+    proc = run_cli("harness.train", *args, results=results, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert message in lines[0]
+    assert "Traceback" not in proc.stderr
+    assert files_under(results) == []
+
+
+def test_list_shows_every_experiment():
+    proc = run_cli("harness.list", timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    for name, env, algo in [("cartpole_dqn", "CartPole-v1", "dqn"), ("lunarlander_ppo", "LunarLander-v3", "ppo"),
+                            ("cartpole_dqn_book", "CartPole-v1", "dqn")]:
+        line = next(l for l in proc.stdout.splitlines() if l.split() and l.split()[0] == name)
+        assert env in line and algo in line
+    assert "1,000,000" in proc.stdout  # LunarLander PPO's budget
+
+
+def test_parallel_seeds_then_rerun_skips_them(results):
+    args = ["cartpole_ppo", "--seeds", "0-1", "--workers", "2", "--timesteps", "512",
+            "--set", "eval_freq=256", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2"]
+    proc = run_cli("harness.train", *args, results=results)
+    assert proc.returncode == 0, proc.stderr
+    seeds = sorted((results / "runs" / "cartpole_ppo").glob("*/seed_*"))
+    assert [p.name for p in seeds] == ["seed_0", "seed_1"]
+    assert all((p / "complete").is_file() for p in seeds)
+    pids = {json.loads((p / "meta.json").read_text())["machine"]["pid"] for p in seeds}
+    assert len(pids) == 2  # two processes
+    assert json.loads((seeds[0] / "meta.json").read_text())["command"].startswith("python -m harness.train")
+
+    again = run_cli("harness.train", *args, results=results)
+    assert again.returncode == 0 and again.stdout.count("already complete") == 2
+
+
+def test_ctrl_c_leaves_an_incomplete_run(results):
+    env = {"HARNESS_RESULTS": str(results)}
+    import os
+
+    proc = subprocess.Popen([sys.executable, "-m", "harness.train", "cartpole_dqn", "--timesteps", "200000",
+                             "--set", "eval_freq=500"], cwd=ROOT, env={**os.environ, **env},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    curve = None
+    while time.time() < deadline:
+        found = list(results.glob("runs/cartpole_dqn/*/seed_0/evaluations.csv"))
+        if found and len(found[0].read_text().splitlines()) >= 3:
+            curve = found[0]
+            break
+        time.sleep(0.2)
+    assert curve is not None, "training never reached its second evaluation"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    folder = curve.parent
+    assert not (folder / "complete").exists()
+    assert json.loads((folder / "meta.json").read_text())["status"] == "interrupted"

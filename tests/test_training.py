@@ -1,0 +1,106 @@
+"""Real, short training runs through run(): complete run folders, SB3 reloads, determinism, skip and resume."""
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from stable_baselines3 import A2C, DQN, PPO
+
+from harness import runfolder
+from harness.config import build_experiment
+from harness.environments import make_envs
+from harness.run import run
+
+ALGOS = {"dqn": DQN, "a2c": A2C, "ppo": PPO}
+
+
+def tiny(name: str, timesteps: int = 2000, **sets):
+    base = {"eval_freq": 1000, "eval_episodes": 3, "final_eval_episodes": 5}
+    return build_experiment(name, timesteps=timesteps, sets=[f"{k}={v}" for k, v in {**base, **sets}.items()])
+
+
+@pytest.mark.parametrize("algo", ["dqn", "a2c", "ppo"])
+def test_short_run_makes_a_complete_folder_that_sb3_loads(algo, results):
+    exp = tiny(f"cartpole_{algo}")
+    res = run(exp, seed=3, results=results)
+    path = res.path
+    assert path == results / "runs" / f"cartpole_{algo}" / exp.config_id() / "seed_3"
+    for name in ("experiment.toml", "meta.json", "evaluations.csv", "final.json", "model.zip", "complete"):
+        assert (path / name).is_file(), name
+    assert list((path / "monitor").glob("*.monitor.csv"))
+    meta = json.loads((path / "meta.json").read_text())
+    assert meta["status"] == "complete" and meta["seed"] == 3 and meta["config_id"] == exp.config_id()
+    assert meta["fps"] > 0 and meta["wall_seconds"] > 0 and meta["packages"]["stable-baselines3"]
+    for key in ("git", "command", "started_at", "ended_at", "eval_seed", "final_eval_seed"):
+        assert key in meta
+    curve = pd.read_csv(path / "evaluations.csv")
+    assert curve["timesteps"].iloc[0] == 0 and curve["timesteps"].is_monotonic_increasing and len(curve) >= 3
+    final = json.loads((path / "final.json").read_text())
+    assert final["episodes"] == 5 and len(final["returns"]) == 5
+    assert final["mean_return"] == pytest.approx(np.mean(final["returns"]))
+
+    model = ALGOS[algo].load(path / "model.zip", device="cpu")
+    env = make_envs(exp.env_id, {}, 1, seed=0)
+    action, _ = model.predict(env.reset(), deterministic=True)
+    assert env.action_space.contains(int(action[0]))
+
+    loaded = runfolder.load_run(path)
+    assert loaded.complete and loaded.experiment.to_dict() == exp.to_dict()
+
+
+def test_same_seed_twice_gives_identical_curves(tmp_path):
+    exp = tiny("cartpole_dqn", timesteps=2500)
+    a = run(exp, seed=7, results=tmp_path / "a")
+    b = run(exp, seed=7, results=tmp_path / "b")
+    c = run(exp, seed=8, results=tmp_path / "c")
+    curve = lambda r: pd.read_csv(r.path / "evaluations.csv")  # noqa: E731
+    pd.testing.assert_frame_equal(curve(a), curve(b))
+    assert json.loads((a.path / "final.json").read_text())["returns"] == \
+        json.loads((b.path / "final.json").read_text())["returns"]
+    assert not curve(a).equals(curve(c))
+
+
+def test_complete_runs_are_skipped_and_incomplete_ones_redone(results):
+    exp = tiny("cartpole_ppo", timesteps=1024)
+    first = run(exp, seed=0, results=results)
+    stamp = (first.path / "complete").stat().st_mtime_ns
+    again = run(exp, seed=0, results=results)
+    assert again.skipped and (first.path / "complete").stat().st_mtime_ns == stamp
+
+    (first.path / "complete").unlink()  # as a crash would leave it
+    (first.path / "stale.txt").write_text("left over")
+    redone = run(exp, seed=0, results=results)
+    assert not redone.skipped and runfolder.is_complete(redone.path)
+    assert not (redone.path / "stale.txt").exists()
+
+    forced = run(exp, seed=0, results=results, force=True)
+    assert not forced.skipped
+
+
+def test_different_hyperparameters_never_share_a_folder(results):
+    a = run(tiny("cartpole_ppo", timesteps=512), seed=0, results=results)
+    b = run(tiny("cartpole_ppo", timesteps=512, gamma=0.9), seed=0, results=results)
+    assert a.path != b.path and a.path.parent.parent == b.path.parent.parent
+
+
+def test_lunarlander_env_and_short_run(results):
+    env = make_envs("LunarLander-v3", {}, 2, seed=0)
+    obs = env.reset()
+    assert obs.shape == (2, 8) and env.action_space.n == 4
+    env.close()
+    exp = tiny("lunarlander_a2c", timesteps=800, eval_freq=400, eval_episodes=1, final_eval_episodes=1)
+    res = run(exp, seed=0, results=results)
+    assert runfolder.is_complete(res.path) and np.isfinite(res.final_mean)
+
+
+def test_evaluation_hook_sees_every_evaluation_and_can_stop(results):
+    seen = []
+    exp = tiny("cartpole_dqn", timesteps=5000)
+
+    def hook(t, mean):
+        seen.append((t, mean))
+        return t < 2000  # stop after the evaluation at 2000 steps
+
+    res = run(exp, seed=0, results=results, on_evaluation=hook)
+    assert [t for t, _ in seen] == [0, 1000, 2000]
+    assert json.loads((res.path / "final.json").read_text())["timesteps"] < 5000
