@@ -1,6 +1,6 @@
 # Two commands do everything:  `make run` (install + the main job)  and  `make test` (install + the test suite).
 VENV   ?= .venv
-PYTHON ?= python3.11
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PY      = $(VENV)/bin/python
 
 .PHONY: setup run test clean

@@ -60,19 +60,19 @@ def main(argv: list[str] | None = None) -> int:
     command = shlex.join(["python", "-m", "harness.train", *(sys.argv[1:] if argv is None else argv)])
     outcomes = run_many([(exp, s) for s in seeds], results, workers=workers, force=args.force, command=command,
                         progress_bar=sys.stdout.isatty() and len(seeds) == 1, report=report)
-    console.print(summary_table(outcomes))
+    console.print(summary_table(outcomes, results))
     return 0 if all(o.ok for o in outcomes) else 1
 
 
-def summary_table(outcomes: list[Outcome]) -> Table:
-    table = Table(title="runs", show_edge=False)
+def summary_table(outcomes: list[Outcome], results) -> Table:
+    table = Table(title=f"run folders under {results}", show_edge=False)
     for col in ("seed", "final return", "wall s", "fps", "run folder"):
         table.add_column(col, justify="right" if col != "run folder" else "left")
     for o in sorted(outcomes, key=lambda o: o.seed):
         if o.ok:
             r = o.result
             table.add_row(str(o.seed), f"{r.final_mean:.2f} ± {r.final_std:.2f}", f"{r.wall_seconds:.1f}",
-                          f"{r.fps:,.0f}", str(r.path))
+                          f"{r.fps:,.0f}", str(r.path.relative_to(results)))
         else:
             table.add_row(str(o.seed), "[red]failed[/]", "", "", o.error or "")
     return table
