@@ -51,7 +51,7 @@ def make_cartpole_tabular(bins: int | list[int] = (1, 1, 6, 12), low=None, high=
 
 def _register() -> None:
     specs = [
-        ("course/Rooms-v0", RoomsEnv, 50),
+        ("course/Rooms-v0", RoomsEnv, 20),
         ("course/GridWorld-v0", GridWorldEnv, 100),
         ("course/Bandit-v0", make_bandit, None),
         ("course/RecyclingRobot-v0", RecyclingRobotEnv, 100),

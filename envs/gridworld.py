@@ -47,7 +47,6 @@ def _is_number(text: str) -> bool:
 
 
 class GridWorldEnv(TabularEnv):
-    metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
     def __init__(self, layout: str = "russell_norvig", noise: float | None = None,
                  living_reward: float | None = None, render_mode: str | None = None):
@@ -116,6 +115,18 @@ class GridWorldEnv(TabularEnv):
                     row.append(f"{self.terminal_reward[s]:+g}" if s in self.terminal_reward else cell_text(s))
             out.append(" ".join(f"{x:>6}" for x in row))
         return "\n".join(out)
+
+    def _cell_colours(self) -> np.ndarray:
+        img = np.full((self.nrow, self.ncol, 3), 235, dtype=np.uint8)
+        for r in range(self.nrow):
+            for c in range(self.ncol):
+                if self.grid[r][c] == "#":
+                    img[r, c] = (60, 60, 60)
+                elif (s := self.index[(r, c)]) in self.terminal_reward:
+                    img[r, c] = (60, 180, 75) if self.terminal_reward[s] > 0 else (220, 60, 60)
+        r, c = self.cells[self.s]
+        img[r, c] = (40, 90, 220)
+        return img
 
     def _render_text(self) -> str:
         pic = self.grid_picture(lambda s: "A" if s == self.s else ".")

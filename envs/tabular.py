@@ -18,7 +18,8 @@ Transition = tuple[float, int, float, bool]
 class TabularEnv(gym.Env):
     """A discrete MDP: subclasses fill `P`, `initial_state_distrib` and labels, and may override `_sample_reward`."""
 
-    metadata = {"render_modes": ["ansi"], "render_fps": 4}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+    CELL = 32  # pixels per cell in rgb_array pictures
 
     def __init__(self, P: dict[int, dict[int, list[Transition]]], initial_state_distrib: np.ndarray,
                  render_mode: str | None = None, action_names: list[str] | None = None):
@@ -60,6 +61,8 @@ class TabularEnv(gym.Env):
     def render(self):
         if self.render_mode == "ansi":
             return self._render_text()
+        if self.render_mode == "rgb_array":
+            return self._render_rgb()
         return None
 
     # ---- for subclasses ---------------------------------------------------------------------------------------
@@ -69,6 +72,18 @@ class TabularEnv(gym.Env):
     def _render_text(self) -> str:
         last = "" if self.lastaction is None else f" (last action: {self.action_names[self.lastaction]})"
         return f"state {self.state_label(self.s)}{last}\n"
+
+    def _cell_colours(self) -> np.ndarray:
+        """(rows, cols, 3) uint8 colours, one cell per state; the default is a row of states, the agent's blue."""
+        img = np.full((1, self.nS, 3), 230, dtype=np.uint8)
+        img[0, self.s] = (40, 90, 220)
+        return img
+
+    def _render_rgb(self) -> np.ndarray:
+        cells = self._cell_colours()
+        img = np.repeat(np.repeat(cells, self.CELL, axis=0), self.CELL, axis=1)
+        img[:: self.CELL, :] = img[:, :: self.CELL] = 120  # grid lines
+        return img
 
     def state_label(self, s: int) -> str:
         """How reports and `harness.solve --format json` name a state."""

@@ -48,7 +48,7 @@ class Experiment:
     total_timesteps: int
     hyperparams: dict[str, Any] = field(default_factory=dict)
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    policy: str = "MlpPolicy"
+    policy: str = "MlpPolicy"  # SB3 policy name; "none" for algorithms without policy classes
     n_envs: int = 1
     vec_env: str = "dummy"
     eval_freq: int = 10_000
@@ -185,6 +185,20 @@ def _set_path(table: dict[str, Any], dotted: list[str], value: Any, where: str) 
     table[dotted[-1]] = value
 
 
+def switch_algo(exp: Experiment, algo: str) -> tuple[Experiment, list[str]]:
+    """The study's env and budget with another algorithm (a built-in name or package.module:ClassName), e.g. a
+    student's agent. The study's hyperparameters the new algorithm does not accept are dropped (and returned);
+    the experiment is renamed <study>__<algo> so its runs never mix with the study's own."""
+    spec = algos.get_algo(algo)
+    accepted = spec.parameters()
+    exp = copy.deepcopy(exp)
+    dropped = sorted(k for k in exp.hyperparams if k not in accepted)
+    exp.hyperparams = {k: v for k, v in exp.hyperparams.items() if k in accepted}
+    exp.algo = algo
+    exp.name = f"{exp.name}__{algo.rpartition(':')[2] if ':' in algo else algo}"
+    return exp, dropped
+
+
 def apply_sets(exp: Experiment, sets: list[tuple[str, Any]]) -> Experiment:
     """Apply --set overrides. A key naming an [experiment] field (n_envs, env_kwargs.x, ...) sets that field;
     any other key is a hyperparameter."""
@@ -236,11 +250,19 @@ def build_experiment(
     sets: list[str] = (),
     studies_dir: Path = STUDIES_DIR,
     check_env: bool = False,
+    algo: str | None = None,
+    notes: list[str] | None = None,
 ) -> Experiment:
     """The resolved, validated Experiment for a command line: study file < --params < --timesteps < --set.
-    With `check_env`, the env is also built once so a bad env kwarg fails here, before anything is written."""
+    With `check_env`, the env is also built once so a bad env kwarg fails here, before anything is written.
+    `algo` (or `--set algo=...`) swaps the algorithm: see `switch_algo`; what it drops is appended to `notes`."""
     exp, _ = load_study(name, studies_dir)
     parsed_sets = [parse_set(s) for s in sets]
+    algo = next((v for k, v in reversed(parsed_sets) if k == "algo"), algo)
+    if algo is not None and algo != exp.algo:
+        exp, dropped = switch_algo(exp, str(algo))
+        if dropped and notes is not None:
+            notes.append(f"{exp.algo} does not take the study's {', '.join(dropped)}; dropped")
     if params_file is not None:
         exp.hyperparams = merge(exp.hyperparams, load_params(params_file))
     if timesteps is not None:
@@ -277,7 +299,9 @@ def validate(exp: Experiment) -> Experiment:
     check_env_id(exp.env_id)
     spec = algos.get_algo(exp.algo)
     policies = spec.policy_aliases()
-    if exp.policy not in policies:
+    if not policies:
+        exp.policy = "none"  # the course agents have no policy classes
+    elif exp.policy not in policies:
         raise UserError(f"unknown policy {exp.policy!r} for {exp.algo}{suggest(exp.policy, policies)}; "
                         f"allowed: {', '.join(policies)}")
     exp.total_timesteps = _positive_int(exp.total_timesteps, "total_timesteps")

@@ -117,10 +117,14 @@ def policy_evaluation(model: Model, policy: np.ndarray, gamma: float) -> np.ndar
 
 
 def policy_return(model: Model, policy: np.ndarray, horizon: int) -> float:
-    """Expected undiscounted return of a deterministic stationary policy from the start distribution, over at
-    most `horizon` steps."""
-    idx = np.arange(model.n_states)
-    T_pi, R_pi = model.T[idx, policy], model.R[idx, policy]
+    """Expected undiscounted return of a stationary policy from the start distribution, over at most `horizon`
+    steps. `policy` is an action per state, or a (states, actions) matrix of action probabilities."""
+    policy = np.asarray(policy)
+    if policy.ndim == 1:
+        idx = np.arange(model.n_states)
+        T_pi, R_pi = model.T[idx, policy], model.R[idx, policy]
+    else:
+        T_pi, R_pi = np.einsum("sa,sat->st", policy, model.T), (policy * model.R).sum(axis=1)
     V = np.zeros(model.n_states)
     for _ in range(horizon):
         V = R_pi + T_pi @ V

@@ -6,16 +6,10 @@ import gymnasium as gym
 from harness.errors import UserError, suggest
 
 
-def _import_course_envs() -> None:
-    """Register the course's environments (course/<Name>-v0) if the `envs` package provides any."""
-    try:
-        import envs  # noqa: F401
-    except ImportError:
-        pass
+import envs  # noqa: F401  (registers the course's environments, course/<Name>-v0)
 
 
 def check_env_id(env_id: str) -> None:
-    _import_course_envs()
     if env_id not in gym.registry:
         raise UserError(f"unknown env id {env_id!r}{suggest(env_id, gym.registry.keys())}; "
                         "see gymnasium.pprint_registry() for the registered ones")

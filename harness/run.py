@@ -23,6 +23,7 @@ from harness.callbacks import CurveEvalCallback, EvaluationHook, RecordEvaluatio
 from harness.config import Experiment
 from harness.environments import make_envs
 from harness.fileio import write_json, write_text, write_toml
+from harness.scoring import exact_scores
 from harness.provenance import git_state, machine, package_versions
 
 EVAL_SEED_OFFSET = 1_000_000
@@ -109,6 +110,9 @@ def run(
             "mean_return": float(returns.mean()), "std_return": float(returns.std()),
             "mean_length": float(lengths.mean()), "returns": returns.tolist(), "lengths": lengths.astype(int).tolist(),
         }
+        exact = exact_scores(exp.env_id, exp.env_kwargs, model)
+        if exact is not None:
+            final["exact"] = exact
         _save_model(model, path)
         write_json(path / runfolder.FINAL, final)
         train_seconds = max(learn_seconds - evaluator.eval_seconds, 1e-9)

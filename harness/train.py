@@ -31,6 +31,9 @@ def make_parser() -> ArgumentParser:
                    help="hyperparameters from a TOML file, e.g. results/studies/NAME/best.toml")
     p.add_argument("--results", default=None, metavar="DIR",
                    help=f"where outputs go (default: ${RESULTS_ENV_VAR} or results/ at the project root)")
+    p.add_argument("--algo", default=None, metavar="NAME",
+                   help="train the study's env and budget with another algorithm: a built-in name or "
+                        "package.module:ClassName (your own agent); runs go under <name>__<algo>")
     p.add_argument("--force", action="store_true", help="retrain seeds that are already complete")
     return p
 
@@ -42,10 +45,13 @@ def main(argv: list[str] | None = None) -> int:
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
+    notes: list[str] = []
     exp = build_experiment(args.name, params_file=args.params, timesteps=args.timesteps, sets=args.sets,
-                           check_env=True)
+                           check_env=True, algo=args.algo, notes=notes)
     results = results_dir(args.results)
     console = Console(stderr=False)
+    for note in notes:
+        console.print(f"note: {note}")
     console.print(f"[bold]{exp.name}[/]: {exp.algo} on {exp.env_id}, {exp.total_timesteps:,} steps, "
                   f"config {exp.config_id()}, seeds {args.seeds}, {min(workers, len(seeds))} worker(s)")
 
