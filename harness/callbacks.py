@@ -45,6 +45,7 @@ class RecordEvaluation(BaseCallback):
         self.csv_path = Path(csv_path)
         self.on_evaluation = on_evaluation
         self.rows: list[dict] = []
+        self.stopped = False  # True once the hook asked to stop training
 
     def _on_step(self) -> bool:
         parent = self.parent
@@ -61,5 +62,5 @@ class RecordEvaluation(BaseCallback):
         self.rows.append(row)
         write_text(self.csv_path, pd.DataFrame(self.rows, columns=EVAL_COLUMNS).to_csv(index=False))
         if self.on_evaluation is not None and self.on_evaluation(row["timesteps"], row["mean_return"]) is False:
-            return False
-        return True
+            self.stopped = True
+        return not self.stopped

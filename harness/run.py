@@ -120,7 +120,7 @@ def run(
             status="complete", ended_at=_now(), wall_seconds=round(time.perf_counter() - wall_start, 3),
             learn_seconds=round(learn_seconds, 3), eval_seconds=round(evaluator.eval_seconds, 3),
             timesteps=int(model.num_timesteps), fps=round(model.num_timesteps / train_seconds, 1),
-            stopped_early=bool(model.num_timesteps < exp.total_timesteps),  # an evaluation hook said stop
+            stopped_early=recorder.stopped,  # an evaluation hook said stop
         )
         write_json(path / runfolder.META, meta)
         write_text(path / runfolder.COMPLETE, _now() + "\n")

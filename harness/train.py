@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     def report(o: Outcome) -> None:
         if o.ok:
             r = o.result
-            what = "already complete" if r.skipped else f"{r.wall_seconds:.1f} s, {r.fps:,.0f} fps"
+            what = "already complete" if r.skipped else f"{r.wall_seconds:.1f} s, {_fps(r.fps)} fps"
             console.print(f"  seed {o.seed}: final return {r.final_mean:.2f} ± {r.final_std:.2f} ({what})")
         else:
             console.print(f"  [red]seed {o.seed} failed[/]: {o.error}")
@@ -70,6 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0 if all(o.ok for o in outcomes) else 1
 
 
+def _fps(fps: float) -> str:
+    return f"{fps:,.0f}" if fps else "-"  # planners and the random agent take no training steps
+
+
 def summary_table(outcomes: list[Outcome], results) -> Table:
     table = Table(title=f"run folders under {results}", show_edge=False)
     for col in ("seed", "final return", "wall s", "fps", "run folder"):
@@ -78,7 +82,7 @@ def summary_table(outcomes: list[Outcome], results) -> Table:
         if o.ok:
             r = o.result
             table.add_row(str(o.seed), f"{r.final_mean:.2f} ± {r.final_std:.2f}", f"{r.wall_seconds:.1f}",
-                          f"{r.fps:,.0f}", str(r.path.relative_to(results)))
+                          _fps(r.fps), str(r.path.relative_to(results)))
         else:
             table.add_row(str(o.seed), "[red]failed[/]", "", "", o.error or "")
     return table
