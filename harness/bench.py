@@ -1,9 +1,12 @@
-"""python -m harness.bench [--repeats N]: performance figures, printed and written to results/bench.md.
+"""python -m harness.bench [SECTION ...] [--repeats N]: performance figures, printed and written to results/bench.md.
 
 overhead: training FPS through the harness's run() (evaluation switched off, so both sides do the same work)
           against harness/plain_sb3.py, a plain SB3 script with identical hyperparameters and seed. Each side runs
           in a fresh process with one torch thread, alternating, `--repeats` times; the figure is the ratio of
           medians.
+envsteps: raw env steps per second (random actions, resets included) of every course env and of gymnasium's
+          FrozenLake-v1, each made as users make it (gym.make, with its registered wrappers), measured in one run;
+          the figure is the median of `--repeats` timings of 20,000 steps each.
 """
 from __future__ import annotations
 
@@ -35,6 +38,30 @@ def _fps(cmd: list[str]) -> float:
     return float(next(line for line in out.splitlines() if line.startswith("fps")).split()[1])
 
 
+SECTIONS = ("overhead", "envsteps")
+ENV_IDS = ["FrozenLake-v1", "course/Rooms-v0", "course/GridWorld-v0", "course/Bandit-v0",
+           "course/RecyclingRobot-v0", "course/Knapsack-v0", "course/MountainCarTabular-v0"]
+
+
+def env_steps_per_second(env_id: str, steps: int = 20_000, seed: int = 0) -> float:
+    import time
+
+    import gymnasium as gym
+
+    import envs  # noqa: F401
+
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    start = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
 def overhead(algo: str, repeats: int, seed: int = 0) -> dict:
     harness_fps, plain_fps = [], []
     for i in range(repeats):
@@ -49,23 +76,44 @@ def overhead(algo: str, repeats: int, seed: int = 0) -> dict:
 @cli
 def main(argv: list[str] | None = None) -> int:
     p = ArgumentParser(prog="python -m harness.bench", description=__doc__.split("\n\n")[0])
-    p.add_argument("--repeats", type=int, default=3, help="runs per side (default 3)")
+    p.add_argument("sections", nargs="*", default=[], metavar="SECTION",
+                   help=f"which figures (default: all): {', '.join(SECTIONS)}")
+    p.add_argument("--repeats", type=int, default=3, help="repetitions of each measurement (default 3)")
     p.add_argument("--results", default=None, metavar="DIR", help="where bench.md goes (default results/)")
     args = p.parse_args(argv)
+    unknown = [s for s in args.sections if s not in SECTIONS]
+    if unknown:
+        raise UserError(f"unknown section {unknown[0]!r}; allowed: {', '.join(SECTIONS)}")
     if args.repeats < 1:
         raise UserError(f"--repeats must be >= 1, got {args.repeats}")
     m = machine()
     lines = ["# Performance figures", "",
              f"Machine: {platform.processor() or platform.machine()}, {m['cpus']} cores, {m['platform']}; "
-             f"packages {json.dumps(package_versions())}; git {git_state()['commit']}.", "",
-             "## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
-             "| algo | harness FPS (median) | plain SB3 FPS (median) | ratio | runs per side |", "|---|---|---|---|---|"]
-    for algo in ("dqn", "ppo"):
-        r = overhead(algo, args.repeats)
-        row = (f"| {algo} | {r['harness_median']:.0f} | {r['plain_median']:.0f} | {r['ratio']:.3f} | "
-               f"{args.repeats} |")
-        print(row, flush=True)
-        lines.append(row)
+             f"packages {json.dumps(package_versions())}; git {git_state()['commit']}.", ""]
+    sections = args.sections or ["overhead", "envsteps"]
+
+    def emit(line: str) -> None:
+        print(line, flush=True)
+        lines.append(line)
+
+    if "overhead" in sections:
+        for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
+                     "| algo | harness FPS (median) | plain SB3 FPS (median) | ratio | runs per side |",
+                     "|---|---|---|---|---|"]:
+            emit(line)
+        for algo in ("dqn", "ppo"):
+            r = overhead(algo, args.repeats)
+            emit(f"| {algo} | {r['harness_median']:.0f} | {r['plain_median']:.0f} | {r['ratio']:.3f} | "
+                 f"{args.repeats} |")
+        emit("")
+    if "envsteps" in sections:
+        for line in ["## Raw env steps per second (random actions, gym.make wrappers included)", "",
+                     "| env | steps/s (median) | relative to FrozenLake-v1 |", "|---|---|---|"]:
+            emit(line)
+        rates = {e: statistics.median(env_steps_per_second(e) for _ in range(args.repeats)) for e in ENV_IDS}
+        for env_id, rate in rates.items():
+            emit(f"| {env_id} | {rate:,.0f} | {rate / rates['FrozenLake-v1']:.2f} |")
+        emit("")
     out = results_dir(args.results) / "bench.md"
     write_text(out, "\n".join(lines) + "\n")
     print(f"written to {out}")
