@@ -217,14 +217,24 @@ def apply_sets(exp: Experiment, sets: list[tuple[str, Any]]) -> Experiment:
     return exp
 
 
-def load_params(path: str | Path) -> dict[str, Any]:
-    """Hyperparameters from a file: its [hyperparams] table if it has one (other tables, such as the validation
-    record `harness.tune` writes, are metadata), otherwise the whole file."""
+PARAMS_EXPERIMENT_FIELDS = ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes")
+
+
+def load_params(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(hyperparameters, experiment fields) from a --params file. Hyperparameters: its [hyperparams] table if it
+    has one, otherwise the whole file. An [experiment] table may set the budget and evaluation schedule the
+    hyperparameters were tuned with (best.toml does). Other tables (best.toml's [validation]) are metadata."""
     data = read_toml(Path(path), "--params file")
-    params = data.get("hyperparams", data)
-    if not isinstance(params, dict):
-        raise UserError(f"--params file {path}: [hyperparams] must be a table")
-    return params
+    if "hyperparams" not in data:
+        return data, {}
+    params, fields = data["hyperparams"], data.get("experiment", {})
+    if not isinstance(params, dict) or not isinstance(fields, dict):
+        raise UserError(f"--params file {path}: [hyperparams] and [experiment] must be tables")
+    bad = [k for k in fields if k not in PARAMS_EXPERIMENT_FIELDS]
+    if bad:
+        raise UserError(f"--params file {path}: [experiment] may only set {', '.join(PARAMS_EXPERIMENT_FIELDS)}, "
+                        f"not {', '.join(bad)}")
+    return params, fields
 
 
 def merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
@@ -264,7 +274,10 @@ def build_experiment(
         if dropped and notes is not None:
             notes.append(f"{exp.algo} does not take the study's {', '.join(dropped)}; dropped")
     if params_file is not None:
-        exp.hyperparams = merge(exp.hyperparams, load_params(params_file))
+        params, fields = load_params(params_file)
+        exp.hyperparams = merge(exp.hyperparams, params)
+        for key, value in fields.items():
+            setattr(exp, key, value)
     if timesteps is not None:
         exp.total_timesteps = timesteps
     exp = validate(apply_sets(exp, parsed_sets))

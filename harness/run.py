@@ -61,11 +61,13 @@ def run(
     command: str | None = None,
     on_evaluation: EvaluationHook | None = None,
     path: Path | None = None,
+    save_model: bool = True,
 ) -> RunResult:
     """Train `exp` with `seed` into its run folder (or `path`), evaluate the final policy, mark it complete.
 
     A complete folder is reused unless `force`; anything else there is wiped and retrained. On an exception or
-    Ctrl-C the folder is left without its `complete` marker and meta.json says why.
+    Ctrl-C the folder is left without its `complete` marker and meta.json says why. `on_evaluation` is called
+    after every evaluation with (timesteps, mean return); returning False ends training early (tuning prunes so).
     """
     path = Path(path) if path is not None else runfolder.run_dir(results, exp, seed)
     if runfolder.is_complete(path) and not force:
@@ -113,7 +115,8 @@ def run(
         exact = exact_scores(exp.env_id, exp.env_kwargs, model)
         if exact is not None:
             final["exact"] = exact
-        _save_model(model, path)
+        if save_model:  # tuning trials skip it: thousands of model zips nobody loads
+            _save_model(model, path)
         write_json(path / runfolder.FINAL, final)
         train_seconds = max(learn_seconds - evaluator.eval_seconds, 1e-9)
         meta.update(

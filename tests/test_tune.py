@@ -1,0 +1,178 @@
+"""Tuning: search spaces, objectives, seeds, a real tiny study resumed, zombie recovery, bad input."""
+import json
+import os
+
+import optuna
+import pandas as pd
+import pytest
+from optuna.trial import TrialState
+
+from conftest import ROOT, files_under, run_cli
+from harness.config import build_experiment
+from harness.errors import UserError
+from harness.objective import Objective, parse_objective
+from harness.search import check_space, nest, parse_space
+from harness.study import TuneConfig, open_study, recover_zombies
+from harness.trial import TUNING_SEED_BASE, trial_seeds
+
+TINY = ["--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
+        "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
+        "--workers", "2", "--pruner", "none"]
+
+
+def test_space_parses_every_kind_and_checks_names():
+    space = parse_space({"learning_rate": {"log_uniform": [1e-5, 5e-2]}, "gamma": {"uniform": [0.9, 0.99]},
+                         "batch_size": {"choice": [32, 64]}, "train_freq": {"int": [1, 8], "step": 1},
+                         "policy_kwargs": {"net_arch": {"choice": [[32], [64, 32]]},
+                                           "activation_fn": {"choice": ["relu", "tanh"]}}})
+    assert {p.name for p in space} == {"learning_rate", "gamma", "batch_size", "train_freq",
+                                       "policy_kwargs.net_arch", "policy_kwargs.activation_fn"}
+    check_space(build_experiment("cartpole_dqn"), space)
+    assert nest({"policy_kwargs.net_arch": [64], "gamma": 0.9}) == {"policy_kwargs": {"net_arch": [64]}, "gamma": 0.9}
+
+
+@pytest.mark.parametrize("table,message", [
+    ({}, "no [search] table"),
+    ({"batch_size": {"choice": []}}, "non-empty list"),
+    ({"gamma": {"uniform": [0.99, 0.9]}}, "low 0.99 > high 0.9"),
+    ({"gamma": {"normal": [0, 1]}}, "give exactly one of"),
+    ({"learning_rate": {"log_uniform": [0, 1]}}, "needs low > 0"),
+    ({"gamma": 0.9}, "expected a table"),
+    ({"batch_size": {"int": [1.5, 4]}}, "int bounds must be integers"),
+])
+def test_bad_spaces(table, message):
+    with pytest.raises(UserError) as info:
+        parse_space(table)
+    assert message in str(info.value)
+
+
+@pytest.mark.parametrize("table,message", [
+    ({"learning_rat": {"uniform": [1e-4, 1e-3]}}, "unknown hyperparameter 'learning_rat'"),
+    ({"policy_kwargs": {"activation_fn": {"choice": ["relu", "swish"]}}}, "unknown name 'swish'"),
+    ({"batch_size": {"choice": [32, "big"]}}, "batch_size: expected an integer"),
+])
+def test_space_values_are_checked_against_the_algorithm(table, message):
+    with pytest.raises(UserError) as info:
+        check_space(build_experiment("cartpole_dqn"), parse_space(table))
+    assert message in str(info.value)
+
+
+def test_objective_metrics():
+    curve = pd.DataFrame({"mean_return": [10.0, 20.0, 30.0, 60.0]})
+    assert Objective("last_evals", 3).of_curve(curve) == pytest.approx(110 / 3)
+    assert Objective("mean_evals").of_curve(curve) == pytest.approx(30)
+    assert Objective("final").of_curve(curve, {"mean_return": 7.0}) == 7.0
+    with pytest.raises(UserError, match="metric must be one of"):
+        parse_objective({"metric": "best"})
+    with pytest.raises(UserError, match="direction"):
+        parse_objective({"direction": "up"})
+
+
+def test_trial_seeds_are_deterministic_and_disjoint_from_validation():
+    a = trial_seeds("cartpole_dqn", 7, 3)
+    assert a == trial_seeds("cartpole_dqn", 7, 3) and len(set(a)) == 3
+    assert a != trial_seeds("cartpole_dqn", 8, 3) and a != trial_seeds("other", 7, 3)
+    assert min(a) >= TUNING_SEED_BASE
+
+
+def finished(study):
+    return [t for t in study.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+
+
+def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
+    proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, results=results, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = results / "studies" / "cartpole_dqn"
+    for name in ("best.toml", "trials.csv", "report.md", "journal.log", "optimization_history.png"):
+        assert (out / name).is_file(), name
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(out / "journal.log")))
+    study = optuna.load_study(study_name="cartpole_dqn", storage=storage)
+    first = {t.number: t.value for t in finished(study)}
+    assert len(first) == 3
+    for t in finished(study):
+        assert len(t.user_attrs["seed_values"]) == 2 and min(t.user_attrs["seeds"]) >= TUNING_SEED_BASE
+        assert t.value == pytest.approx(sum(t.user_attrs["seed_values"]) / 2)
+
+    again = run_cli("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, results=results, timeout=900)
+    assert again.returncode == 0, again.stdout + again.stderr
+    study = optuna.load_study(study_name="cartpole_dqn", storage=storage)
+    numbers = [t.number for t in finished(study)]
+    assert len(numbers) == 5 and len(set(numbers)) == 5            # nothing lost, nothing repeated
+    assert {t.number: t.value for t in finished(study) if t.number in first} == first
+
+    best = (out / "best.toml").read_text()
+    import tomllib
+
+    data = tomllib.loads(best)
+    assert data["validation"]["seeds"] == [0, 1] and len(data["validation"]["ci95"]) == 2
+    assert "policy_kwargs" in data["hyperparams"] and data["experiment"]["total_timesteps"] == 600
+    report = (out / "report.md").read_text()
+    assert "Validated on fresh seeds" in report and "Seed 004's claim" in report
+
+    # best.toml feeds harness.train directly, and its validation runs are the ordinary run folders
+    train = run_cli("harness.train", "cartpole_dqn", "--params", str(out / "best.toml"), "--seeds", "0-1",
+                    "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
+                    results=results)
+    assert train.returncode == 0, train.stderr
+    assert train.stdout.count("already complete") == 2
+
+    report_only = run_cli("harness.tune", "cartpole_dqn", "--report", *TINY, results=results)
+    assert report_only.returncode == 0 and "top trials" in report_only.stdout
+    assert len(finished(optuna.load_study(study_name="cartpole_dqn", storage=storage))) == 5
+
+
+def test_zombie_trials_are_failed_and_requeued(tmp_path):
+    base = build_experiment("cartpole_dqn", timesteps=600)
+    cfg = TuneConfig(study_name="z", base=base, params=parse_space({"gamma": {"uniform": [0.9, 0.99]}}),
+                     objective=Objective(), study_dir=tmp_path, search_table={"gamma": {"uniform": [0.9, 0.99]}})
+    study = open_study(cfg)
+    trial = study.ask()
+    trial.suggest_float("gamma", 0.9, 0.99)
+    import socket
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    trial.set_user_attr("host", socket.gethostname())
+    trial.set_user_attr("pid", int(dead.stdout))
+    live = study.ask()
+    live.set_user_attr("host", socket.gethostname())
+    live.set_user_attr("pid", os.getpid())
+    assert recover_zombies(study) == [trial.number]
+    states = {t.number: t.state for t in study.get_trials()}
+    assert states[trial.number] == TrialState.FAIL and states[live.number] == TrialState.RUNNING
+    waiting = study.get_trials(states=(TrialState.WAITING,))
+    assert len(waiting) == 1 and waiting[0].system_attrs["fixed_params"] == trial.params  # queued again
+
+
+@pytest.mark.parametrize("args,message", [
+    (["cartpol_dqn"], "unknown experiment"),
+    (["cartpole_dqn", "--workers", "0"], "--workers must be >= 1"),
+    (["cartpole_dqn", "--trials", "0"], "--trials must be an integer >= 1"),
+    (["cartpole_dqn", "--storage", "not a url"], "is not a storage URL"),
+    (["cartpole_dqn", "--storage", "nosuchdb://x"], "cannot open storage"),
+    (["cartpole_dqn", "--report"], "no study 'cartpole_dqn'"),
+    (["cartpole_a2c"], "no [search] table"),
+    (["cartpole_dqn", "--validation-seeds", "10000000"], "validation seeds must be below"),
+])
+def test_bad_tune_input(args, message, results):
+    proc = run_cli("harness.tune", *args, results=results, timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_direction_contradicting_the_stored_study_is_refused(results, tmp_path):
+    study_file = tmp_path / "mystudy.toml"
+    text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
+    study_file.write_text(text)
+    ok = run_cli("harness.tune", str(study_file), "--trials", "1", *TINY, results=results, timeout=600)
+    assert ok.returncode == 0, ok.stderr
+    journal = results / "studies" / "mystudy" / "journal.log"
+    before = journal.read_bytes()
+    study_file.write_text(text.replace('direction = "maximize"', 'direction = "minimize"'))
+    bad = run_cli("harness.tune", str(study_file), "--trials", "2", *TINY, results=results)
+    assert bad.returncode == 2 and "was created to maximize" in bad.stderr
+    study_file.write_text(text.replace("batch_size = {choice = [32, 64, 128]}", "batch_size = {choice = [16]}"))
+    bad = run_cli("harness.tune", str(study_file), "--trials", "2", *TINY, results=results)
+    assert bad.returncode == 2 and "different search space" in bad.stderr
+    assert journal.read_bytes() == before
