@@ -1,4 +1,4 @@
-# Two commands do everything:  `make run` (install + the main job)  and  `make test` (install + the test suite).
+# Two commands do everything:  `make run` (install + tune cartpole_dqn)  and  `make test` (install + the test suite).
 VENV   ?= .venv
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PY      = $(VENV)/bin/python
@@ -16,7 +16,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 run: setup
-	$(PY) -m harness.train cartpole_dqn
+	$(PY) -m harness.tune cartpole_dqn
 
 test: setup
 	$(PY) -m pytest -q

@@ -7,6 +7,9 @@ overhead: training FPS through the harness's run() (evaluation switched off, so 
 envsteps: raw env steps per second (random actions, resets included) of every course env and of gymnasium's
           FrozenLake-v1, each made as users make it (gym.make, with its registered wrappers), measured in one run;
           the figure is the median of `--repeats` timings of 20,000 steps each.
+tuning:   `harness.tune cartpole_dqn` on a fixed budget of trials (--tune-trials, --tune-timesteps), run through
+          the real command into a scratch folder: median pruner against no pruner (env steps spent, wall time,
+          validated best with its CI), and trials per hour with --workers 1 against --workers 2 (no pruner).
 """
 from __future__ import annotations
 
@@ -38,7 +41,7 @@ def _fps(cmd: list[str]) -> float:
     return float(next(line for line in out.splitlines() if line.startswith("fps")).split()[1])
 
 
-SECTIONS = ("overhead", "envsteps")
+SECTIONS = ("overhead", "envsteps", "tuning")
 ENV_IDS = ["FrozenLake-v1", "course/Rooms-v0", "course/GridWorld-v0", "course/Bandit-v0",
            "course/RecyclingRobot-v0", "course/Knapsack-v0", "course/MountainCarTabular-v0"]
 
@@ -62,6 +65,46 @@ def env_steps_per_second(env_id: str, steps: int = 20_000, seed: int = 0) -> flo
     return steps / (time.perf_counter() - start)
 
 
+def _tune(results: str, *extra: str) -> dict:
+    import time
+    import tomllib
+
+    import optuna
+    from optuna.trial import TrialState
+
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "harness.tune", "cartpole_dqn", "--results", results, *extra],
+                   cwd=PROJECT_ROOT, check=True, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    study_dir = Path(results) / "studies" / "cartpole_dqn"
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(study_dir / "journal.log")))
+    study = optuna.load_study(study_name="cartpole_dqn", storage=storage)
+    finished = [t for t in study.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+    steps = sum(json.loads(p.read_text())["timesteps"] for p in (study_dir / "trials").glob("*/seed_*/meta.json"))
+    span = (max(t.datetime_complete for t in finished) - min(t.datetime_start for t in finished)).total_seconds()
+    best = tomllib.loads((study_dir / "best.toml").read_text())["validation"]
+    return {"wall": wall, "trials": len(finished), "pruned": sum(t.state == TrialState.PRUNED for t in finished),
+            "steps": steps, "trials_per_hour": len(finished) / span * 3600, "best": best["score"],
+            "ci": best["ci95"]}
+
+
+def tuning(trials: int, timesteps: int, emit) -> None:
+    common = ["--trials", str(trials), "--timesteps", str(timesteps), "--top-k", "1"]
+    for line in ["## Tuning (harness.tune cartpole_dqn, "
+                 f"{trials} trials of {timesteps:,} steps x 3 seeds, TPE seed 0)", "",
+                 "| setting | finished trials (pruned) | env steps spent | wall s | trials/hour | validated best [95% CI], seeds 0-4 |",
+                 "|---|---|---|---|---|---|"]:
+        emit(line)
+    for label, extra in [("median pruner, 2 workers", ["--pruner", "median", "--workers", "2"]),
+                         ("no pruner, 2 workers", ["--pruner", "none", "--workers", "2"]),
+                         ("no pruner, 1 worker", ["--pruner", "none", "--workers", "1"])]:
+        with tempfile.TemporaryDirectory() as tmp:
+            r = _tune(tmp, *common, *extra)
+        emit(f"| {label} | {r['trials']} ({r['pruned']}) | {r['steps']:,} | {r['wall']:.0f} | "
+             f"{r['trials_per_hour']:.0f} | {r['best']:.1f} [{r['ci'][0]:.1f}, {r['ci'][1]:.1f}] |")
+
+
 def overhead(algo: str, repeats: int, seed: int = 0) -> dict:
     harness_fps, plain_fps = [], []
     for i in range(repeats):
@@ -79,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("sections", nargs="*", default=[], metavar="SECTION",
                    help=f"which figures (default: all): {', '.join(SECTIONS)}")
     p.add_argument("--repeats", type=int, default=3, help="repetitions of each measurement (default 3)")
+    p.add_argument("--tune-trials", type=int, default=12, help="trials per tuning measurement (default 12)")
+    p.add_argument("--tune-timesteps", type=int, default=10_000, help="steps per tuning run (default 10,000)")
     p.add_argument("--results", default=None, metavar="DIR", help="where bench.md goes (default results/)")
     args = p.parse_args(argv)
     unknown = [s for s in args.sections if s not in SECTIONS]
@@ -90,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = ["# Performance figures", "",
              f"Machine: {platform.processor() or platform.machine()}, {m['cpus']} cores, {m['platform']}; "
              f"packages {json.dumps(package_versions())}; git {git_state()['commit']}.", ""]
-    sections = args.sections or ["overhead", "envsteps"]
+    sections = args.sections or list(SECTIONS)
 
     def emit(line: str) -> None:
         print(line, flush=True)
@@ -113,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
         rates = {e: statistics.median(env_steps_per_second(e) for _ in range(args.repeats)) for e in ENV_IDS}
         for env_id, rate in rates.items():
             emit(f"| {env_id} | {rate:,.0f} | {rate / rates['FrozenLake-v1']:.2f} |")
+        emit("")
+    if "tuning" in sections:
+        tuning(args.tune_trials, args.tune_timesteps, emit)
         emit("")
     out = results_dir(args.results) / "bench.md"
     write_text(out, "\n".join(lines) + "\n")

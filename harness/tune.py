@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.report:
         study = open_study(cfg, create=False)
         console.print(top_table(study))
-        _write_outputs(cfg, study, [], None, console)
+        _write_outputs(cfg, study, tune_report.load_validated(cfg.study_dir / "validation.json"), None, console)
         return 0
     if args.fresh:
         _delete(cfg, console)
@@ -177,6 +177,7 @@ def _write_outputs(cfg: TuneConfig, study: optuna.Study, validated, wall, consol
     out = cfg.study_dir
     if validated:
         tune_report.write_best(out / "best.toml", cfg, validated[0])
+        tune_report.save_validated(out / "validation.json", validated)
     tune_report.write_trials_csv(study, out / "trials.csv")
     plots = tune_report.write_plots(study, out)
     tune_report.write_report(out / "report.md", study, cfg, validated, wall, plots)

@@ -60,6 +60,16 @@ def validate_top(cfg: TuneConfig, study: optuna.Study, k: int, seeds: list[int],
     return sorted(out, key=lambda v: v.mean, reverse=maximize)
 
 
+def save_validated(path: Path, validated: list[Validated]) -> None:
+    write_text(path, json.dumps([v.__dict__ for v in validated], indent=2) + "\n")
+
+
+def load_validated(path: Path) -> list[Validated]:
+    if not path.is_file():
+        return []
+    return [Validated(**{**d, "ci": tuple(d["ci"])}) for d in json.loads(path.read_text())]
+
+
 def write_best(path: Path, cfg: TuneConfig, best: Validated) -> None:
     data = {
         "experiment": {"total_timesteps": cfg.base.total_timesteps, "eval_freq": cfg.base.eval_freq,
@@ -70,8 +80,16 @@ def write_best(path: Path, cfg: TuneConfig, best: Validated) -> None:
                        "tuning_value": best.tuning_value, "config_id": best.config_id, "runs": best.run_dirs},
     }
     header = (f"# Tuned by `python -m harness.tune {cfg.study_name}`: the configuration with the best validated score.\n"
-              f"# Use it with: python -m harness.train {cfg.base.name} --params {path.as_posix()}\n")
+              f"# Use it with: python -m harness.train {cfg.base.name} --params {_shown(path)}\n")
     write_toml(path, data, header=header)
+
+
+def _shown(path: Path) -> str:
+    """The path as a user would type it: relative to the working directory when it is below it."""
+    try:
+        return Path(path).resolve().relative_to(Path.cwd()).as_posix()
+    except ValueError:
+        return Path(path).as_posix()
 
 
 def _flat(table: dict, prefix: str = "") -> dict:
@@ -199,16 +217,19 @@ def seed004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
 def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: list[Validated],
                  wall_seconds: float | None, plots: list[str]) -> None:
     trials = study.trials
-    by_state = {s.name: sum(t.state == s for t in trials) for s in TrialState}
+    skipped = [t for t in trials if t.user_attrs.get("fail_reason") == BUDGET_REASON]
+    by_state = {s.name: sum(t.state == s and t not in skipped for t in trials) for s in TrialState}
+    by_state["NOT RUN (budget already taken)"] = len(skipped)
     maximize = study.direction == optuna.study.StudyDirection.MAXIMIZE
     complete = sorted([t for t in trials if t.state == TrialState.COMPLETE], key=lambda t: t.value, reverse=maximize)
     lines = [f"# Study {cfg.study_name}", "",
              f"Experiment `{cfg.base.name}` ({cfg.base.algo} on {cfg.base.env_id}, {cfg.base.total_timesteps:,} steps "
              f"per run). Objective: {cfg.objective.describe()}. Sampler: {cfg.sampler} (seed {cfg.sampler_seed}); "
              f"pruner: {cfg.pruner}; {cfg.seeds_per_trial} seeds per trial (derived from study and trial number, "
-             f">= {TUNING_SEED_BASE:,}). Storage: `{describe_storage(cfg)}`.", "",
+             f">= {TUNING_SEED_BASE:,}). Storage: "
+             f"`{'journal.log (in this folder)' if cfg.storage_url is None else describe_storage(cfg)}`.", "",
              "Trials: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
-             (f"; wall time {wall_seconds / 60:.1f} min." if wall_seconds else "."), ""]
+             (f"; trials took {wall_seconds / 60:.1f} min of wall time." if wall_seconds else "."), ""]
     if validated:
         best = validated[0]
         lines += ["## Validated on fresh seeds", "",
