@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.report:
         study = open_study(cfg, create=False)
         console.print(top_table(study))
-        _write_outputs(cfg, study, tune_report.load_validated(cfg.study_dir / "validation.json"), None, console)
+        _write_outputs(cfg, study, tune_report.load_validated(cfg.study_dir / "validation.json"), console)
         return 0
     if args.fresh:
         _delete(cfg, console)
@@ -169,18 +169,20 @@ def main(argv: list[str] | None = None) -> int:
     console.print(top_table(study))
     validated = tune_report.validate_top(cfg, study, s["top_k"], s["validation_seeds"], workers, results,
                                          report=console.print)
-    _write_outputs(cfg, study, validated, wall, console)
+    _write_outputs(cfg, study, validated, console)
+    console.print(f"wall time of this command: {wall / 60:.1f} min (tuning), "
+                  f"{(time.perf_counter() - start) / 60:.1f} min (with validation and reports)")
     return 0
 
 
-def _write_outputs(cfg: TuneConfig, study: optuna.Study, validated, wall, console: Console) -> None:
+def _write_outputs(cfg: TuneConfig, study: optuna.Study, validated, console: Console) -> None:
     out = cfg.study_dir
     if validated:
         tune_report.write_best(out / "best.toml", cfg, validated[0])
         tune_report.save_validated(out / "validation.json", validated)
     tune_report.write_trials_csv(study, out / "trials.csv")
     plots = tune_report.write_plots(study, out)
-    tune_report.write_report(out / "report.md", study, cfg, validated, wall, plots)
+    tune_report.write_report(out / "report.md", study, cfg, validated, plots)
     if validated:
         b = validated[0]
         console.print(f"best: trial {b.trial}, validated {b.mean:.2f} [{b.ci[0]:.2f}, {b.ci[1]:.2f}] on seeds "

@@ -215,9 +215,11 @@ def seed004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
 
 # ---- report.md --------------------------------------------------------------------------------------------------
 def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: list[Validated],
-                 wall_seconds: float | None, plots: list[str]) -> None:
+                 plots: list[str]) -> None:
     trials = study.trials
     skipped = [t for t in trials if t.user_attrs.get("fail_reason") == BUDGET_REASON]
+    ran = [t for t in trials if t.datetime_start and t.datetime_complete and t not in skipped]
+    span = (max(t.datetime_complete for t in ran) - min(t.datetime_start for t in ran)).total_seconds() if ran else 0
     by_state = {s.name: sum(t.state == s and t not in skipped for t in trials) for s in TrialState}
     by_state["NOT RUN (budget already taken)"] = len(skipped)
     maximize = study.direction == optuna.study.StudyDirection.MAXIMIZE
@@ -229,7 +231,7 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
              f">= {TUNING_SEED_BASE:,}). Storage: "
              f"`{'journal.log (in this folder)' if cfg.storage_url is None else describe_storage(cfg)}`.", "",
              "Trials: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
-             (f"; trials took {wall_seconds / 60:.1f} min of wall time." if wall_seconds else "."), ""]
+             (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else "."), ""]
     if validated:
         best = validated[0]
         lines += ["## Validated on fresh seeds", "",
