@@ -90,9 +90,10 @@ def _tune(results: str, *extra: str) -> dict:
 
 
 def tuning(trials: int, timesteps: int, emit) -> None:
-    common = ["--trials", str(trials), "--timesteps", str(timesteps), "--top-k", "1"]
+    # an evaluation every 2,000 steps, so the pruner has steps after the warm-up (learning_starts + one evaluation)
+    common = ["--trials", str(trials), "--timesteps", str(timesteps), "--top-k", "1", "--set", "eval_freq=2000"]
     for line in ["## Tuning (harness.tune cartpole_dqn, "
-                 f"{trials} trials of {timesteps:,} steps x 3 seeds, TPE seed 0)", "",
+                 f"{trials} trials of {timesteps:,} steps x 3 seeds, an evaluation every 2,000 steps, TPE seed 0)", "",
                  "| setting | finished trials (pruned) | env steps spent | wall s | trials/hour | validated best [95% CI], seeds 0-4 |",
                  "|---|---|---|---|---|---|"]:
         emit(line)

@@ -11,6 +11,7 @@ import json
 import os
 import socket
 import statistics
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,10 @@ from harness.errors import UserError
 from harness.objective import Objective
 from harness.search import Param, apply_params, decode, sample
 from harness.trial import TrialFailed, run_trial, trial_seeds, warmup_steps
+
+# Optuna flags long-standing features (heartbeat retry, multivariate TPE, the plots) as experimental on every use;
+# the notice is for Optuna's users, not ours, and would break "one line" error output.
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
 SAMPLERS = ("tpe", "random", "qmc")
 PRUNERS = ("median", "halving", "hyperband", "none")
@@ -39,6 +44,7 @@ class TuneConfig:
     objective: Objective
     study_dir: Path
     storage_url: str | None = None
+    command: str = ""  # the tune command line, password redacted; recorded in every trial's run folders
     sampler: str = "tpe"
     sampler_seed: int = 0
     pruner: str = "median"
@@ -77,14 +83,74 @@ def make_storage(cfg: TuneConfig):
         path = journal_path(cfg.study_dir)
         path.parent.mkdir(parents=True, exist_ok=True)
         return JournalStorage(JournalFileBackend(str(path), lock_obj=JournalFileOpenLock(str(path))))
-    if "://" not in cfg.storage_url:
-        raise UserError(f"--storage {cfg.storage_url!r} is not a storage URL (e.g. sqlite:///study.db, "
-                        "postgresql+psycopg2://user@host/db); leave it out for the embedded journal file")
+    return rdb_storage(cfg.storage_url)
+
+
+def heartbeat_settings() -> tuple[int, int]:
+    """(heartbeat_interval, grace_period) in seconds. A live worker beats every 10 s; a trial is declared stale
+    only after 120 s without one, so a busy but live trial is never failed. HARNESS_HEARTBEAT="interval,grace"
+    overrides (the crash tests use short ones)."""
+    text = os.environ.get("HARNESS_HEARTBEAT")
+    if not text:
+        return 10, 120
     try:
-        return optuna.storages.RDBStorage(cfg.storage_url)
-    except Exception as exc:  # noqa: BLE001 - sqlalchemy/driver errors become one line, URL redacted
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise UserError(f"cannot open storage {redact(cfg.storage_url)}: {reason.replace(cfg.storage_url, redact(cfg.storage_url))}") from None
+        interval, grace = (int(x) for x in text.split(","))
+    except ValueError:
+        raise UserError(f"HARNESS_HEARTBEAT must be 'interval,grace' in seconds, got {text!r}") from None
+    if interval < 1 or grace <= interval:
+        raise UserError(f"HARNESS_HEARTBEAT needs interval >= 1 and grace > interval, got {text!r}")
+    return interval, grace
+
+
+CONNECT_TIMEOUT = 10  # seconds; a server that does not answer is reported well within 15 s
+
+
+def rdb_storage(url: str) -> optuna.storages.RDBStorage:
+    """An RDB storage (PostgreSQL, MySQL, SQLite) with Optuna's heartbeat: a trial whose worker died is marked FAIL
+    once its heartbeat is stale and queued again (RetryHeartbeatStaleTrialCallback). Connection problems become
+    one line naming the problem, with the password redacted."""
+    if "://" not in url:
+        raise UserError(f"--storage {redact(url)!r} is not a storage URL (e.g. sqlite:///study.db, "
+                        "postgresql+psycopg2://user@host/db); leave it out for the embedded journal file")
+    interval, grace = heartbeat_settings()
+    engine_kwargs = {}
+    if url.startswith("postgresql"):
+        engine_kwargs = {"connect_args": {"connect_timeout": CONNECT_TIMEOUT}, "pool_pre_ping": True}
+    try:
+        return optuna.storages.RDBStorage(
+            url, engine_kwargs=engine_kwargs, heartbeat_interval=interval, grace_period=grace,
+            heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=3))
+    except Exception as exc:  # noqa: BLE001 - driver and server errors become one line, never a traceback
+        raise UserError(f"cannot open storage {redact(url)}: {storage_problem(exc, url)}") from None
+
+
+def storage_problem(exc: Exception, url: str) -> str:
+    """What went wrong opening a storage, in words, with any secret scrubbed."""
+    text = " ".join(str(exc).split())
+    low = text.lower()
+    if (isinstance(exc, ModuleNotFoundError) or "no module named" in low or "can't load plugin" in low
+            or "failed to import db access module" in low):
+        driver = url.split("://")[0]
+        return f"missing database driver for {driver}; install it (psycopg2-binary, the project's own, is for postgresql+psycopg2)"
+    if "password authentication failed" in low or "no password supplied" in low:
+        return "authentication failed: wrong user or password (the password may come from the URL, PGPASSWORD or ~/.pgpass)"
+    if "does not exist" in low and "database" in low:
+        return "the database does not exist; create it first (e.g. createdb)"
+    if "connection refused" in low or "could not connect" in low or "timeout expired" in low or "timed out" in low:
+        return "server unreachable (connection refused or timed out); is it running, and is the host/port right?"
+    first = text.split(" (Background on this error")[0]
+    return _scrub(first, url)
+
+
+def _scrub(text: str, url: str) -> str:
+    try:
+        from sqlalchemy.engine import make_url
+
+        password = make_url(url).password
+    except Exception:  # noqa: BLE001
+        password = None
+    text = text.replace(url, redact(url))
+    return text.replace(password, "***") if password else text
 
 
 def make_sampler(name: str, seed: int) -> optuna.samplers.BaseSampler:
@@ -158,7 +224,8 @@ def pid_alive(pid: int) -> bool:
 
 def recover_zombies(study: optuna.Study) -> list[int]:
     """RUNNING trials whose worker (this host, recorded PID) is gone: mark FAIL and queue their parameters again,
-    so a resumed study carries no zombie trials. Returns their numbers."""
+    so a resumed study carries no zombie trials. Returns their numbers. For the journal storage, which has no
+    heartbeat; RDB storages use Optuna's heartbeat instead, which also covers workers on other machines."""
     host = socket.gethostname()
     recovered = []
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
@@ -198,7 +265,7 @@ def make_objective(cfg: TuneConfig):
         trial.set_user_attr("config_id", exp.config_id())
         try:
             per_seed = run_trial(trial, exp, seeds, cfg.study_dir / "trials" / f"trial_{trial.number:04d}",
-                                 cfg.objective)
+                                 cfg.objective, command=cfg.command)
         except TrialFailed as exc:
             trial.set_user_attr("fail_reason", str(exc))
             raise

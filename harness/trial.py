@@ -39,7 +39,7 @@ def warmup_steps(exp: Experiment) -> int:
     return int(exp.hyperparams.get("learning_starts", 0)) + exp.eval_freq
 
 
-def _seed_process(exp: Experiment, seed: int, path: str, conn) -> None:
+def _seed_process(exp: Experiment, seed: int, path: str, conn, command: str) -> None:
     import torch
 
     from harness.run import run
@@ -51,7 +51,8 @@ def _seed_process(exp: Experiment, seed: int, path: str, conn) -> None:
         return conn.recv() == "go"
 
     try:
-        run(exp, seed, results=Path(path).parent, path=Path(path), on_evaluation=hook, save_model=False)
+        run(exp, seed, results=Path(path).parent, path=Path(path), on_evaluation=hook, save_model=False,
+            command=command)
         conn.send(("done",))
     except Exception as exc:  # noqa: BLE001 - reported to the trial, which marks itself FAIL with the reason
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
@@ -60,14 +61,15 @@ def _seed_process(exp: Experiment, seed: int, path: str, conn) -> None:
 
 
 def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir: Path,
-              objective: Objective) -> list[float]:
+              objective: Objective, command: str = "") -> list[float]:
     """Train every seed, reporting across-seed means; returns the per-seed objective values.
     Raises optuna.TrialPruned when pruned and TrialFailed when a seed crashes or diverges."""
     ctx = multiprocessing.get_context("spawn")
     procs, conns = [], []
     for seed in seeds:
         parent, child = ctx.Pipe()
-        p = ctx.Process(target=_seed_process, args=(exp, seed, str(trial_dir / f"seed_{seed}"), child), daemon=True)
+        p = ctx.Process(target=_seed_process, args=(exp, seed, str(trial_dir / f"seed_{seed}"), child, command),
+                        daemon=True)
         p.start()
         child.close()
         procs.append(p)

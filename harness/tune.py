@@ -8,6 +8,7 @@ Re-running continues the study; --fresh starts it over.
 from __future__ import annotations
 
 import multiprocessing
+import shlex
 import shutil
 import sys
 import time
@@ -24,7 +25,8 @@ from harness.objective import parse_objective
 from harness.paths import RESULTS_ENV_VAR, results_dir
 from harness.search import check_space, parse_space
 from harness.seeds import parse_seeds
-from harness.study import FINISHED, PRUNERS, SAMPLERS, TuneConfig, describe_storage, open_study, recover_zombies, worker
+from harness.study import (FINISHED, PRUNERS, SAMPLERS, TuneConfig, describe_storage, open_study, recover_zombies,
+                           redact, worker)
 from harness.trial import TUNING_SEED_BASE
 from harness import tune_report
 
@@ -42,7 +44,7 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--sampler-seed", type=int, help="sampler seed (default 0; worker i uses seed + i)")
     p.add_argument("--pruner", choices=PRUNERS, help="Optuna pruner (default median)")
     p.add_argument("--seeds-per-trial", type=int, help="seeds each trial trains (default 3)")
-    p.add_argument("--top-k", type=int, help="configurations to validate on fresh seeds (default 3)")
+    p.add_argument("--top-k", type=int, help="configurations to validate on fresh seeds (default 3; 0 = none)")
     p.add_argument("--validation-seeds", help="seeds for validation (default 0-4)")
     p.add_argument("--storage", help="an Optuna storage URL (default: the embedded journal file)")
     p.add_argument("--study-name", help="study name in the storage (default: NAME)")
@@ -64,9 +66,9 @@ def resolve_settings(args, table: dict) -> dict:
         value = getattr(args, key, None)
         if value is not None:
             s[key] = value
-    for key in ("trials", "seeds_per_trial", "top_k"):
-        if not isinstance(s[key], int) or s[key] < 1:
-            raise UserError(f"--{key.replace('_', '-')} must be an integer >= 1, got {s[key]!r}")
+    for key, low in (("trials", 1), ("seeds_per_trial", 1), ("top_k", 0)):
+        if not isinstance(s[key], int) or s[key] < low:
+            raise UserError(f"--{key.replace('_', '-')} must be an integer >= {low}, got {s[key]!r}")
     if s["sampler"] not in SAMPLERS:
         raise UserError(f"unknown sampler {s['sampler']!r}; allowed: {', '.join(SAMPLERS)}")
     if s["pruner"] not in PRUNERS:
@@ -131,7 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     objective = parse_objective(others.get("objective"))
     results = results_dir(args.results)
     study_name = args.study_name or base.name
+    argv_shown = [redact(a) if a == args.storage else a for a in (sys.argv[1:] if argv is None else argv)]
     cfg = TuneConfig(study_name=study_name, base=base, params=params, objective=objective,
+                     command=shlex.join(["python", "-m", "harness.tune", *argv_shown]),
                      study_dir=results / "studies" / study_name, storage_url=args.storage, sampler=s["sampler"],
                      sampler_seed=s["sampler_seed"], pruner=s["pruner"], n_trials=s["trials"],
                      seeds_per_trial=s["seeds_per_trial"], timeout=s["timeout"], search_table=others.get("search", {}))
@@ -143,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.fresh:
         _delete(cfg, console)
     study = open_study(cfg)
-    for n in recover_zombies(study):
+    for n in (recover_zombies(study) if cfg.storage_url is None else []):  # RDB storages: Optuna's heartbeat
         console.print(f"trial {n} was left running by a dead worker: marked FAIL, its parameters queued again")
     finished = len(study.get_trials(deepcopy=False, states=FINISHED))
     console.print(f"[bold]{study_name}[/]: {base.algo} on {base.env_id}, {base.total_timesteps:,} steps per run, "
@@ -168,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     study = open_study(cfg)
     console.print(top_table(study))
     validated = tune_report.validate_top(cfg, study, s["top_k"], s["validation_seeds"], workers, results,
-                                         report=console.print)
+                                         report=console.print) if s["top_k"] else []
     _write_outputs(cfg, study, validated, console)
     console.print(f"wall time of this command: {wall / 60:.1f} min (tuning), "
                   f"{(time.perf_counter() - start) / 60:.1f} min (with validation and reports)")

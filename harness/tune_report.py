@@ -44,7 +44,7 @@ def validate_top(cfg: TuneConfig, study: optuna.Study, k: int, seeds: list[int],
     for trial, values in best_trials(study, cfg.params, k):
         exp = apply_params(cfg.base, values)
         report(f"validating trial {trial.number} (tuning value {trial.value:.2f}) on seeds {seeds[0]}-{seeds[-1]}")
-        outcomes = run_many([(exp, s) for s in seeds], results, workers=workers)
+        outcomes = run_many([(exp, s) for s in seeds], results, workers=workers, command=cfg.command)
         ok = [o for o in outcomes if o.ok]
         scores = [cfg.objective.of_run(o.result.path) for o in sorted(ok, key=lambda o: o.seed)]
         if not scores:

@@ -27,3 +27,19 @@ def run_cli(module: str, *args: str, results: Path | None = None, timeout: float
 
 def files_under(path: Path) -> list[Path]:
     return sorted(p for p in Path(path).rglob("*") if p.is_file())
+
+
+@pytest.fixture(scope="session")
+def postgres():
+    """A real PostgreSQL server for the scale-out tests. Skipped (with the reason) only where no server can be
+    started outside CI; in CI ($CI set, as .ci/run sets it) a missing server is a failure."""
+    import pg
+
+    try:
+        server = pg.start()
+    except (FileNotFoundError, RuntimeError, OSError) as exc:
+        if os.environ.get("CI"):
+            pytest.fail(f"PostgreSQL is required in CI: {exc}")
+        pytest.skip(f"no PostgreSQL server could be started: {exc}")
+    yield server
+    server.stop()
