@@ -7,6 +7,9 @@ overhead: training FPS through the harness's run() (evaluation switched off, so 
 envsteps: raw env steps per second (random actions, resets included) of every course env and of gymnasium's
           FrozenLake-v1, each made as users make it (gym.make, with its registered wrappers), measured in one run;
           the figure is the median of `--repeats` timings of 20,000 steps each.
+storage:  the embedded journal file against PostgreSQL (--pg-url, or a throwaway local cluster when PostgreSQL's
+          binaries are installed): storage overhead per trial (ask, 5 intermediate reports, tell, with the same
+          6-parameter space; no training) in ms, and trials per hour of a tiny real study with 1 and 2 workers.
 tuning:   `harness.tune cartpole_dqn` on a fixed budget of trials (--tune-trials, --tune-timesteps), run through
           the real command into a scratch folder: median pruner against no pruner (env steps spent, wall time,
           validated best with its CI), and trials per hour with --workers 1 against --workers 2 (no pruner).
@@ -14,6 +17,7 @@ tuning:   `harness.tune cartpole_dqn` on a fixed budget of trials (--tune-trials
 from __future__ import annotations
 
 import json
+import os
 import platform
 import statistics
 import subprocess
@@ -41,7 +45,7 @@ def _fps(cmd: list[str]) -> float:
     return float(next(line for line in out.splitlines() if line.startswith("fps")).split()[1])
 
 
-SECTIONS = ("overhead", "envsteps", "tuning")
+SECTIONS = ("overhead", "envsteps", "storage", "tuning")
 ENV_IDS = ["FrozenLake-v1", "course/Rooms-v0", "course/GridWorld-v0", "course/Bandit-v0",
            "course/RecyclingRobot-v0", "course/Knapsack-v0", "course/MountainCarTabular-v0"]
 
@@ -65,7 +69,7 @@ def env_steps_per_second(env_id: str, steps: int = 20_000, seed: int = 0) -> flo
     return steps / (time.perf_counter() - start)
 
 
-def _tune(results: str, *extra: str) -> dict:
+def _tune(results: str, *extra: str, study: str = "cartpole_dqn", storage: str | None = None) -> dict:
     import time
     import tomllib
 
@@ -76,17 +80,83 @@ def _tune(results: str, *extra: str) -> dict:
     subprocess.run([sys.executable, "-m", "harness.tune", "cartpole_dqn", "--results", results, *extra],
                    cwd=PROJECT_ROOT, check=True, capture_output=True, text=True)
     wall = time.perf_counter() - start
-    study_dir = Path(results) / "studies" / "cartpole_dqn"
-    storage = optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(study_dir / "journal.log")))
-    study = optuna.load_study(study_name="cartpole_dqn", storage=storage)
-    finished = [t for t in study.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+    study_dir = Path(results) / "studies" / study
+    if storage is None:
+        storage = optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(str(study_dir / "journal.log")))
+    loaded = optuna.load_study(study_name=study, storage=storage)
+    finished = [t for t in loaded.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
     steps = sum(json.loads(p.read_text())["timesteps"] for p in (study_dir / "trials").glob("*/seed_*/meta.json"))
     span = (max(t.datetime_complete for t in finished) - min(t.datetime_start for t in finished)).total_seconds()
-    best = tomllib.loads((study_dir / "best.toml").read_text())["validation"]
+    best_file = study_dir / "best.toml"
+    best = tomllib.loads(best_file.read_text())["validation"] if best_file.is_file() else {"score": None, "ci95": None}
     return {"wall": wall, "trials": len(finished), "pruned": sum(t.state == TrialState.PRUNED for t in finished),
             "steps": steps, "trials_per_hour": len(finished) / span * 3600, "best": best["score"],
             "ci": best["ci95"]}
+
+
+def storage_overhead_ms(storage, n_trials: int = 100) -> float:
+    """Milliseconds per trial spent in the storage: a study whose objective only samples the cartpole_dqn space
+    and reports 5 intermediate values."""
+    import time
+
+    import optuna
+
+    from harness.config import load_study
+    from harness.search import parse_space, sample
+
+    _, others = load_study("cartpole_dqn")
+    params = parse_space(others["search"])
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(storage=storage, sampler=optuna.samplers.RandomSampler(seed=0))
+
+    def objective(trial):
+        sample(trial, params)
+        for step in range(5):
+            trial.report(float(step), step)
+        return 0.0
+
+    start = time.perf_counter()
+    study.optimize(objective, n_trials=n_trials)
+    return (time.perf_counter() - start) / n_trials * 1000
+
+
+def storage_section(pg_url: str | None, emit) -> None:
+    import optuna
+
+    from harness import pgtemp
+    from harness.study import rdb_storage, redact
+
+    server = None
+    if pg_url is None:
+        server = pgtemp.start()
+        pg_url = server.url()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            journal = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(f"{tmp}/j.log"))
+            rows = {"embedded journal file": storage_overhead_ms(journal),
+                    "PostgreSQL": storage_overhead_ms(rdb_storage(pg_url))}
+        for line in ["## Storage (PostgreSQL " + redact(pg_url) + " against the embedded journal file)", "",
+                     "| storage | overhead per trial, ms (100 trials, no training) |", "|---|---|"]:
+            emit(line)
+        for name, ms in rows.items():
+            emit(f"| {name} | {ms:.1f} |")
+        emit("")
+        tiny = ["--trials", "8", "--timesteps", "2000", "--set", "eval_freq=500", "--seeds-per-trial", "3",
+                "--pruner", "none", "--top-k", "0"]
+        for line in ["| storage | workers | trials/hour (8 trials of 2,000 steps x 3 seeds) |", "|---|---|---|"]:
+            emit(line)
+        for name, url in [("embedded journal file", None), ("PostgreSQL", pg_url)]:
+            for workers in (1, 2):
+                study = "cartpole_dqn" if url is None else f"bench_storage_{workers}_{os.getpid()}"
+                extra = [] if url is None else ["--storage", url, "--study-name", study]
+                with tempfile.TemporaryDirectory() as tmp:
+                    r = _tune(tmp, *tiny, "--workers", str(workers), *extra, study=study, storage=url)
+                emit(f"| {name} | {workers} | {r['trials_per_hour']:.0f} |")
+        emit("")
+    finally:
+        if server is not None:
+            server.stop()
 
 
 def tuning(trials: int, timesteps: int, emit) -> None:
@@ -123,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("sections", nargs="*", default=[], metavar="SECTION",
                    help=f"which figures (default: all): {', '.join(SECTIONS)}")
     p.add_argument("--repeats", type=int, default=3, help="repetitions of each measurement (default 3)")
+    p.add_argument("--pg-url", default=None, help="PostgreSQL URL for the storage section (default: a throwaway "
+                                                 "local cluster)")
     p.add_argument("--tune-trials", type=int, default=12, help="trials per tuning measurement (default 12)")
     p.add_argument("--tune-timesteps", type=int, default=10_000, help="steps per tuning run (default 10,000)")
     p.add_argument("--results", default=None, metavar="DIR", help="where bench.md goes (default results/)")
@@ -160,6 +232,8 @@ def main(argv: list[str] | None = None) -> int:
         for env_id, rate in rates.items():
             emit(f"| {env_id} | {rate:,.0f} | {rate / rates['FrozenLake-v1']:.2f} |")
         emit("")
+    if "storage" in sections:
+        storage_section(args.pg_url, emit)
     if "tuning" in sections:
         tuning(args.tune_trials, args.tune_timesteps, emit)
         emit("")

@@ -25,7 +25,7 @@ def finished(study):
 
 
 def assert_no_password(pg, proc, results):
-    from pg import PASSWORD
+    from harness.pgtemp import PASSWORD
 
     assert PASSWORD not in proc.stdout + proc.stderr
     for path in files_under(results):
@@ -91,7 +91,7 @@ def test_a_killed_worker_is_failed_by_heartbeat_and_its_trial_retried(postgres, 
     ("driver", "missing database driver"),
 ])
 def test_clear_failures_never_show_the_password(postgres, results, case, message):
-    from pg import PASSWORD, free_port
+    from harness.pgtemp import PASSWORD, free_port
 
     url = {"unreachable": postgres.url().replace(str(postgres.port), str(free_port())),
            "password": postgres.url(password=PASSWORD + "x"),
@@ -108,7 +108,7 @@ def test_clear_failures_never_show_the_password(postgres, results, case, message
 
 
 def test_password_from_pgpass_or_environment(postgres, results, tmp_path):
-    from pg import PASSWORD
+    from harness.pgtemp import PASSWORD
 
     env = {**os.environ, "HARNESS_RESULTS": str(results), "PGPASSWORD": PASSWORD}
     proc = subprocess.run([sys.executable, "-m", "harness.tune", "cartpole_dqn", "--storage",
