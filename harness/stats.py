@@ -32,3 +32,52 @@ def mean_difference_ci(a, b, confidence: float = 0.95) -> tuple[float, float, fl
                           confidence_level=confidence, n_resamples=N_RESAMPLES, method="percentile",
                           vectorized=True, rng=np.random.default_rng(BOOTSTRAP_SEED))
     return diff, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def iqm(values) -> float:
+    """Interquartile mean: the 25% trimmed mean (scipy.stats.trim_mean), rliable's IQM for pooled runs."""
+    return float(stats.trim_mean(np.asarray(values, dtype=float), 0.25))
+
+
+def stratified_bootstrap_ci(groups, statistic=iqm, confidence: float = 0.95) -> tuple[float, float]:
+    """CI of `statistic` over the pooled runs of several tasks, resampling runs within each task independently
+    (rliable's stratified bootstrap): scipy.stats.bootstrap with one sample per task."""
+    groups = [np.asarray(g, dtype=float) for g in groups if len(g)]
+    pooled = np.concatenate(groups) if groups else np.array([])
+    if len(pooled) == 0:
+        return (float("nan"), float("nan"))
+    if len(np.unique(pooled)) < 2 or all(len(g) < 2 for g in groups):
+        v = float(statistic(pooled))
+        return (v, v)
+    res = stats.bootstrap(tuple(groups), lambda *xs: statistic(np.concatenate(xs)), confidence_level=confidence,
+                          n_resamples=N_RESAMPLES // 5, method="percentile", vectorized=False,
+                          rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return (float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
+def probability_of_improvement(x, y) -> float:
+    """P(X > Y) + P(X = Y) / 2 for a random run of X against one of Y: Mann-Whitney U / (n m), as rliable defines it."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    u = stats.mannwhitneyu(x, y, alternative="two-sided").statistic
+    return float(u / (len(x) * len(y)))
+
+
+def welch_p(x, y) -> float:
+    """Two-sided p-value of Welch's t-test (scipy.stats.ttest_ind with equal_var=False); nan when undefined."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if len(x) < 2 or len(y) < 2 or (np.var(x) == 0 and np.var(y) == 0):
+        return float("nan")
+    return float(stats.ttest_ind(x, y, equal_var=False).pvalue)
+
+
+def probability_of_improvement_ci(x, y, confidence: float = 0.95) -> tuple[float, float]:
+    """Bootstrap CI of the probability of improvement, resampling each side's runs independently."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if len(x) < 2 or len(y) < 2:
+        return (float("nan"), float("nan"))
+    if len(np.unique(np.concatenate([x, y]))) < 2:
+        return (0.5, 0.5)
+    res = stats.bootstrap((x, y), probability_of_improvement, confidence_level=confidence,
+                          n_resamples=N_RESAMPLES // 5, method="percentile", vectorized=False,
+                          rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return (float(res.confidence_interval.low), float(res.confidence_interval.high))

@@ -1,0 +1,156 @@
+"""Leaderboard data: run folders -> one row per (env, experiment, configuration), with honest statistics.
+
+Reports read run folders only; they never train. A folder without its `complete` marker is counted apart as
+incomplete; a corrupt folder is skipped with a warning naming it.
+
+Per seed, the score is the final evaluation's mean return (`final.json`, the last policy, `final_eval_episodes`
+deterministic episodes). Rows give mean +- std over seeds and the IQM (25% trimmed mean, as rliable) with a 95%
+bootstrap CI. The normalised score is (score - random) / (reference - random): reference = the DP optimum within
+the time limit where the env has an exact model (its exact return is used for the score too: no sampling noise),
+else the env's `spec.reward_threshold`; random = the exact uniform-random return, else the mean score of that
+env's `random` runs.
+"""
+from __future__ import annotations
+
+import json
+import statistics
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+
+from harness import runfolder
+from harness.algos import FAMILIES, get_algo
+from harness.errors import UserError
+from harness.stats import bootstrap_ci, iqm
+
+
+def env_label(env_id: str, env_kwargs: dict) -> str:
+    if not env_kwargs:
+        return env_id
+    return f"{env_id} ({', '.join(f'{k}={v}' for k, v in sorted(env_kwargs.items()))})"
+
+
+def family(algo: str) -> str:
+    if algo in FAMILIES:
+        return FAMILIES[algo]
+    try:
+        return get_algo(algo).family
+    except UserError:
+        return "custom"
+
+
+@dataclass
+class Group:
+    env: str
+    name: str
+    config_id: str
+    algo: str
+    runs: list = field(default_factory=list)
+    incomplete: int = 0
+
+
+def collect(results: Path, warn=lambda m: warnings.warn(m, stacklevel=2)) -> dict[tuple, Group]:
+    groups: dict[tuple, Group] = {}
+    for path in runfolder.iter_run_dirs(results):
+        try:
+            run = runfolder.load_run(path)
+        except ValueError as exc:
+            warn(f"skipping {exc}")
+            continue
+        exp = run.experiment
+        key = (env_label(exp.env_id, exp.env_kwargs), exp.name, run.meta.get("config_id", path.parent.name))
+        g = groups.setdefault(key, Group(key[0], exp.name, key[2], exp.algo))
+        if run.complete:
+            g.runs.append(run)
+        else:
+            g.incomplete += 1
+    return groups
+
+
+def _reference(env_id: str, groups: list[Group]) -> tuple[float | None, float | None, str]:
+    """(reference, random, what the reference is) for an env label's rows."""
+    for g in groups:
+        for r in g.runs:
+            ex = r.final.get("exact")
+            if ex:
+                return ex["optimal_return"], ex["random_return"], "DP optimum"
+    random_scores = [r.final["mean_return"] for g in groups if g.algo == "random" for r in g.runs]
+    random = statistics.fmean(random_scores) if random_scores else None
+    try:
+        threshold = gym.spec(env_id).reward_threshold
+    except Exception:  # noqa: BLE001 - unregistered ids have no threshold
+        threshold = None
+    return threshold, random, "reward threshold"
+
+
+def steps_to(curve: pd.DataFrame, threshold: float | None) -> float | None:
+    if threshold is None or curve.empty:
+        return None
+    hit = curve.loc[curve["mean_return"] >= threshold, "timesteps"]
+    return float(hit.iloc[0]) if len(hit) else None
+
+
+def score(run) -> float:
+    ex = run.final.get("exact")
+    return float(ex["policy_return"]) if ex else float(run.final["mean_return"])
+
+
+def table(results: Path, env: str | None = None, min_seeds: int = 1, warn=print) -> pd.DataFrame:
+    groups = collect(results, warn=warn)
+    if not groups:
+        raise UserError(f"no run folders under {Path(results) / 'runs'}; train something first "
+                        "(python -m harness.train NAME --seeds 0-4)")
+    rows = []
+    by_env: dict[str, list[Group]] = {}
+    for g in groups.values():
+        by_env.setdefault(g.env, []).append(g)
+    for label, gs in sorted(by_env.items()):
+        env_id = gs[0].runs[0].experiment.env_id if gs[0].runs else label.split(" ")[0]
+        if env is not None and env not in (label, env_id):
+            continue
+        reference, random, ref_kind = _reference(env_id, gs)
+        for g in gs:
+            if len(g.runs) < min_seeds:
+                continue
+            scores = np.array([score(r) for r in g.runs])
+            sampled = np.array([r.final["mean_return"] for r in g.runs])
+            lo, hi = bootstrap_ci(scores, statistic=iqm)
+            norm = None
+            if reference is not None and random is not None and abs(reference - random) > 1e-12:
+                norm = (scores - random) / (reference - random)
+            thr = reference
+            steps = [steps_to(r.evaluations(), thr) for r in g.runs]
+            reached = [s for s in steps if s is not None]
+            rows.append({
+                "env": label, "experiment": g.name, "config": g.config_id, "algo": g.algo, "family": family(g.algo),
+                "seeds": len(g.runs), "incomplete": g.incomplete,
+                "mean": float(sampled.mean()), "std": float(sampled.std(ddof=1)) if len(sampled) > 1 else 0.0,
+                "iqm": iqm(scores), "iqm_low": lo, "iqm_high": hi,
+                "score_is_exact": bool(g.runs[0].final.get("exact")),
+                "normalised_iqm": iqm(norm) if norm is not None else None,
+                "reference": reference, "reference_kind": ref_kind if reference is not None else None,
+                "random": random,
+                "steps_to_reference": float(np.median(reached)) if reached else None,
+                "never_reached": len(steps) - len(reached) if thr is not None else None,
+                "wall_s": float(np.median([r.meta["wall_seconds"] for r in g.runs])),
+                "fps": float(np.median([r.meta["fps"] for r in g.runs])),
+                "timesteps": int(g.runs[0].experiment.total_timesteps),
+            })
+    if not rows:
+        raise UserError(f"no experiment has {min_seeds} complete seed(s)" + (f" on {env}" if env else ""))
+    df = pd.DataFrame(rows)
+    return df.sort_values(["env", "iqm"], ascending=[True, False]).reset_index(drop=True)
+
+
+def curves(groups: list[Group]) -> dict[str, pd.DataFrame]:
+    """Per row: timesteps x seeds matrix of evaluation means (the evaluations the seeds share)."""
+    out = {}
+    for g in groups:
+        frames = [r.evaluations().set_index("timesteps")["mean_return"].rename(r.seed) for r in g.runs]
+        if frames:
+            out[f"{g.name} [{g.config_id[:6]}]"] = pd.concat(frames, axis=1).dropna()
+    return out

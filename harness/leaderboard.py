@@ -1,0 +1,121 @@
+"""python -m harness.leaderboard [--env ENV] [--min-seeds N]: results/leaderboard.{md,csv,html} + results/plots/*.png
+
+One row per (env, experiment, configuration), sorted within each env by IQM; statistics as harness.board
+describes; one learning-curve picture per env. Reads run folders only.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import re
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from harness import board
+from harness.errors import ArgumentParser, UserError, cli
+from harness.fileio import write_text
+from harness.paths import RESULTS_ENV_VAR, results_dir
+from harness.plots import learning_curves
+
+COLUMNS = {"experiment": "experiment", "config": "config", "algo": "algo", "family": "family", "seeds": "seeds",
+           "incomplete": "incomplete", "mean_std": "final return, mean ± std", "iqm_ci": "IQM [95% CI]",
+           "normalised_iqm": "normalised IQM", "steps": "steps to reference (median; never)",
+           "wall_s": "wall s (median)", "fps": "FPS (median)"}
+
+DEFINITIONS = """\
+**How to read it.** Each row is one configuration (experiment name + config-id, the hash of its resolved
+hyperparameters) on one env; *seeds* counts complete runs only. Per seed, the score is the final evaluation of
+the last policy; for envs with an exact model it is the policy's exact expected return (no sampling noise).
+*IQM* is the interquartile mean over seeds (25% trimmed mean, rliable's definition) with a 95% percentile
+bootstrap CI (scipy.stats.bootstrap, fixed seed). *Normalised*: random policy = 0, reference = 1, where the
+reference is the DP optimum within the time limit when the env has a model, else the env's reward threshold.
+*Steps to reference*: the first evaluation at or above the reference, median over the seeds that got there.
+"""
+
+
+def fmt(x, spec=".2f") -> str:
+    return "" if x is None or (isinstance(x, float) and pd.isna(x)) else format(x, spec)
+
+
+def display(df: pd.DataFrame) -> pd.DataFrame:
+    out = pd.DataFrame({
+        "experiment": df["experiment"], "config": df["config"], "algo": df["algo"], "family": df["family"],
+        "seeds": df["seeds"], "incomplete": df["incomplete"],
+        "mean_std": [f"{m:.2f} ± {s:.2f}" for m, s in zip(df["mean"], df["std"])],
+        "iqm_ci": [f"{i:.2f} [{lo:.2f}, {hi:.2f}]" + ("*" if ex else "")
+                   for i, lo, hi, ex in zip(df["iqm"], df["iqm_low"], df["iqm_high"], df["score_is_exact"])],
+        "normalised_iqm": [fmt(v) for v in df["normalised_iqm"]],
+        "steps": ["" if n is None or pd.isna(n) else f"{fmt(s, ',.0f') or '-'}; {int(n)}"
+                  for s, n in zip(df["steps_to_reference"], df["never_reached"])],
+        "wall_s": [fmt(v, ".1f") for v in df["wall_s"]], "fps": [fmt(v, ",.0f") for v in df["fps"]],
+    })
+    return out.rename(columns=COLUMNS)
+
+
+def markdown(df: pd.DataFrame, pictures: dict[str, str]) -> str:
+    lines = ["# Leaderboard", "", DEFINITIONS, "(* = exact expected return from the env's model)", ""]
+    for env, rows in df.groupby("env", sort=True):
+        ref = rows["reference"].dropna()
+        refs = f"reference {ref.iloc[0]:.4g} ({rows['reference_kind'].dropna().iloc[0]})" if len(ref) else "no reference"
+        rnd = rows["random"].dropna()
+        lines += [f"## {env}", "", f"{refs}; random {rnd.iloc[0]:.4g}" if len(rnd) else refs, ""]
+        lines += [display(rows).to_markdown(index=False), ""]
+        if env in pictures:
+            lines += [f"![learning curves on {env}]({pictures[env]})", ""]
+    return "\n".join(lines)
+
+
+def html_page(df: pd.DataFrame, pictures: dict[str, Path]) -> str:
+    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>Leaderboard</title><style>",
+             "body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;margin:1em 0}",
+             "td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}th{background:#eee}",
+             "td:first-child,th:first-child{text-align:left}img{max-width:900px;display:block}</style></head><body>",
+             "<h1>Leaderboard</h1>", f"<p>{html.escape(DEFINITIONS)}</p>"]
+    for env, rows in df.groupby("env", sort=True):
+        parts.append(f"<h2>{html.escape(env)}</h2>")
+        parts.append(display(rows).to_html(index=False, escape=True, classes="board"))
+        if env in pictures:
+            data = base64.b64encode(Path(pictures[env]).read_bytes()).decode()
+            parts.append(f"<img alt='learning curves on {html.escape(env)}' src='data:image/png;base64,{data}'>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def build(results: Path, env: str | None = None, min_seeds: int = 1, warn=print) -> dict[str, Path]:
+    df = board.table(results, env=env, min_seeds=min_seeds, warn=warn)
+    groups = board.collect(results, warn=lambda m: None)
+    pictures: dict[str, Path] = {}
+    for label, rows in df.groupby("env", sort=True):
+        keep = {(r.experiment, r.config) for r in rows.itertuples()}
+        gs = [g for g in groups.values() if g.env == label and (g.name, g.config_id) in keep]
+        slug = re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower()
+        ref = rows["reference"].dropna()
+        pictures[label] = learning_curves(board.curves(gs), label, results / "plots" / f"curves_{slug}.png",
+                                          ref.iloc[0] if len(ref) else None)
+    out = {"md": results / "leaderboard.md", "csv": results / "leaderboard.csv", "html": results / "leaderboard.html"}
+    write_text(out["md"], markdown(df, {k: str(v.relative_to(results)) for k, v in pictures.items()}))
+    write_text(out["csv"], df.to_csv(index=False))
+    write_text(out["html"], html_page(df, pictures))
+    return out
+
+
+@cli
+def main(argv: list[str] | None = None) -> int:
+    p = ArgumentParser(prog="python -m harness.leaderboard", description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", help="only this env (an env id, or its label with kwargs)")
+    p.add_argument("--min-seeds", type=int, default=1, help="leave out rows with fewer complete seeds")
+    p.add_argument("--results", metavar="DIR", help=f"results root (default: ${RESULTS_ENV_VAR} or results/)")
+    args = p.parse_args(argv)
+    if args.min_seeds < 1:
+        raise UserError(f"--min-seeds must be >= 1, got {args.min_seeds}")
+    out = build(results_dir(args.results), args.env, args.min_seeds,
+                warn=lambda m: print(f"warning: {m}", file=sys.stderr))
+    print(out["md"].read_text())
+    print(f"written: {', '.join(str(p) for p in out.values())}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

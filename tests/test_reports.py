@@ -1,0 +1,77 @@
+"""Leaderboard and compare: they read run folders only, skip corrupt ones, and refuse what cannot be compared."""
+import json
+
+import pandas as pd
+import pytest
+
+from conftest import run_cli
+from harness import board
+from harness.config import build_experiment
+from harness.errors import UserError
+from harness.launch import run_many
+
+
+@pytest.fixture(scope="module")
+def course_results(tmp_path_factory):
+    results = tmp_path_factory.mktemp("reports")
+    jobs = [(build_experiment(n, sets=["eval_episodes=2", "final_eval_episodes=3"]), s)
+            for n in ("rooms_qlearning", "rooms_random", "rooms_value_iteration", "knapsack_qlearning")
+            for s in range(3)]
+    outcomes = run_many(jobs, results, workers=1)
+    assert all(o.ok for o in outcomes)
+    # an incomplete run and a corrupt one, as crashes leave them
+    incomplete = outcomes[0].result.path.parent / "seed_9"
+    incomplete.mkdir()
+    for f in ("experiment.toml", "meta.json"):
+        (incomplete / f).write_text((outcomes[0].result.path / f).read_text())
+    corrupt = outcomes[0].result.path.parent / "seed_8"
+    corrupt.mkdir()
+    (corrupt / "experiment.toml").write_text("not toml [")
+    return results
+
+
+def test_table_rows_statistics_and_baselines(course_results):
+    warnings = []
+    df = board.table(course_results, warn=warnings.append)
+    assert any("seed_8" in w for w in warnings)                      # corrupt: named, skipped
+    rooms = df[df["env"] == "course/Rooms-v0"].set_index("experiment")
+    assert list(rooms.index) == ["rooms_qlearning", "rooms_value_iteration", "rooms_random"] or \
+        rooms["iqm"].is_monotonic_decreasing
+    q = rooms.loc["rooms_qlearning"]
+    assert q["seeds"] == 3 and q["incomplete"] == 1                    # seed_9 counted apart, not as a result
+    assert q["reference"] == pytest.approx(100) and q["reference_kind"] == "DP optimum"
+    assert q["normalised_iqm"] == pytest.approx(1.0)
+    assert rooms.loc["rooms_random"]["normalised_iqm"] == pytest.approx(0.0)
+    assert q["family"] == "tabular" and rooms.loc["rooms_value_iteration"]["family"] == "planner"
+
+
+def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results):
+    proc = run_cli("harness.leaderboard", results=course_results)
+    assert proc.returncode == 0, proc.stderr
+    assert "seed_8" in proc.stderr
+    for name in ("leaderboard.md", "leaderboard.csv", "leaderboard.html"):
+        assert (course_results / name).is_file()
+    assert "## course/Rooms-v0" in (course_results / "leaderboard.md").read_text()
+    assert len(pd.read_csv(course_results / "leaderboard.csv")) == 4
+    page = (course_results / "leaderboard.html").read_text()
+    assert page.count("data:image/png;base64,") == 2 and "<table" in page
+    assert sorted(p.name for p in (course_results / "plots").glob("curves_*.png")) == [
+        "curves_course_knapsack_v0.png", "curves_course_rooms_v0.png"]
+    only = run_cli("harness.leaderboard", "--env", "course/Knapsack-v0", "--min-seeds", "3", results=course_results)
+    assert only.returncode == 0 and "Rooms" not in only.stdout.split("written:")[0]
+
+
+def test_compare_line_and_refusals(course_results):
+    proc = run_cli("harness.compare", "rooms_qlearning", "rooms_random", results=course_results)
+    assert proc.returncode == 0, proc.stderr
+    assert "QLEARNING > RANDOM on course/Rooms-v0: P(improvement) 1.00" in proc.stdout
+    assert "3 vs 3 seeds" in proc.stdout and "only 3 seed(s)" in proc.stdout
+    mixed = run_cli("harness.compare", "rooms_qlearning", "knapsack_qlearning", results=course_results)
+    assert mixed.returncode == 2 and "refusing to compare different envs" in mixed.stderr
+    unknown = run_cli("harness.compare", "rooms_qlearning", "nope", results=course_results)
+    assert unknown.returncode == 2 and "no complete runs of nope" in unknown.stderr
+
+
+def test_no_runs_is_a_clear_error(tmp_path):
+    proc = run_cli("harness.leaderboard", results=tmp_path)
+    assert proc.returncode == 2 and "no run folders" in proc.stderr and len(proc.stderr.splitlines()) == 1

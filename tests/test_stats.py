@@ -1,0 +1,43 @@
+"""Statistics against hand-computed cases."""
+import numpy as np
+import pytest
+
+from harness.stats import (bootstrap_ci, iqm, mean_difference_ci, probability_of_improvement,
+                           probability_of_improvement_ci, stratified_bootstrap_ci, welch_p)
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    # sorted: -100 1 2 3 4 5 6 100; trimming 2 from each end leaves 2 3 4 5
+    assert iqm([1, 2, 3, 4, 5, 6, 100, -100]) == pytest.approx(3.5)
+    assert iqm([5, 5, 5, 5]) == 5
+
+
+def test_probability_of_improvement_counts_pairs():
+    # pairs: 3>1, 3>2, 3<5, 5>1, 5>2, 5=5 -> 4 wins and a tie: (4 + 0.5) / 6
+    assert probability_of_improvement([3, 5], [1, 2, 5]) == pytest.approx(4.5 / 6)
+    assert probability_of_improvement([1, 2], [3, 4]) == 0.0
+    assert probability_of_improvement([7], [7]) == 0.5
+
+
+def test_welch_matches_the_formula():
+    x, y = np.array([1.0, 2.0, 3.0, 4.0]), np.array([2.0, 4.0, 6.0, 8.0, 10.0])
+    vx, vy = x.var(ddof=1) / len(x), y.var(ddof=1) / len(y)
+    t = (x.mean() - y.mean()) / np.sqrt(vx + vy)
+    dof = (vx + vy) ** 2 / (vx ** 2 / (len(x) - 1) + vy ** 2 / (len(y) - 1))
+    from scipy import stats
+
+    assert welch_p(x, y) == pytest.approx(2 * stats.t.sf(abs(t), dof))
+    assert np.isnan(welch_p([1.0], [2.0, 3.0]))
+
+
+def test_bootstrap_intervals_are_reproducible_and_contain_the_estimate():
+    x = [1.0, 3.0, 2.0, 5.0, 4.0]
+    lo, hi = bootstrap_ci(x)
+    assert lo <= np.mean(x) <= hi and (lo, hi) == bootstrap_ci(x)
+    assert bootstrap_ci([2.0, 2.0]) == (2.0, 2.0)
+    d, lo, hi = mean_difference_ci([10, 11, 12], [1, 2, 3])
+    assert d == pytest.approx(9) and 7 <= lo <= 9 <= hi <= 11
+    lo, hi = stratified_bootstrap_ci([[1, 2, 3, 4], [10, 11, 12, 13]])
+    assert lo <= iqm([1, 2, 3, 4, 10, 11, 12, 13]) <= hi
+    lo, hi = probability_of_improvement_ci([5, 6, 7, 8], [1, 2, 3, 6])
+    assert 0 <= lo <= probability_of_improvement([5, 6, 7, 8], [1, 2, 3, 6]) <= hi <= 1
