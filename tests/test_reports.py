@@ -75,3 +75,19 @@ def test_compare_line_and_refusals(course_results):
 def test_no_runs_is_a_clear_error(tmp_path):
     proc = run_cli("harness.leaderboard", results=tmp_path)
     assert proc.returncode == 2 and "no run folders" in proc.stderr and len(proc.stderr.splitlines()) == 1
+
+
+def test_enjoy_plays_text_and_records_a_gif(course_results, tmp_path):
+    proc = run_cli("harness.enjoy", "rooms_qlearning", "--episodes", "2", results=course_results)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("episode ") == 2 and "mean return 100.00 over 2 episodes" in proc.stdout
+    assert "in room" in proc.stdout
+    gif = tmp_path / "rooms.gif"
+    rec = run_cli("harness.enjoy", "rooms_qlearning", "--record", str(gif), results=course_results)
+    assert rec.returncode == 0, rec.stderr
+    import imageio.v3 as iio
+
+    frames = iio.imread(gif, index=None)
+    assert frames.ndim == 4 and frames.shape[0] >= 3 and frames.std() > 0
+    missing = run_cli("harness.enjoy", "rooms_dqn", results=course_results)
+    assert missing.returncode == 2 and "no complete runs of rooms_dqn" in missing.stderr
