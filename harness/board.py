@@ -25,6 +25,7 @@ import pandas as pd
 from harness import runfolder
 from harness.algos import FAMILIES, get_algo
 from harness.errors import UserError
+from harness import slm_metrics
 from harness.stats import bootstrap_ci, iqm
 
 
@@ -122,9 +123,12 @@ def table(results: Path, env: str | None = None, min_seeds: int = 1, warn=print)
             norm = None
             if reference is not None and random is not None and abs(reference - random) > 1e-12:
                 norm = (scores - random) / (reference - random)
-            thr = reference
+            # 99% of the way from random to the reference: sampled evaluations of an optimal policy scatter
+            # around the optimum, so demanding the optimum itself would call half of the optimal runs failures
+            thr = reference if random is None or reference is None else reference - 0.01 * abs(reference - random)
             steps = [steps_to(r.evaluations(), thr) for r in g.runs]
             reached = [s for s in steps if s is not None]
+            slm = slm_lab_metrics(g, random)
             rows.append({
                 "env": label, "experiment": g.name, "config": g.config_id, "algo": g.algo, "family": family(g.algo),
                 "seeds": len(g.runs), "incomplete": g.incomplete,
@@ -134,16 +138,41 @@ def table(results: Path, env: str | None = None, min_seeds: int = 1, warn=print)
                 "normalised_iqm": iqm(norm) if norm is not None else None,
                 "reference": reference, "reference_kind": ref_kind if reference is not None else None,
                 "random": random,
+                "threshold": thr,
                 "steps_to_reference": float(np.median(reached)) if reached else None,
                 "never_reached": len(steps) - len(reached) if thr is not None else None,
                 "wall_s": float(np.median([r.meta["wall_seconds"] for r in g.runs])),
                 "fps": float(np.median([r.meta["fps"] for r in g.runs])),
                 "timesteps": int(g.runs[0].experiment.total_timesteps),
+                **slm,
             })
     if not rows:
         raise UserError(f"no experiment has {min_seeds} complete seed(s)" + (f" on {env}" if env else ""))
     df = pd.DataFrame(rows)
     return df.sort_values(["env", "iqm"], ascending=[True, False]).reset_index(drop=True)
+
+
+def slm_lab_metrics(g: Group, random: float | None) -> dict:
+    """SLM Lab's strength, sample and training efficiency, stability (means over seeds) and consistency, on the
+    evaluation curves, against the env's random baseline (see harness.slm_metrics)."""
+    names = ("strength", "sample_efficiency", "training_efficiency", "stability", "consistency")
+    if random is None:
+        return dict.fromkeys(names)
+    per_seed = {k: [] for k in names[:4]}
+    for r in g.runs:
+        c = r.evaluations()
+        if c.empty:
+            continue
+        per_seed["strength"].append(slm_metrics.strength(c["mean_return"], random))
+        per_seed["sample_efficiency"].append(slm_metrics.efficiency(c["mean_return"], c["timesteps"], random))
+        if "updates" in c:
+            per_seed["training_efficiency"].append(slm_metrics.efficiency(c["mean_return"], c["updates"], random))
+        per_seed["stability"].append(slm_metrics.stability(c["mean_return"], random))
+    out = {k: (float(np.nanmean(v)) if v and not np.all(np.isnan(v)) else None) for k, v in per_seed.items()}
+    shared = next(iter(curves([g]).values()), None)
+    out["consistency"] = (slm_metrics.consistency(shared.to_numpy().T, random)
+                          if shared is not None and shared.shape[1] > 1 and shared.shape[0] > 1 else None)
+    return out
 
 
 def curves(groups: list[Group]) -> dict[str, pd.DataFrame]:

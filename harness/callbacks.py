@@ -53,6 +53,8 @@ class RecordEvaluation(BaseCallback):
         lengths = np.asarray(parent.evaluations_length[-1], dtype=float)
         row = {
             "timesteps": int(parent.evaluations_timesteps[-1]),
+            # SB3 counts its gradient updates; a tabular agent makes one update per step
+            "updates": int(getattr(self.model, "_n_updates", self.model.num_timesteps)),
             "mean_return": float(returns.mean()),
             "std_return": float(returns.std()),
             "mean_length": float(lengths.mean()),

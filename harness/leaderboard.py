@@ -22,7 +22,9 @@ from harness.plots import learning_curves
 COLUMNS = {"experiment": "experiment", "config": "config", "algo": "algo", "family": "family", "seeds": "seeds",
            "incomplete": "incomplete", "mean_std": "final return, mean ± std", "iqm_ci": "IQM [95% CI]",
            "normalised_iqm": "normalised IQM", "steps": "steps to reference (median; never)",
-           "wall_s": "wall s (median)", "fps": "FPS (median)"}
+           "wall_s": "wall s (median)", "fps": "FPS (median)", "strength": "strength",
+           "sample_efficiency": "sample eff.", "training_efficiency": "training eff.", "stability": "stability",
+           "consistency": "consistency"}
 
 DEFINITIONS = """\
 **How to read it.** Each row is one configuration (experiment name + config-id, the hash of its resolved
@@ -31,7 +33,13 @@ the last policy; for envs with an exact model it is the policy's exact expected 
 *IQM* is the interquartile mean over seeds (25% trimmed mean, rliable's definition) with a 95% percentile
 bootstrap CI (scipy.stats.bootstrap, fixed seed). *Normalised*: random policy = 0, reference = 1, where the
 reference is the DP optimum within the time limit when the env has a model, else the env's reward threshold.
-*Steps to reference*: the first evaluation at or above the reference, median over the seeds that got there.
+*Steps to reference*: the first evaluation within 1% (of the random-to-reference gap) of the reference, median over
+the seeds that got there; then how many seeds never did.
+SLM Lab's metrics, on the evaluation curves with str_i = R_i - R_random at checkpoint i: *strength* = mean_i
+str_i; *sample efficiency* = sum_i (str_i / t_i) / sum_i (1 / t_i) with t = env steps (SLM Lab's docstring; its code
+divides by sum_i str_i instead, which is undefined for agents no better than random, so we follow the docstring);
+*training efficiency* the same with t = gradient updates; *stability* = 1 - |sum_i min(str_{i+1} - str_i, 0) /
+sum_i str_i|; *consistency* = 1 - 2 sum_i std_seeds(str_i) / sum_i mean_seeds(str_i). Means over seeds.
 """
 
 
@@ -50,6 +58,8 @@ def display(df: pd.DataFrame) -> pd.DataFrame:
         "steps": ["" if n is None or pd.isna(n) else f"{fmt(s, ',.0f') or '-'}; {int(n)}"
                   for s, n in zip(df["steps_to_reference"], df["never_reached"])],
         "wall_s": [fmt(v, ".1f") for v in df["wall_s"]], "fps": [fmt(v, ",.0f") for v in df["fps"]],
+        **{k: [fmt(v, ".3g") for v in df[k]] for k in ("strength", "sample_efficiency", "training_efficiency",
+                                                        "stability", "consistency")},
     })
     return out.rename(columns=COLUMNS)
 

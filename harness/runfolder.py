@@ -2,7 +2,8 @@
 
     experiment.toml   the resolved experiment (SB3 hyperparameter names, plain values)
     meta.json         seed, eval seeds, package versions, git commit, command line, host, start/end, wall, FPS, status
-    evaluations.csv   one row per evaluation: timesteps, mean/std return, mean/std episode length, episode returns
+    evaluations.csv   one row per evaluation: timesteps, gradient updates so far, mean/std return, mean/std episode
+                      length, the episode returns
     monitor/          SB3 Monitor CSVs of the training envs (one per env)
     final.json        final evaluation of the last policy: mean/std return over `final_eval_episodes` episodes
     model.zip         the trained model (ignored by git)
@@ -27,7 +28,7 @@ EVALUATIONS = "evaluations.csv"
 FINAL = "final.json"
 MODEL = "model.zip"
 MONITOR_DIR = "monitor"
-EVAL_COLUMNS = ["timesteps", "mean_return", "std_return", "mean_length", "std_length", "returns"]
+EVAL_COLUMNS = ["timesteps", "updates", "mean_return", "std_return", "mean_length", "std_length", "returns"]
 
 
 def runs_root(results: Path) -> Path:

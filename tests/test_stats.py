@@ -41,3 +41,16 @@ def test_bootstrap_intervals_are_reproducible_and_contain_the_estimate():
     assert lo <= iqm([1, 2, 3, 4, 10, 11, 12, 13]) <= hi
     lo, hi = probability_of_improvement_ci([5, 6, 7, 8], [1, 2, 3, 6])
     assert 0 <= lo <= probability_of_improvement([5, 6, 7, 8], [1, 2, 3, 6]) <= hi <= 1
+
+
+def test_slm_lab_metrics_by_hand():
+    from harness import slm_metrics as m
+
+    returns, ts = [10, 30, 20, 40], [0, 100, 200, 400]  # random policy returns 10: strengths 0, 20, 10, 30
+    assert m.strength(returns, 10) == pytest.approx(15)
+    # docstring efficiency over t > 0: (20/100 + 10/200 + 30/400) / (1/100 + 1/200 + 1/400) = 0.325 / 0.0175
+    assert m.efficiency(returns, ts, 10) == pytest.approx(0.325 / 0.0175)
+    # drops: only 20 -> 10 (-10); denominator 0 + 20 + 10 = 30
+    assert m.stability(returns, 10) == pytest.approx(1 - 10 / 30)
+    curves = [[10, 30], [10, 50]]  # strengths [0, 20] and [0, 40]: std per checkpoint 0 and 10, means 0 and 30
+    assert m.consistency(curves, 10) == pytest.approx(1 - 2 * 10 / 30)
