@@ -136,6 +136,8 @@ def table(results: Path, env: str | None = None, min_seeds: int = 1, warn=print)
                 "iqm": iqm(scores), "iqm_low": lo, "iqm_high": hi,
                 "score_is_exact": bool(g.runs[0].final.get("exact")),
                 "normalised_iqm": iqm(norm) if norm is not None else None,
+                "normalised_scores": [float(x) for x in norm] if norm is not None else None,
+                "scores": [float(x) for x in scores],
                 "reference": reference, "reference_kind": ref_kind if reference is not None else None,
                 "random": random,
                 "threshold": thr,
@@ -173,6 +175,31 @@ def slm_lab_metrics(g: Group, random: float | None) -> dict:
     out["consistency"] = (slm_metrics.consistency(shared.to_numpy().T, random)
                           if shared is not None and shared.shape[1] > 1 and shared.shape[0] > 1 else None)
     return out
+
+
+def aggregate(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(per algorithm: normalised IQM over every env it ran on, with a stratified-bootstrap 95% CI (runs resampled
+    within each env, as rliable does); per env: P(value-based beats policy-gradient), pooling each family's runs)."""
+    from harness.stats import probability_of_improvement, probability_of_improvement_ci, stratified_bootstrap_ci
+
+    rows = []
+    norm = df[df["normalised_scores"].notna()]
+    for algo, g in norm.groupby("algo", sort=True):
+        per_env = [sum(g[g["env"] == e]["normalised_scores"].tolist(), []) for e in sorted(g["env"].unique())]
+        pooled = sum(per_env, [])
+        lo, hi = stratified_bootstrap_ci(per_env)
+        rows.append({"algo": algo, "family": family(algo), "envs": len(per_env), "runs": len(pooled),
+                     "normalised IQM": iqm(pooled), "CI low": lo, "CI high": hi})
+    by_algo = pd.DataFrame(rows).sort_values("normalised IQM", ascending=False) if rows else pd.DataFrame()
+    pairs = []
+    for env, g in df.groupby("env", sort=True):
+        vb = sum(g[g["family"] == "value-based"]["scores"].tolist(), [])
+        pg = sum(g[g["family"] == "policy-gradient"]["scores"].tolist(), [])
+        if vb and pg:
+            lo, hi = probability_of_improvement_ci(vb, pg)
+            pairs.append({"env": env, "P(value-based > policy-gradient)": probability_of_improvement(vb, pg),
+                          "CI low": lo, "CI high": hi, "runs": f"{len(vb)} vs {len(pg)}"})
+    return by_algo, pd.DataFrame(pairs)
 
 
 def curves(groups: list[Group]) -> dict[str, pd.DataFrame]:

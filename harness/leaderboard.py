@@ -74,7 +74,20 @@ def markdown(df: pd.DataFrame, pictures: dict[str, str]) -> str:
         lines += [display(rows).to_markdown(index=False), ""]
         if env in pictures:
             lines += [f"![learning curves on {env}]({pictures[env]})", ""]
+    for title, table in aggregate_sections(df):
+        lines += [f"## {title}", "", table.to_markdown(index=False), ""]
     return "\n".join(lines)
+
+
+def aggregate_sections(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    by_algo, pairs = board.aggregate(df)
+    out = []
+    if not by_algo.empty:
+        out.append(("Across envs: normalised IQM per algorithm (stratified bootstrap 95% CI)", by_algo.round(3)))
+    if not pairs.empty:
+        out.append(("Value-based against policy-gradient, per env (probability of improvement, 95% CI)",
+                    pairs.round(3)))
+    return out
 
 
 def html_page(df: pd.DataFrame, pictures: dict[str, Path]) -> str:
@@ -89,6 +102,8 @@ def html_page(df: pd.DataFrame, pictures: dict[str, Path]) -> str:
         if env in pictures:
             data = base64.b64encode(Path(pictures[env]).read_bytes()).decode()
             parts.append(f"<img alt='learning curves on {html.escape(env)}' src='data:image/png;base64,{data}'>")
+    for title, table in aggregate_sections(df):
+        parts += [f"<h2>{html.escape(title)}</h2>", table.to_html(index=False, escape=True)]
     parts.append("</body></html>")
     return "\n".join(parts)
 
@@ -106,7 +121,7 @@ def build(results: Path, env: str | None = None, min_seeds: int = 1, warn=print)
                                           ref.iloc[0] if len(ref) else None)
     out = {"md": results / "leaderboard.md", "csv": results / "leaderboard.csv", "html": results / "leaderboard.html"}
     write_text(out["md"], markdown(df, {k: str(v.relative_to(results)) for k, v in pictures.items()}))
-    write_text(out["csv"], df.to_csv(index=False))
+    write_text(out["csv"], df.drop(columns=["normalised_scores", "scores"]).to_csv(index=False))
     write_text(out["html"], html_page(df, pictures))
     return out
 

@@ -26,7 +26,7 @@ def learning_curves(curves: dict, title: str, path: Path, reference: float | Non
             ax.axhline(mid[0], linestyle=":", linewidth=1.5, color=colour,
                        label=f"{label} (n={frame.shape[1]}, no training)")
             continue
-        band = np.array([bootstrap_ci(row, statistic=iqm) for row in frame.to_numpy()])
+        band = np.array([bootstrap_ci(row, statistic=iqm, n_resamples=2000) for row in frame.to_numpy()])
         ax.plot(x, mid, color=colour, label=f"{label} (n={frame.shape[1]})")
         ax.fill_between(x, band[:, 0], band[:, 1], color=colour, alpha=0.2)
     if reference is not None:

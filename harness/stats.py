@@ -8,7 +8,8 @@ BOOTSTRAP_SEED = 0
 N_RESAMPLES = 10_000
 
 
-def bootstrap_ci(values, statistic=np.mean, confidence: float = 0.95) -> tuple[float, float]:
+def bootstrap_ci(values, statistic=np.mean, confidence: float = 0.95,
+                 n_resamples: int = N_RESAMPLES) -> tuple[float, float]:
     """Percentile bootstrap CI of `statistic` over `values` (scipy.stats.bootstrap, fixed seed). With fewer than
     two distinct values the interval is the point itself."""
     x = np.asarray(values, dtype=float)
@@ -17,7 +18,7 @@ def bootstrap_ci(values, statistic=np.mean, confidence: float = 0.95) -> tuple[f
     if len(np.unique(x)) < 2:
         v = float(statistic(x))
         return (v, v)
-    res = stats.bootstrap((x,), statistic, confidence_level=confidence, n_resamples=N_RESAMPLES,
+    res = stats.bootstrap((x,), statistic, confidence_level=confidence, n_resamples=n_resamples,
                           method="percentile", rng=np.random.default_rng(BOOTSTRAP_SEED))
     return (float(res.confidence_interval.low), float(res.confidence_interval.high))
 
@@ -34,9 +35,12 @@ def mean_difference_ci(a, b, confidence: float = 0.95) -> tuple[float, float, fl
     return diff, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
-def iqm(values) -> float:
-    """Interquartile mean: the 25% trimmed mean (scipy.stats.trim_mean), rliable's IQM for pooled runs."""
-    return float(stats.trim_mean(np.asarray(values, dtype=float), 0.25))
+def iqm(values, axis=None):
+    """Interquartile mean: the 25% trimmed mean (scipy.stats.trim_mean), rliable's IQM for pooled runs. With `axis`
+    it works on batches, which lets scipy.stats.bootstrap vectorise it."""
+    if axis is None:
+        return float(stats.trim_mean(np.asarray(values, dtype=float), 0.25, axis=None))
+    return stats.trim_mean(values, 0.25, axis=axis)
 
 
 def stratified_bootstrap_ci(groups, statistic=iqm, confidence: float = 0.95) -> tuple[float, float]:
