@@ -152,7 +152,7 @@ def test_zombie_trials_are_failed_and_requeued(tmp_path):
     (["cartpole_dqn", "--storage", "not a url"], "is not a storage URL"),
     (["cartpole_dqn", "--storage", "nosuchdb://x"], "cannot open storage"),
     (["cartpole_dqn", "--report"], "no study 'cartpole_dqn'"),
-    (["cartpole_a2c"], "no [search] table"),
+    (["cartpole_dqn_book"], "no [search] table"),
     (["cartpole_dqn", "--validation-seeds", "10000000"], "validation seeds must be below"),
 ])
 def test_bad_tune_input(args, message, results):
@@ -176,3 +176,18 @@ def test_direction_contradicting_the_stored_study_is_refused(results, tmp_path):
     bad = run_cli("harness.tune", str(study_file), "--trials", "2", *TINY, results=results)
     assert bad.returncode == 2 and "different search space" in bad.stderr
     assert journal.read_bytes() == before
+
+
+def test_every_learnable_experiment_ships_a_valid_search_space():
+    from harness.config import load_study, study_names
+
+    learnable = {"dqn", "a2c", "ppo", "qlearning", "epsilon_greedy"}
+    checked = 0
+    for name in study_names():
+        exp, others = load_study(name)
+        if exp.algo not in learnable or name == "cartpole_dqn_book":
+            continue
+        assert "search" in others, name
+        check_space(exp, parse_space(others["search"]))
+        checked += 1
+    assert checked >= 20
