@@ -12,7 +12,6 @@ env's `random` runs.
 """
 from __future__ import annotations
 
-import json
 import statistics
 import warnings
 from dataclasses import dataclass, field

@@ -11,7 +11,6 @@ import math
 import sys
 
 import gymnasium as gym
-import numpy as np
 
 from harness import dp
 from harness.config import parse_set

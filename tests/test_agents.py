@@ -10,7 +10,7 @@ import pytest
 import envs  # noqa: F401
 from conftest import ROOT, run_cli
 from harness import dp
-from harness.agents import QLearning, RandomAgent, ValueIterationAgent
+from harness.agents import QLearning
 from harness.config import build_experiment
 from harness.environments import make_envs
 from harness.run import run

@@ -1,5 +1,4 @@
 """The course's worlds: gymnasium and SB3 env checks, seeding, models, kwargs validation."""
-import itertools
 
 import gymnasium as gym
 import numpy as np

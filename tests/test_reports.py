@@ -1,5 +1,4 @@
 """Leaderboard and compare: they read run folders only, skip corrupt ones, and refuse what cannot be compared."""
-import json
 
 import pandas as pd
 import pytest
@@ -7,7 +6,6 @@ import pytest
 from conftest import run_cli
 from harness import board
 from harness.config import build_experiment
-from harness.errors import UserError
 from harness.launch import run_many
 
 

@@ -1,5 +1,4 @@
 """Tuning: search spaces, objectives, seeds, a real tiny study resumed, zombie recovery, bad input."""
-import json
 import os
 
 import optuna
@@ -7,7 +6,7 @@ import pandas as pd
 import pytest
 from optuna.trial import TrialState
 
-from conftest import ROOT, files_under, run_cli
+from conftest import ROOT, run_cli
 from harness.config import build_experiment
 from harness.errors import UserError
 from harness.objective import Objective, parse_objective
