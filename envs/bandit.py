@@ -3,7 +3,8 @@
 Bernoulli arms (default: the seed's four arms with success rates 40%, 50%, 60%, 30%; reward 1 on a win) or
 Gaussian arms (Sutton & Barto's 10-armed testbed: means drawn from N(0, 1) with `instance_seed`, rewards
 N(mean, 1)). There is one state; `P` holds each arm's expected reward, so the DP optimum is pulls x best mean,
-and `regret(returns)` is how far a return falls short of it.
+and `regret(returns)` is how far a return falls short of it. `info["regret"]` is the episode's pseudo-regret so
+far, sum over pulls of (best mean - pulled arm's mean): the training runs' Monitor files log it per episode.
 """
 from __future__ import annotations
 
@@ -36,6 +37,18 @@ class BanditEnv(TabularEnv):
         P = {0: {a: [(1.0, 0, m, False)] for a, m in enumerate(self.means)}}
         super().__init__(P, np.array([1.0]), render_mode, action_names=[f"arm {a + 1}" for a in range(len(means))])
         self.last_reward: float | None = None
+        self.episode_regret = 0.0
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed, options=options)
+        self.episode_regret = 0.0
+        return obs, {**info, "regret": 0.0}
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        self.episode_regret += max(self.means) - self.means[int(action)]
+        # the episode's pseudo-regret so far (expected, not sampled): SB3's Monitor logs it per episode
+        return obs, reward, terminated, truncated, {**info, "regret": self.episode_regret}
 
     def _sample_reward(self, s, a, s_next, expected):
         if self.arms == "bernoulli":

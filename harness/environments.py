@@ -32,4 +32,8 @@ def make_envs(env_id: str, env_kwargs: dict, n_envs: int, seed: int, vec_env: st
 
     cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=monitor_dir,
-                        vec_env_cls=cls)
+                        vec_env_cls=cls, monitor_kwargs={"info_keywords": MONITOR_INFO.get(env_id, ())})
+
+
+# episode-end info keys the Monitor files record beside reward/length/time, per env
+MONITOR_INFO: dict[str, tuple[str, ...]] = {"course/Bandit-v0": ("regret",)}

@@ -42,3 +42,28 @@ def git_state() -> dict[str, object]:
 def machine() -> dict[str, object]:
     return {"host": socket.gethostname(), "pid": os.getpid(), "platform": platform.platform(),
             "cpus": os.cpu_count()}
+
+
+def machine_description() -> dict[str, object]:
+    """CPU model, cores available to this process, memory: what a wall-clock figure needs beside it."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in open("/proc/cpuinfo", encoding="utf-8"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    try:
+        mem_gb = round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30, 1)
+    except (ValueError, OSError, AttributeError):
+        mem_gb = None
+    return {"cpu": cpu, "cores": cores, "memory_gb": mem_gb, "platform": platform.platform(),
+            "host": socket.gethostname()}
+
+
+def describe_machine(m: dict[str, object] | None = None) -> str:
+    m = m or machine_description()
+    mem = f", {m['memory_gb']:g} GB RAM" if m.get("memory_gb") else ""
+    return f"{m['cores']} cores of {m['cpu']}{mem}, {m['platform']}"

@@ -45,9 +45,10 @@ def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
-def _result(path: Path) -> RunResult:
+def read_result(path: Path, skipped: bool = True) -> RunResult:
+    """The RunResult of a complete run folder."""
     run = runfolder.load_run(path)
-    return RunResult(path=path, seed=run.seed, skipped=True, final_mean=run.final["mean_return"],
+    return RunResult(path=path, seed=run.seed, skipped=skipped, final_mean=run.final["mean_return"],
                      final_std=run.final["std_return"], wall_seconds=run.meta["wall_seconds"], fps=run.meta["fps"])
 
 
@@ -71,8 +72,16 @@ def run(
     """
     path = Path(path) if path is not None else runfolder.run_dir(results, exp, seed)
     if runfolder.is_complete(path) and not force:
-        return _result(path)
+        return read_result(path)
+    with runfolder.lock(path):
+        if runfolder.is_complete(path) and not force:  # another process finished it since the check above
+            return read_result(path)
+        return _train(exp, seed, path, force=force, progress_bar=progress_bar, command=command,
+                      on_evaluation=on_evaluation, save_model=save_model)
 
+
+def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar: bool, command: str | None,
+           on_evaluation: EvaluationHook | None, save_model: bool) -> RunResult:
     torch.set_num_threads(1)
     runfolder.reset(path)
     write_toml(path / runfolder.EXPERIMENT, exp.to_dict(),

@@ -11,8 +11,12 @@
 """
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import os
 import shutil
+import socket
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
@@ -20,6 +24,7 @@ from typing import Any, Iterator
 import pandas as pd
 
 from harness.config import Experiment, experiment_from_dict, read_toml
+from harness.errors import UserError
 
 COMPLETE = "complete"
 EXPERIMENT = "experiment.toml"
@@ -41,6 +46,33 @@ def run_dir(results: Path, exp: Experiment, seed: int) -> Path:
 
 def is_complete(path: Path) -> bool:
     return (Path(path) / COMPLETE).is_file()
+
+
+@contextlib.contextmanager
+def lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on run folder `path` while training into it: a second command asked to train the
+    same (experiment, config, seed) at the same time is refused instead of both writing one folder. The lock
+    (flock on a file beside the folder) goes with the process, however it ends."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock_path = path.parent / f".{path.name}.lock"
+    with open(lock_path, "a+", encoding="utf-8") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "another process"
+            raise UserError(f"{path} is being trained by {holder} right now; wait for it or stop it") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+        fh.flush()
+        try:
+            yield
+        finally:
+            fh.seek(0)
+            fh.truncate()
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def reset(path: Path) -> None:

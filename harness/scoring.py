@@ -36,12 +36,16 @@ def exact_scores(env_id: str, env_kwargs: dict, agent) -> dict | None:
         optimal = dp.optimal_return(model, horizon)
         uniform = np.full((model.n_states, model.n_actions), 1.0 / model.n_actions)
         random_return = dp.policy_return(model, uniform, horizon)
-        ours = dp.policy_return(model, policy_matrix(agent, model.n_states, model.n_actions), horizon)
+        pi = policy_matrix(agent, model.n_states, model.n_actions)
+        ours = dp.policy_return(model, pi, horizon)
         span = optimal - random_return
-        return {
+        out = {
             "horizon": horizon, "optimal_return": optimal, "random_return": random_return, "policy_return": ours,
             "normalised_score": (ours - random_return) / span if abs(span) > 1e-12 else None,
             "fraction_of_optimal": ours / optimal if optimal > 1e-12 else None,
         }
+        if np.all(pi.max(axis=1) == 1.0):  # deterministic: the action in every state, for the policy pictures
+            out["greedy_actions"] = pi.argmax(axis=1).astype(int).tolist()
+        return out
     finally:
         env.close()

@@ -1,0 +1,153 @@
+"""Benchmark suites: definitions, validation, a small suite end to end (failures, resume), the ETA."""
+import json
+
+import pytest
+
+from harness import suites
+from harness.errors import UserError
+from harness.progress import PastRun, Tracker, estimate
+from harness.config import build_experiment
+from harness.launch import Outcome, Running
+from harness.run import RunResult
+
+from conftest import run_cli
+
+
+def write(tmp_path, name, text):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def test_every_shipped_suite_resolves_and_full_is_course_plus_classic():
+    for name in suites.suite_names():
+        assert suites.experiments(suites.load_suite(name)), name
+    full = [e.experiment for e in suites.load_suite("full").entries]
+    parts = [e.experiment for n in ("course", "classic") for e in suites.load_suite(n).entries]
+    assert full == parts
+    classic = {(exp.env_id, exp.algo) for exp in suites.experiments(suites.load_suite("classic"))}
+    assert classic == {(env, algo) for env in ("CartPole-v1", "LunarLander-v3")
+                       for algo in ("dqn", "a2c", "ppo", "random")}
+    smoke_envs = {exp.env_id for exp in suites.experiments(suites.load_suite("smoke"))}
+    course_envs = {exp.env_id for exp in suites.experiments(suites.load_suite("course"))}
+    assert course_envs - {"MountainCar-v0"} <= smoke_envs and {"CartPole-v1", "LunarLander-v3"} <= smoke_envs
+
+
+def test_a_suite_entry_takes_the_same_overrides_as_train(tmp_path):
+    path = write(tmp_path, "mine", '[[runs]]\nexperiment = "cartpole_ppo"\ntimesteps = 512\nset = ["n_steps=64"]\n')
+    (exp,) = suites.experiments(suites.load_suite(str(path)))
+    same = build_experiment("cartpole_ppo", timesteps=512, sets=["n_steps=64"])
+    assert exp.config_id() == same.config_id() and exp.hyperparams["n_steps"] == 64
+
+
+@pytest.mark.parametrize("text, message", [
+    ('experiments = ["cartpole_ppo"]\nworkers = 3\n', "unknown key(s) workers"),
+    ('experiments = "cartpole_ppo"\n', "experiments must be a list of strings"),
+    ('include = ["loop"]\n', "includes itself"),
+    ('include = ["nowhere"]\n', "unknown suite 'nowhere'"),
+    ('description = "empty"\n', "lists no experiments"),
+    ('[[runs]]\ntimesteps = 5\n', "needs `experiment`"),
+    ('[[runs]]\nexperiment = "cartpole_ppo"\ntimesteps = -5\n', "timesteps must be an integer >= 1"),
+    ('experiments = ["cartpole_ppo"]\nresults = "../elsewhere"\n', "relative folder name"),
+    ('experiments = ["cartpole_ppo"]\nseeds = "4-0"\n', "reversed"),
+])
+def test_bad_suite_files_are_refused_with_the_reason(tmp_path, text, message):
+    with pytest.raises(UserError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        suites.load_suite(str(write(tmp_path, "loop", text)))
+
+
+def test_a_bad_experiment_in_a_suite_names_the_suite_and_the_experiment(tmp_path):
+    path = write(tmp_path, "typo", 'experiments = ["cartpole_pop"]\n')
+    with pytest.raises(UserError, match="suite typo, experiment cartpole_pop: unknown experiment"):
+        suites.experiments(suites.load_suite(str(path)))
+
+
+def test_cli_refuses_unknown_suite_with_exit_2(results):
+    res = run_cli("harness.benchmark", "nope", results=results)
+    assert res.returncode == 2 and "unknown suite 'nope'" in res.stderr and "smoke" in res.stderr
+    assert not any(results.iterdir())
+
+
+def test_a_suite_runs_records_failures_goes_on_resumes_and_builds_the_leaderboard(tmp_path, results):
+    suite = write(tmp_path, "tiny", """
+description = "two quick learners, one agent that raises and one whose process dies"
+[[runs]]
+experiment = "knapsack_qlearning"
+timesteps = 300
+[[runs]]
+experiment = "knapsack_random"
+[[runs]]
+experiment = "knapsack_qlearning"
+timesteps = 50
+set = ["algo=tests.crashing_agents:Raises"]
+[[runs]]
+experiment = "knapsack_qlearning"
+timesteps = 50
+set = ["algo=tests.crashing_agents:Dies"]
+""")
+    res = run_cli("harness.benchmark", str(suite), "--seeds", "0-1", "--workers", "2", results=results)
+    assert res.returncode == 1, res.stderr  # some runs failed
+    record = json.loads((results / "benchmarks" / "tiny.json").read_text())
+    status = {(j["experiment"], j["seed"]): j for j in record["jobs"]}
+    assert len(status) == 8 and record["failed"] == 4 and record["trained"] == 4
+    raised = status[("knapsack_qlearning__Raises", 0)]
+    assert raised["status"] == "failed" and "RuntimeError: this agent always fails" in raised["error"]
+    died = status[("knapsack_qlearning__Dies", 1)]
+    assert died["status"] == "failed" and "exit code 9" in died["error"]
+    assert status[("knapsack_qlearning", 1)]["status"] == "trained"
+    assert record["machine"]["cores"] >= 1 and record["git"]["commit"]
+    assert "FAILED" in res.stdout and "this agent always fails" in res.stdout
+    board = (results / "leaderboard.md").read_text()
+    assert "knapsack_qlearning" in board and "knapsack_random" in board
+    assert "knapsack_qlearning__Raises" not in board  # a failed run is never counted as a result
+    (raised_folder,) = results.glob("runs/knapsack_qlearning__Raises/*/seed_0")
+    assert "RuntimeError" in (raised_folder / "traceback.txt").read_text()
+    assert not (raised_folder / "complete").exists()
+
+    again = run_cli("harness.benchmark", str(suite), "--seeds", "0-1", "--workers", "2", results=results)
+    record = json.loads((results / "benchmarks" / "tiny.json").read_text())
+    assert record["already_complete"] == 4 and record["trained"] == 0 and record["failed"] == 4, again.stdout
+
+
+def _job(name="a", seed=0, timesteps=1000):
+    exp = build_experiment("knapsack_qlearning", timesteps=timesteps)
+    exp.name = name
+    return exp, seed
+
+
+def test_eta_uses_past_runs_of_the_same_configuration_then_the_same_env_and_algorithm():
+    exp, _ = _job("knapsack_qlearning", timesteps=1000)
+    same = PastRun(exp.name, exp.config_id(), exp.env_id, exp.algo, 1000, 40.0)
+    alike = PastRun("other", "x", exp.env_id, exp.algo, 500, 10.0)
+    assert estimate(exp, [same, alike]) == 40.0
+    assert estimate(exp, [alike]) == 20.0  # 10 s for 500 steps, scaled to 1000
+    assert estimate(exp, []) is None
+
+
+def test_eta_spreads_what_is_left_over_the_workers():
+    jobs = [_job("a", s) for s in range(4)]
+    exp = jobs[0][0]
+    past = [PastRun("a", exp.config_id(), exp.env_id, exp.algo, 1000, 30.0)]
+    t = Tracker(jobs, workers=2, past=past, started=0.0)
+    assert t.eta(now=0.0) == 60.0  # 4 x 30 s over 2 workers
+    t.start(Running(*jobs[0], started=0.0))
+    t.start(Running(*jobs[1], started=0.0))
+    assert t.eta(now=10.0) == (20 + 20 + 30 + 30) / 2
+    result = RunResult(path=None, seed=0, skipped=False, final_mean=1.0, final_std=0.0, wall_seconds=31.0, fps=1.0)
+    t.finish(Outcome(*jobs[0], result=result))
+    t.finish(Outcome(*jobs[1], error="boom"))
+    assert (t.done, t.failed, len(t.running)) == (1, 1, 0)
+    assert "2/4 finished" in t.line(now=10.0) and "1 failed" in t.line(now=10.0)
+    assert Tracker([_job("b")], workers=1, past=[]).eta() is None
+
+
+def test_a_run_folder_being_trained_by_another_process_is_refused_not_shared(results):
+    from harness import runfolder
+    from harness.run import run
+
+    exp = build_experiment("knapsack_qlearning", timesteps=50)
+    path = runfolder.run_dir(results, exp, 0)
+    with runfolder.lock(path):
+        with pytest.raises(UserError, match=r"being trained by pid \d+ on .* right now"):
+            run(exp, 0, results)
+    assert run(exp, 0, results).skipped is False  # the lock went with its holder
