@@ -176,15 +176,20 @@ def slm_lab_metrics(g: Group, random: float | None) -> dict:
     return out
 
 
+def normalised_by_algo(df: pd.DataFrame) -> dict[str, list[list[float]]]:
+    """Per algorithm, per env it ran on (sorted), the normalised scores of all its runs there."""
+    norm = df[df["normalised_scores"].notna()]
+    return {algo: [sum(g[g["env"] == e]["normalised_scores"].tolist(), []) for e in sorted(g["env"].unique())]
+            for algo, g in norm.groupby("algo", sort=True)}
+
+
 def aggregate(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(per algorithm: normalised IQM over every env it ran on, with a stratified-bootstrap 95% CI (runs resampled
     within each env, as rliable does); per env: P(value-based beats policy-gradient), pooling each family's runs)."""
     from harness.stats import probability_of_improvement, probability_of_improvement_ci, stratified_bootstrap_ci
 
     rows = []
-    norm = df[df["normalised_scores"].notna()]
-    for algo, g in norm.groupby("algo", sort=True):
-        per_env = [sum(g[g["env"] == e]["normalised_scores"].tolist(), []) for e in sorted(g["env"].unique())]
+    for algo, per_env in normalised_by_algo(df).items():
         pooled = sum(per_env, [])
         lo, hi = stratified_bootstrap_ci(per_env)
         rows.append({"algo": algo, "family": family(algo), "envs": len(per_env), "runs": len(pooled),

@@ -17,7 +17,10 @@ from harness import board
 from harness.errors import ArgumentParser, UserError, cli
 from harness.fileio import write_text
 from harness.paths import RESULTS_ENV_VAR, results_dir
-from harness.plots import learning_curves
+from harness import course_plots
+from harness.plots import aggregate_intervals, interval_plot, learning_curves, performance_profile
+
+OVERALL = ""  # the pictures key of the across-envs section
 
 COLUMNS = {"experiment": "experiment", "config": "config", "algo": "algo", "family": "family", "seeds": "seeds",
            "incomplete": "incomplete", "mean_std": "final return, mean ± std", "iqm_ci": "IQM [95% CI]",
@@ -64,7 +67,7 @@ def display(df: pd.DataFrame) -> pd.DataFrame:
     return out.rename(columns=COLUMNS)
 
 
-def markdown(df: pd.DataFrame, pictures: dict[str, str]) -> str:
+def markdown(df: pd.DataFrame, pictures: dict[str, list[tuple[str, str]]]) -> str:
     lines = ["# Leaderboard", "", DEFINITIONS, "(* = exact expected return from the env's model)", ""]
     for env, rows in df.groupby("env", sort=True):
         ref = rows["reference"].dropna()
@@ -72,11 +75,11 @@ def markdown(df: pd.DataFrame, pictures: dict[str, str]) -> str:
         rnd = rows["random"].dropna()
         lines += [f"## {env}", "", f"{refs}; random {rnd.iloc[0]:.4g}" if len(rnd) else refs, ""]
         lines += [display(rows).to_markdown(index=False), ""]
-        if env in pictures:
-            lines += [f"![learning curves on {env}]({pictures[env]})", ""]
+        lines += [f"![{caption}]({src})" for caption, src in pictures.get(env, [])] + [""]
     for title, table in aggregate_sections(df):
         lines += [f"## {title}", "", table.to_markdown(index=False), ""]
-    return "\n".join(lines)
+    lines += [f"![{caption}]({src})" for caption, src in pictures.get(OVERALL, [])]
+    return "\n".join(lines) + "\n"
 
 
 def aggregate_sections(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
@@ -90,7 +93,12 @@ def aggregate_sections(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     return out
 
 
-def html_page(df: pd.DataFrame, pictures: dict[str, Path]) -> str:
+def _img(caption: str, path: Path) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode()
+    return f"<img alt='{html.escape(caption, quote=True)}' src='data:image/png;base64,{data}'>"
+
+
+def html_page(df: pd.DataFrame, pictures: dict[str, list[tuple[str, Path]]]) -> str:
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>Leaderboard</title><style>",
              "body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;margin:1em 0}",
              "td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}th{background:#eee}",
@@ -99,28 +107,62 @@ def html_page(df: pd.DataFrame, pictures: dict[str, Path]) -> str:
     for env, rows in df.groupby("env", sort=True):
         parts.append(f"<h2>{html.escape(env)}</h2>")
         parts.append(display(rows).to_html(index=False, escape=True, classes="board"))
-        if env in pictures:
-            data = base64.b64encode(Path(pictures[env]).read_bytes()).decode()
-            parts.append(f"<img alt='learning curves on {html.escape(env)}' src='data:image/png;base64,{data}'>")
+        parts += [_img(caption, path) for caption, path in pictures.get(env, [])]
     for title, table in aggregate_sections(df):
         parts += [f"<h2>{html.escape(title)}</h2>", table.to_html(index=False, escape=True)]
+    parts += [_img(caption, path) for caption, path in pictures.get(OVERALL, [])]
     parts.append("</body></html>")
     return "\n".join(parts)
+
+
+def env_pictures(label: str, rows: pd.DataFrame, gs: list, plots: Path) -> list[tuple[str, Path]]:
+    """The pictures of one env's section: learning curves, final-score intervals, and for the course's worlds
+    the learned policies beside the DP optimum (grid worlds) or the regret while learning (the bandit)."""
+    slug = re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower()
+    ref = rows["reference"].dropna()
+    out = [(f"learning curves on {label}", learning_curves(board.curves(gs), label, plots / f"curves_{slug}.png",
+                                                          ref.iloc[0] if len(ref) else None)),
+           (f"final scores on {label}", interval_plot(rows, label, plots / f"intervals_{slug}.png"))]
+    exp = next(r.experiment for g in gs for r in g.runs)
+    if course_plots.is_grid_world(exp.env_id, exp.env_kwargs):
+        learned = {f"{g.name} [{g.config_id[:6]}]": [r.final["exact"]["greedy_actions"] for r in g.runs]
+                   for g in gs if g.runs and all("greedy_actions" in r.final.get("exact", {}) for r in g.runs)}
+        out.append((f"greedy policies on {label}", course_plots.grid_policies(
+            exp.env_id, exp.env_kwargs, dict(sorted(learned.items())[:8]), label, plots / f"policies_{slug}.png")))
+    regret = course_plots.regret_curves(gs)
+    if regret:
+        ex = next((r.final["exact"] for g in gs for r in g.runs if r.final.get("exact")), None)
+        per_pull = (ex["optimal_return"] - ex["random_return"]) / ex["horizon"] if ex else None
+        out.append((f"regret while learning on {label}", course_plots.bandit_regret(
+            regret, per_pull, label, plots / f"regret_{slug}.png")))
+    return out
+
+
+def overall_pictures(df: pd.DataFrame, plots: Path) -> list[tuple[str, Path]]:
+    by_algo, _ = board.aggregate(df)
+    out = []
+    if not by_algo.empty:
+        out.append(("normalised IQM per algorithm across envs",
+                    aggregate_intervals(by_algo, plots / "aggregate_intervals.png")))
+    scores = board.normalised_by_algo(df)
+    if scores:
+        out.append(("performance profile across envs", performance_profile(scores, plots / "performance_profile.png")))
+    return out
 
 
 def build(results: Path, env: str | None = None, min_seeds: int = 1, warn=print) -> dict[str, Path]:
     df = board.table(results, env=env, min_seeds=min_seeds, warn=warn)
     groups = board.collect(results, warn=lambda m: None)
-    pictures: dict[str, Path] = {}
+    plots = results / "plots"
+    pictures: dict[str, list[tuple[str, Path]]] = {}
     for label, rows in df.groupby("env", sort=True):
         keep = {(r.experiment, r.config) for r in rows.itertuples()}
         gs = [g for g in groups.values() if g.env == label and (g.name, g.config_id) in keep]
-        slug = re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower()
-        ref = rows["reference"].dropna()
-        pictures[label] = learning_curves(board.curves(gs), label, results / "plots" / f"curves_{slug}.png",
-                                          ref.iloc[0] if len(ref) else None)
+        pictures[label] = env_pictures(label, rows, gs, plots)
+    pictures[OVERALL] = overall_pictures(df, plots)
     out = {"md": results / "leaderboard.md", "csv": results / "leaderboard.csv", "html": results / "leaderboard.html"}
-    write_text(out["md"], markdown(df, {k: str(v.relative_to(results)) for k, v in pictures.items()}))
+    write_text(out["md"], markdown(df, {k: [(c, str(p.relative_to(results))) for c, p in v]
+                                        for k, v in pictures.items()}))
     write_text(out["csv"], df.drop(columns=["normalised_scores", "scores"]).to_csv(index=False))
     write_text(out["html"], html_page(df, pictures))
     return out

@@ -1,8 +1,8 @@
 """Progress of a batch of runs: done / running / failed counts and an ETA from what earlier runs took.
 
 A job's expected wall time is the median wall time of complete runs of the same configuration already in the
-results (other seeds); else of the same env and algorithm scaled by the step budget; else the median of what
-this batch has finished so far. The ETA spreads the remaining expected time over the workers.
+results (other seeds); else of the same env and algorithm, else of the same algorithm, scaled by the step
+budget; else the median of what this batch has finished so far. The ETA spreads the remaining expected time over the workers.
 """
 from __future__ import annotations
 
@@ -46,9 +46,11 @@ def estimate(exp: Experiment, past: list[PastRun]) -> float | None:
     same = [p.wall for p in past if p.name == exp.name and p.config_id == exp.config_id()]
     if same:
         return statistics.median(same)
-    alike = [p.wall * exp.total_timesteps / p.timesteps for p in past
-             if p.env_id == exp.env_id and p.algo == exp.algo and p.timesteps > 0]
-    return statistics.median(alike) if alike else None
+    for match in (lambda p: p.env_id == exp.env_id and p.algo == exp.algo, lambda p: p.algo == exp.algo):
+        alike = [p.wall * exp.total_timesteps / p.timesteps for p in past if match(p) and p.timesteps > 0]
+        if alike:
+            return statistics.median(alike)
+    return None
 
 
 def duration(seconds: float) -> str:

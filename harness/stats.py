@@ -59,6 +59,25 @@ def stratified_bootstrap_ci(groups, statistic=iqm, confidence: float = 0.95) -> 
     return (float(res.confidence_interval.low), float(res.confidence_interval.high))
 
 
+def performance_profile(groups, taus) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """rliable's performance profile of runs grouped by task: the fraction of pooled runs with score > tau, for
+    each tau, with a 95% stratified-bootstrap band (runs resampled within each task; scipy.stats.bootstrap,
+    one vector-valued statistic for all taus). Returns (fraction, low, high)."""
+    groups = [np.asarray(g, dtype=float) for g in groups if len(g)]
+    taus = np.asarray(taus, dtype=float)
+
+    def frac(*xs, axis=-1):
+        x = np.concatenate(xs, axis=axis)
+        return np.stack([(x > t).mean(axis=axis) for t in taus], axis=0)
+
+    point = frac(*groups)
+    if len(np.unique(np.concatenate(groups))) < 2 or all(len(g) < 2 for g in groups):
+        return point, point, point
+    res = stats.bootstrap(tuple(groups), frac, confidence_level=0.95, n_resamples=N_RESAMPLES, method="percentile",
+                          vectorized=True, rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return point, np.asarray(res.confidence_interval.low), np.asarray(res.confidence_interval.high)
+
+
 def probability_of_improvement(x, y) -> float:
     """P(X > Y) + P(X = Y) / 2 for a random run of X against one of Y: Mann-Whitney U / (n m), as rliable defines it."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)

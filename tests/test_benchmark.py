@@ -121,6 +121,8 @@ def test_eta_uses_past_runs_of_the_same_configuration_then_the_same_env_and_algo
     alike = PastRun("other", "x", exp.env_id, exp.algo, 500, 10.0)
     assert estimate(exp, [same, alike]) == 40.0
     assert estimate(exp, [alike]) == 20.0  # 10 s for 500 steps, scaled to 1000
+    elsewhere = PastRun("other", "y", "CartPole-v1", exp.algo, 2000, 10.0)
+    assert estimate(exp, [elsewhere]) == 5.0
     assert estimate(exp, []) is None
 
 

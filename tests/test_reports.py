@@ -1,5 +1,6 @@
 """Leaderboard and compare: they read run folders only, skip corrupt ones, and refuse what cannot be compared."""
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -52,9 +53,11 @@ def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results):
     assert "## course/Rooms-v0" in (course_results / "leaderboard.md").read_text()
     assert len(pd.read_csv(course_results / "leaderboard.csv")) == 4
     page = (course_results / "leaderboard.html").read_text()
-    assert page.count("data:image/png;base64,") == 2 and "<table" in page
-    assert sorted(p.name for p in (course_results / "plots").glob("curves_*.png")) == [
-        "curves_course_knapsack_v0.png", "curves_course_rooms_v0.png"]
+    # per env: learning curves + final-score intervals; across envs: normalised IQM intervals + performance profile
+    assert page.count("data:image/png;base64,") == 2 * 2 + 2 and "<table" in page
+    assert sorted(p.name for p in (course_results / "plots").glob("*.png")) == [
+        "aggregate_intervals.png", "curves_course_knapsack_v0.png", "curves_course_rooms_v0.png",
+        "intervals_course_knapsack_v0.png", "intervals_course_rooms_v0.png", "performance_profile.png"]
     only = run_cli("harness.leaderboard", "--env", "course/Knapsack-v0", "--min-seeds", "3", results=course_results)
     assert only.returncode == 0 and "Rooms" not in only.stdout.split("written:")[0]
 
@@ -89,3 +92,46 @@ def test_enjoy_plays_text_and_records_a_gif(course_results, tmp_path):
     assert frames.ndim == 4 and frames.shape[0] >= 3 and frames.std() > 0
     missing = run_cli("harness.enjoy", "rooms_dqn", results=course_results)
     assert missing.returncode == 2 and "no complete runs of rooms_dqn" in missing.stderr
+
+
+@pytest.fixture(scope="module")
+def picture_results(tmp_path_factory):
+    """Runs on a grid world and on the bandit, for the course pictures."""
+    results = tmp_path_factory.mktemp("pictures")
+    jobs = [(build_experiment(n, timesteps=t, sets=["final_eval_episodes=3"]), s)
+            for n, t in (("sixstate_qlearning", 3_000), ("sixstate_value_iteration", None), ("sixstate_qlearning", 30),
+                         ("bandit_epsilon_greedy", 600), ("bandit_random", None))
+            for s in range(2)]
+    assert all(o.ok for o in run_many(jobs, results, workers=1))
+    return results
+
+
+def test_majority_policy_counts_votes_and_breaks_ties_to_the_lowest_action():
+    from harness.course_plots import majority_policy
+
+    assert majority_policy([[0, 1, 2], [0, 1, 3], [1, 1, 3]]) == ([0, 1, 3], [2, 3, 2])
+    assert majority_policy([[2], [1]]) == ([1], [1])
+
+
+def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results):
+    from harness.course_plots import regret_curves
+
+    groups = board.collect(picture_results)
+    vi = next(g for g in groups.values() if g.name == "sixstate_value_iteration")
+    # S1 S2 S3 / S4 S5 S6(+100), actions left/down/right/up: every optimal first move heads right or down
+    assert all(a in (1, 2) for a in vi.runs[0].final["exact"]["greedy_actions"][:5])
+    bandit = [g for g in groups.values() if g.env == "course/Bandit-v0"]
+    curves = regret_curves(bandit)
+    assert list(curves) == [f"bandit_epsilon_greedy [{next(g.config_id for g in bandit if g.algo != 'random')[:6]}]"]
+    (x, ys), = curves.values()
+    assert x[0] == 0 and x[-1] == 600 and ys.shape == (2, 101)
+    assert (ys[:, 0] == 0).all() and (np.diff(ys, axis=1) >= -1e-12).all()  # regret accumulates, never shrinks
+    assert (ys[:, -1] > 0).all() and (ys[:, -1] < 600 * 0.3).all()  # below always pulling the worst arm (0.6-0.3)
+
+    proc = run_cli("harness.leaderboard", results=picture_results)
+    assert proc.returncode == 0, proc.stderr
+    names = {p.name for p in (picture_results / "plots").glob("*.png")}
+    assert {"policies_course_gridworld_v0_layout_six_state.png", "regret_course_bandit_v0.png"} <= names
+    md = (picture_results / "leaderboard.md").read_text()
+    assert "![greedy policies on course/GridWorld-v0 (layout=six_state)]" in md
+    assert "![regret while learning on course/Bandit-v0]" in md

@@ -1,0 +1,85 @@
+"""The report page in a real browser: headless Chromium (Debian's chromium + chromium-driver, driven by Selenium)
+opens results/leaderboard.html from disk, offline, and every table and every embedded picture must render."""
+import io
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from harness import leaderboard
+from harness.config import build_experiment
+from harness.launch import run_many
+
+
+def _browser():
+    webdriver = pytest.importorskip("selenium.webdriver")
+    from selenium.webdriver.chrome.service import Service
+
+    binary = shutil.which("chromium") or shutil.which("chromium-browser")
+    driver = shutil.which("chromedriver")
+    if not (binary and driver):
+        message = "headless Chromium needs Debian's chromium and chromium-driver packages"
+        if os.environ.get("CI"):
+            pytest.fail(f"{message} in CI (.ci/run installs them)")
+        pytest.skip(message)
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = binary
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1400,1000",
+                "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                "--disable-quic"):
+        opts.add_argument(arg)
+    return webdriver.Chrome(service=Service(driver), options=opts)
+
+
+def _pixels(png: bytes) -> np.ndarray:
+    import imageio.v3 as iio
+
+    return iio.imread(io.BytesIO(png))[..., :3].astype(float)
+
+
+def _drawn(pixels: np.ndarray) -> float:
+    """Fraction of pixels that are not (near) white: a blank or broken render is close to 0."""
+    return float((pixels.min(axis=-1) < 235).mean())
+
+
+@pytest.fixture(scope="module")
+def page(tmp_path_factory):
+    results = tmp_path_factory.mktemp("page")
+    jobs = [(build_experiment(n, timesteps=t, sets=["final_eval_episodes=3"]), s)
+            for n, t in (("sixstate_qlearning", 2_000), ("sixstate_value_iteration", None),
+                         ("bandit_epsilon_greedy", 400), ("bandit_random", None))
+            for s in range(2)]
+    assert all(o.ok for o in run_many(jobs, results, workers=1))
+    return leaderboard.build(results, warn=lambda m: None)["html"]
+
+
+def test_report_page_renders_every_table_and_picture_in_headless_chromium(page):
+    html = page.read_text()
+    embedded = html.count("src='data:image/png;base64,")
+    assert embedded >= 6 and "http" not in html.replace("https://", "").split("<body>")[0]  # nothing fetched
+    browser = _browser()
+    try:
+        browser.get(page.as_uri())
+        assert browser.title == "Leaderboard"
+        headings = [h.text for h in browser.find_elements("css selector", "h2")]
+        assert "course/Bandit-v0" in headings and "course/GridWorld-v0 (layout=six_state)" in headings
+        tables = browser.find_elements("css selector", "table")
+        assert len(tables) == len(headings)  # one table per env section and per aggregate section
+        for table in tables:
+            rows = table.find_elements("css selector", "tbody tr")
+            assert rows and all(r.text.strip() for r in rows)
+            assert table.size["width"] > 100 and table.size["height"] > 20
+        images = browser.find_elements("css selector", "img")
+        assert len(images) == embedded
+        for img in images:
+            ok = browser.execute_script("return arguments[0].complete && arguments[0].naturalWidth > 0", img)
+            assert ok, f"picture did not load: {img.get_attribute('alt')}"
+            browser.execute_script("arguments[0].scrollIntoView()", img)
+            drawn = _drawn(_pixels(img.screenshot_as_png))
+            assert 0.02 < drawn < 0.98, f"picture {img.get_attribute('alt')!r} renders blank ({drawn:.3f} drawn)"
+        browser.execute_script("window.scrollTo(0, 0)")
+        top = _pixels(browser.get_screenshot_as_png())
+        assert _drawn(top) > 0.01 and top.std() > 10  # text and table borders, not an empty page
+    finally:
+        browser.quit()
