@@ -13,6 +13,15 @@ storage:  the embedded journal file against PostgreSQL (--pg-url, or a throwaway
 tuning:   `harness.tune cartpole_dqn` on a fixed budget of trials (--tune-trials, --tune-timesteps), run through
           the real command into a scratch folder: median pruner against no pruner (env steps spent, wall time,
           validated best with its CI), and trials per hour with --workers 1 against --workers 2 (no pruner).
+solve:    wall-clock seconds from the start of run() to the end of the first evaluation >= 475 on CartPole-v1
+          (evaluations included) for --solve-study (default cartpole_ppo, the fastest configuration shipped),
+          seeds 0-4, each in a fresh process with one torch thread and nothing else running; median and range,
+          and whether every later evaluation and the final one stayed >= 475.
+parallel: `harness.benchmark smoke` into a scratch folder with --workers 1 and --workers 2 (--repeats times each,
+          alternating): median wall seconds, the speed-up and the parallel efficiency (speed-up / workers).
+
+Sections are kept between runs: `python -m harness.bench solve` replaces the solve section of results/bench.md
+and leaves the others as they were.
 """
 from __future__ import annotations
 
@@ -23,6 +32,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+from datetime import datetime, timezone
 from pathlib import Path
 
 from harness.errors import ArgumentParser, UserError, cli
@@ -45,7 +55,7 @@ def _fps(cmd: list[str]) -> float:
     return float(next(line for line in out.splitlines() if line.startswith("fps")).split()[1])
 
 
-SECTIONS = ("overhead", "envsteps", "storage", "tuning")
+SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel")
 ENV_IDS = ["FrozenLake-v1", "course/Rooms-v0", "course/GridWorld-v0", "course/Bandit-v0",
            "course/RecyclingRobot-v0", "course/Knapsack-v0", "course/MountainCarTabular-v0"]
 
@@ -176,6 +186,98 @@ def tuning(trials: int, timesteps: int, emit) -> None:
              f"{r['trials_per_hour']:.0f} | {r['best']:.1f} [{r['ci'][0]:.1f}, {r['ci'][1]:.1f}] |")
 
 
+SOLVE_SNIPPET = """
+import json, sys, time
+import torch
+torch.set_num_threads(1)
+from harness.config import build_experiment
+from harness.run import run
+exp = build_experiment(sys.argv[1])
+evals = []
+t0 = time.perf_counter()
+res = run(exp, int(sys.argv[2]), results=sys.argv[3], save_model=False,
+          on_evaluation=lambda t, r: evals.append((t, r, time.perf_counter() - t0)) or True)
+final = json.load(open(res.path / "final.json"))["mean_return"]
+print("solve", json.dumps({"evals": evals, "final": final, "wall": time.perf_counter() - t0}))
+"""
+SOLVED = 475.0
+
+
+def time_to_solve(study: str, seed: int) -> dict:
+    """One fresh process: seconds to the first evaluation >= 475, and whether the run stayed solved."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = subprocess.run([sys.executable, "-c", SOLVE_SNIPPET, study, str(seed), tmp], cwd=PROJECT_ROOT,
+                             capture_output=True, text=True, check=True).stdout
+    r = json.loads(next(line for line in out.splitlines() if line.startswith("solve"))[len("solve"):])
+    hit = next((i for i, (_, ret, _) in enumerate(r["evals"]) if ret >= SOLVED), None)
+    return {"seed": seed, "seconds": r["evals"][hit][2] if hit is not None else None,
+            "steps": r["evals"][hit][0] if hit is not None else None, "wall": r["wall"], "final": r["final"],
+            "stayed": hit is not None and all(ret >= SOLVED for _, ret, _ in r["evals"][hit:]) and r["final"] >= SOLVED}
+
+
+def solve_section(study: str, emit) -> None:
+    runs = [time_to_solve(study, seed) for seed in range(5)]
+    solved = [r for r in runs if r["seconds"] is not None]
+    emit(f"## Seconds to solve CartPole-v1 ({study}, first evaluation >= {SOLVED:g}, evaluations included)")
+    emit("")
+    emit("| seed | seconds to solve | env steps then | stayed solved (later evaluations and final) | "
+         "final return | whole run, s |")
+    emit("|---|---|---|---|---|---|")
+    for r in runs:
+        secs = f"{r['seconds']:.1f}" if r["seconds"] is not None else "never"
+        steps = f"{r['steps']:,}" if r["steps"] is not None else "-"
+        emit(f"| {r['seed']} | {secs} | {steps} | {'yes' if r['stayed'] else 'no'} | {r['final']:.1f} | "
+             f"{r['wall']:.1f} |")
+    if solved:
+        secs = [r["seconds"] for r in solved]
+        emit("")
+        emit(f"Median {statistics.median(secs):.1f} s (range {min(secs):.1f}-{max(secs):.1f}) over the {len(solved)} "
+             f"of 5 seeds that solved it; {sum(r['stayed'] for r in runs)} of 5 stayed solved. Goal: <= 10 s.")
+
+
+def smoke_wall(workers: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([sys.executable, "-m", "harness.benchmark", "smoke", "--workers", str(workers), "--results",
+                        tmp, "--no-leaderboard"], cwd=PROJECT_ROOT, capture_output=True, text=True, check=True)
+        (record,) = Path(tmp).glob("**/benchmarks/smoke.json")
+        return float(json.loads(record.read_text())["wall_seconds"])
+
+
+def parallel_section(repeats: int, emit) -> None:
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(repeats):
+        for w in walls:
+            walls[w].append(smoke_wall(w))
+    one, two = statistics.median(walls[1]), statistics.median(walls[2])
+    emit("## Parallel efficiency (harness.benchmark smoke, wall seconds)")
+    emit("")
+    emit("| workers | wall s (median) | runs |")
+    emit("|---|---|---|")
+    for w, xs in walls.items():
+        emit(f"| {w} | {statistics.median(xs):.1f} | {', '.join(f'{x:.1f}' for x in xs)} |")
+    emit("")
+    emit(f"Speed-up with 2 workers {one / two:.2f}x, parallel efficiency {one / two / 2:.2f}.")
+
+
+def merge_sections(old: str, header: list[str], new: dict[str, list[str]]) -> str:
+    """bench.md from the header, the sections just measured, and the other sections as the old file had them
+    (each section sits between `<!-- section NAME -->` markers)."""
+    kept: dict[str, list[str]] = {}
+    current = None
+    for line in old.splitlines():
+        if line.startswith("<!-- section ") and line.endswith(" -->"):
+            current = line[len("<!-- section "):-len(" -->")]
+            kept[current] = []
+        elif current is not None:
+            kept[current].append(line)
+    kept.update(new)
+    out = list(header)
+    for name in SECTIONS:
+        if name in kept:
+            out += [f"<!-- section {name} -->", *kept[name]]
+    return "\n".join(out).rstrip() + "\n"
+
+
 def overhead(algo: str, repeats: int, seed: int = 0) -> dict:
     harness_fps, plain_fps = [], []
     for i in range(repeats):
@@ -197,6 +299,8 @@ def main(argv: list[str] | None = None) -> int:
                                                  "local cluster)")
     p.add_argument("--tune-trials", type=int, default=12, help="trials per tuning measurement (default 12)")
     p.add_argument("--tune-timesteps", type=int, default=10_000, help="steps per tuning run (default 10,000)")
+    p.add_argument("--solve-study", default="cartpole_ppo",
+                   help="the configuration timed by the solve section (default cartpole_ppo)")
     p.add_argument("--results", default=None, metavar="DIR", help="where bench.md goes (default results/)")
     args = p.parse_args(argv)
     unknown = [s for s in args.sections if s not in SECTIONS]
@@ -205,40 +309,52 @@ def main(argv: list[str] | None = None) -> int:
     if args.repeats < 1:
         raise UserError(f"--repeats must be >= 1, got {args.repeats}")
     m = machine()
-    lines = ["# Performance figures", "",
-             f"Machine: {platform.processor() or platform.machine()}, {m['cpus']} cores, {m['platform']}; "
-             f"packages {json.dumps(package_versions())}; git {git_state()['commit']}.", ""]
-    sections = args.sections or list(SECTIONS)
+    stamp = (f"_Measured {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC on {platform.processor() or platform.machine()}, "
+             f"{m['cpus']} cores, {m['platform']}; git {git_state()['commit']}; packages "
+             f"{json.dumps(package_versions())}._")
+    header = ["# Performance figures", "",
+              "Made by `python -m harness.bench` (see its --help for what each section measures and how); each "
+              "section says when and on what it was measured.", ""]
+    new: dict[str, list[str]] = {}
 
-    def emit(line: str) -> None:
-        print(line, flush=True)
-        lines.append(line)
+    def section(name: str):
+        new[name] = ["", stamp, ""]
 
-    if "overhead" in sections:
-        for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
-                     "| algo | harness FPS (median) | plain SB3 FPS (median) | ratio | runs per side |",
-                     "|---|---|---|---|---|"]:
-            emit(line)
-        for algo in ("dqn", "ppo"):
-            r = overhead(algo, args.repeats)
-            emit(f"| {algo} | {r['harness_median']:.0f} | {r['plain_median']:.0f} | {r['ratio']:.3f} | "
-                 f"{args.repeats} |")
-        emit("")
-    if "envsteps" in sections:
-        for line in ["## Raw env steps per second (random actions, gym.make wrappers included)", "",
-                     "| env | steps/s (median) | relative to FrozenLake-v1 |", "|---|---|---|"]:
-            emit(line)
-        rates = {e: statistics.median(env_steps_per_second(e) for _ in range(args.repeats)) for e in ENV_IDS}
-        for env_id, rate in rates.items():
-            emit(f"| {env_id} | {rate:,.0f} | {rate / rates['FrozenLake-v1']:.2f} |")
-        emit("")
-    if "storage" in sections:
-        storage_section(args.pg_url, emit)
-    if "tuning" in sections:
-        tuning(args.tune_trials, args.tune_timesteps, emit)
+        def emit(line: str) -> None:
+            print(line, flush=True)
+            new[name].append(line)
+        return emit
+
+    for name in args.sections or list(SECTIONS):
+        emit = section(name)
+        if name == "overhead":
+            for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
+                         "| algo | harness FPS (median) | plain SB3 FPS (median) | ratio | runs per side |",
+                         "|---|---|---|---|---|"]:
+                emit(line)
+            for algo in ("dqn", "ppo"):
+                r = overhead(algo, args.repeats)
+                emit(f"| {algo} | {r['harness_median']:.0f} | {r['plain_median']:.0f} | {r['ratio']:.3f} | "
+                     f"{args.repeats} |")
+        elif name == "envsteps":
+            for line in ["## Raw env steps per second (random actions, gym.make wrappers included)", "",
+                         "| env | steps/s (median) | relative to FrozenLake-v1 |", "|---|---|---|"]:
+                emit(line)
+            rates = {e: statistics.median(env_steps_per_second(e) for _ in range(args.repeats)) for e in ENV_IDS}
+            for env_id, rate in rates.items():
+                emit(f"| {env_id} | {rate:,.0f} | {rate / rates['FrozenLake-v1']:.2f} |")
+        elif name == "storage":
+            storage_section(args.pg_url, emit)
+        elif name == "tuning":
+            tuning(args.tune_trials, args.tune_timesteps, emit)
+        elif name == "solve":
+            solve_section(args.solve_study, emit)
+        elif name == "parallel":
+            parallel_section(args.repeats, emit)
         emit("")
     out = results_dir(args.results) / "bench.md"
-    write_text(out, "\n".join(lines) + "\n")
+    old = out.read_text() if out.is_file() else ""
+    write_text(out, merge_sections(old, header, new))
     print(f"written to {out}")
     return 0
 

@@ -19,3 +19,15 @@ def test_plain_script_matches_study(algo):
     assert cls is exp.algo_spec().cls and n_envs == exp.n_envs and steps == exp.total_timesteps
     ours = {k: _plain(v) for k, v in exp.sb3_hyperparams().items()}
     assert ours == {k: _plain(v) for k, v in hp.items()}
+
+
+def test_bench_md_replaces_the_sections_measured_and_keeps_the_others():
+    from harness.bench import merge_sections
+
+    first = merge_sections("", ["# Performance figures"], {"overhead": ["", "ratio 0.99"], "storage": ["", "5 ms"]})
+    second = merge_sections(first, ["# Performance figures"], {"storage": ["", "6 ms"], "solve": ["", "8.1 s"]})
+    lines = second.splitlines()
+    assert lines[0] == "# Performance figures" and "ratio 0.99" in lines and "6 ms" in lines and "8.1 s" in lines
+    assert "5 ms" not in lines
+    assert [x for x in lines if x.startswith("<!--")] == [
+        "<!-- section overhead -->", "<!-- section storage -->", "<!-- section solve -->"]
