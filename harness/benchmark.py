@@ -65,13 +65,18 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
 
     console.print(f"[bold]suite {suite.name}[/]: {len(exps)} experiments x {len(seeds)} seeds = {len(jobs)} runs, "
                   f"{workers} worker(s), results in {results}")
-    with Live(get_renderable=render, console=console, refresh_per_second=1, transient=True,
-              redirect_stdout=False, redirect_stderr=False) as live:
-        run_many(jobs, results, workers=workers, force=force, command=command, processes=True, report=report,
-                 on_start=tracker.start, poll=live.refresh)
-    record.update(ended_at=_now(), wall_seconds=round(time.perf_counter() - started, 1),
-                  trained=tracker.done, already_complete=tracker.skipped, failed=tracker.failed)
-    write_json(results / "benchmarks" / f"{suite.name}.json", record)
+    status = "interrupted"
+    try:
+        with Live(get_renderable=render, console=console, refresh_per_second=1, transient=True,
+                  redirect_stdout=False, redirect_stderr=False) as live:
+            run_many(jobs, results, workers=workers, force=force, command=command, processes=True, report=report,
+                     on_start=tracker.start, poll=live.refresh)
+        status = "finished"
+    finally:  # an interrupted suite leaves its record too: what finished, what did not
+        record.update(status=status, ended_at=_now(), wall_seconds=round(time.perf_counter() - started, 1),
+                      trained=tracker.done, already_complete=tracker.skipped, failed=tracker.failed,
+                      not_finished=len(jobs) - len(record["jobs"]))
+        write_json(results / "benchmarks" / f"{suite.name}.json", record)
     return record
 
 

@@ -10,7 +10,7 @@ from harness.config import build_experiment
 from harness.launch import Outcome, Running
 from harness.run import RunResult
 
-from conftest import run_cli
+from conftest import ROOT, run_cli
 
 
 def write(tmp_path, name, text):
@@ -153,3 +153,27 @@ def test_a_run_folder_being_trained_by_another_process_is_refused_not_shared(res
         with pytest.raises(UserError, match=r"being trained by pid \d+ on .* right now"):
             run(exp, 0, results)
     assert run(exp, 0, results).skipped is False  # the lock went with its holder
+
+
+def test_ctrl_c_stops_the_suite_marks_the_runs_interrupted_and_keeps_its_record(tmp_path, results):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    suite = write(tmp_path, "long", '[[runs]]\nexperiment = "knapsack_qlearning"\ntimesteps = 50_000_000\n')
+    env = {**os.environ, "HARNESS_RESULTS": str(results)}
+    proc = subprocess.Popen([sys.executable, "-m", "harness.benchmark", str(suite), "--seeds", "0-1"], cwd=ROOT,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while len(list(results.glob("runs/*/*/seed_*/meta.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.5)
+    time.sleep(2)
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole process group
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    metas = [json.loads(p.read_text()) for p in results.glob("runs/*/*/seed_*/meta.json")]
+    assert len(metas) == 2 and {m["status"] for m in metas} == {"interrupted"}
+    record = json.loads((results / "benchmarks" / "long.json").read_text())
+    assert record["status"] == "interrupted" and record["not_finished"] == 2
