@@ -7,6 +7,7 @@ goes to <results>/benchmarks/SUITE.json.
 """
 from __future__ import annotations
 
+import json
 import shlex
 import sys
 import time
@@ -32,6 +33,13 @@ def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
+def _commit_of(run_path: Path) -> str | None:
+    try:
+        return json.loads((run_path / "meta.json").read_text())["git"]["commit"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: int, force: bool = False,
               command: str | None = None, console: Console | None = None) -> dict:
     """Run every (experiment, seed) of `suite` into `results`; return (and write) the suite's record."""
@@ -51,7 +59,8 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
         if o.ok:
             r = o.result
             job.update(status="already complete" if r.skipped else "trained", wall_seconds=r.wall_seconds,
-                       final_return=r.final_mean, run_folder=str(r.path.relative_to(results)))
+                       final_return=r.final_mean, run_folder=str(r.path.relative_to(results)),
+                       commit=_commit_of(r.path))
             if not r.skipped:
                 console.print(f"[green]done[/] {o.exp.name} seed {o.seed}: final return {r.final_mean:.2f} "
                               f"({duration(r.wall_seconds)})  [dim]{tracker.line()}[/]")

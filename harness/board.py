@@ -145,6 +145,7 @@ def table(results: Path, env: str | None = None, min_seeds: int = 1, warn=print)
                 "wall_s": float(np.median([r.meta["wall_seconds"] for r in g.runs])),
                 "fps": float(np.median([r.meta["fps"] for r in g.runs])),
                 "timesteps": int(g.runs[0].experiment.total_timesteps),
+                "commits": " ".join(sorted({str((r.meta.get("git") or {}).get("commit") or "?")[:10] for r in g.runs})),
                 **slm,
             })
     if not rows:

@@ -17,7 +17,7 @@ from harness import board
 from harness.errors import ArgumentParser, UserError, cli
 from harness.fileio import write_text
 from harness.paths import RESULTS_ENV_VAR, results_dir
-from harness import course_plots
+from harness import course_plots, published
 from harness.plots import aggregate_intervals, interval_plot, learning_curves, performance_profile
 
 OVERALL = ""  # the pictures key of the across-envs section
@@ -27,7 +27,7 @@ COLUMNS = {"experiment": "experiment", "config": "config", "algo": "algo", "fami
            "normalised_iqm": "normalised IQM", "steps": "steps to reference (median; never)",
            "wall_s": "wall s (median)", "fps": "FPS (median)", "strength": "strength",
            "sample_efficiency": "sample eff.", "training_efficiency": "training eff.", "stability": "stability",
-           "consistency": "consistency"}
+           "consistency": "consistency", "commits": "git commit(s)"}
 
 DEFINITIONS = """\
 **How to read it.** Each row is one configuration (experiment name + config-id, the hash of its resolved
@@ -63,6 +63,7 @@ def display(df: pd.DataFrame) -> pd.DataFrame:
         "wall_s": [fmt(v, ".1f") for v in df["wall_s"]], "fps": [fmt(v, ",.0f") for v in df["fps"]],
         **{k: [fmt(v, ".3g") for v in df[k]] for k in ("strength", "sample_efficiency", "training_efficiency",
                                                         "stability", "consistency")},
+        "commits": df["commits"],
     })
     return out.rename(columns=COLUMNS)
 
@@ -174,11 +175,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--env", help="only this env (an env id, or its label with kwargs)")
     p.add_argument("--min-seeds", type=int, default=1, help="leave out rows with fewer complete seeds")
     p.add_argument("--results", metavar="DIR", help=f"results root (default: ${RESULTS_ENV_VAR} or results/)")
+    p.add_argument("--readme", metavar="FILE", help="also fill FILE's <!-- published:start/end --> block with the "
+                                                   "summary table, the benchmark targets and the suite's record")
     args = p.parse_args(argv)
     if args.min_seeds < 1:
         raise UserError(f"--min-seeds must be >= 1, got {args.min_seeds}")
-    out = build(results_dir(args.results), args.env, args.min_seeds,
-                warn=lambda m: print(f"warning: {m}", file=sys.stderr))
+    results = results_dir(args.results)
+    if args.readme:
+        published.check_readme(Path(args.readme))  # before anything is written
+    out = build(results, args.env, args.min_seeds, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
+    if args.readme:
+        published.update_readme(Path(args.readme), board.table(results, env=args.env, min_seeds=args.min_seeds,
+                                                               warn=lambda m: None), results)
+        out["readme"] = Path(args.readme)
     print(out["md"].read_text())
     print(f"written: {', '.join(str(p) for p in out.values())}")
     return 0
