@@ -10,6 +10,7 @@ import re
 import sys
 
 from harness import board
+from harness.config import build_experiment
 from harness.errors import ArgumentParser, UserError, cli
 from harness.paths import RESULTS_ENV_VAR, results_dir
 from harness.plots import learning_curves
@@ -18,12 +19,38 @@ from harness.stats import probability_of_improvement, probability_of_improvement
 MIN_SEEDS = 5
 
 
+def select(groups: list, spec: str, results) -> object:
+    """NAME -> the runs of the study file's own configuration (else the only configuration there is);
+    NAME@CONFIG -> that configuration (a prefix of its config-id is enough)."""
+    name, _, config = spec.partition("@")
+    mine = [g for g in groups if g.name == name and g.runs]
+    if not mine:
+        raise UserError(f"no complete runs of {name} under {results}/runs "
+                        f"(train with python -m harness.train {name} --seeds 0-4)")
+    ids = ", ".join(f"{name}@{g.config_id}" for g in mine)
+    if config:
+        chosen = [g for g in mine if g.config_id.startswith(config)]
+        if len(chosen) != 1:
+            raise UserError(f"{spec}: {'no' if not chosen else 'more than one'} configuration matches; there are {ids}")
+        return chosen[0]
+    if len(mine) == 1:
+        return mine[0]
+    try:
+        own = build_experiment(name).config_id()
+    except UserError:
+        own = None
+    chosen = [g for g in mine if g.config_id == own]
+    if not chosen:
+        raise UserError(f"{name} has runs of several configurations and none is the study file's own; "
+                        f"name one: {ids}")
+    return chosen[0]
+
+
 def compare(results, names: list[str], warn=print) -> tuple[list[str], object]:
-    groups = [g for g in board.collect(results, warn=warn).values() if g.name in names and g.runs]
-    missing = [n for n in names if n not in {g.name for g in groups}]
-    if missing:
-        raise UserError(f"no complete runs of {', '.join(missing)} under {results}/runs "
-                        f"(train with python -m harness.train {missing[0]} --seeds 0-4)")
+    collected = list(board.collect(results, warn=warn).values())
+    groups = [select(collected, spec, results) for spec in names]
+    if len({(g.name, g.config_id) for g in groups}) < len(groups):
+        raise UserError("the same configuration is named twice")
     envs = sorted({g.env for g in groups})
     if len(envs) > 1:
         raise UserError(f"refusing to compare different envs: {'; '.join(envs)}")
@@ -33,7 +60,8 @@ def compare(results, names: list[str], warn=print) -> tuple[list[str], object]:
             lines.append(f"warning: {g.name} [{g.config_id}] has only {len(g.runs)} seed(s); "
                          f"conclusions need at least {MIN_SEEDS}")
     df = board.table(results, env=envs[0], warn=lambda m: None)
-    df = df[df["experiment"].isin(names)]
+    chosen = {(g.name, g.config_id) for g in groups}
+    df = df[[(n, c) in chosen for n, c in zip(df["experiment"], df["config"])]]
     lines.append("")
     for a, b in itertools.combinations(groups, 2):
         x, y = [board.score(r) for r in a.runs], [board.score(r) for r in b.runs]
@@ -42,8 +70,12 @@ def compare(results, names: list[str], warn=print) -> tuple[list[str], object]:
         first, second, p_show, lo_show, hi_show = (a, b, p, lo, hi) if p >= 0.5 else (b, a, 1 - p, 1 - hi, 1 - lo)
         lines.append(f"{_algo(first)} > {_algo(second)} on {envs[0]}: P(improvement) {p_show:.2f} "
                      f"[{lo_show:.2f}, {hi_show:.2f}], Welch p = {welch_p(x, y):.3g}, "
-                     f"{len(first.runs)} vs {len(second.runs)} seeds ({first.name} vs {second.name})")
+                     f"{len(first.runs)} vs {len(second.runs)} seeds ({_label(first)} vs {_label(second)})")
     return lines, (df, groups, envs[0])
+
+
+def _label(g) -> str:
+    return f"{g.name}@{g.config_id}"
 
 
 def _algo(g) -> str:
@@ -53,7 +85,9 @@ def _algo(g) -> str:
 @cli
 def main(argv: list[str] | None = None) -> int:
     p = ArgumentParser(prog="python -m harness.compare", description=__doc__.split("\n\n")[0])
-    p.add_argument("names", nargs="+", help="experiment names (two or more) with runs on the same env")
+    p.add_argument("names", nargs="+", metavar="NAME[@CONFIG]",
+                   help="experiments (two or more) with runs on the same env: NAME is the study file's own "
+                        "configuration, NAME@CONFIG another one (e.g. a tuned configuration's config-id)")
     p.add_argument("--results", metavar="DIR", help=f"results root (default: ${RESULTS_ENV_VAR} or results/)")
     args = p.parse_args(argv)
     if len(args.names) < 2:
@@ -65,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     print(df[cols].to_markdown(index=False, floatfmt=".2f"))
     for line in lines:
         print(line)
-    slug = re.sub(r"[^A-Za-z0-9_]+", "_", "_vs_".join(args.names))
+    slug = re.sub(r"[^A-Za-z0-9_]+", "_", "_vs_".join(args.names))[:120]
     ref = df["reference"].dropna().iloc[0] if df["reference"].notna().any() else None
     path = learning_curves(board.curves(groups), f"{env}", results / "plots" / f"compare_{slug}.png", ref)
     print(f"learning curves: {path}")

@@ -135,3 +135,17 @@ def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results):
     md = (picture_results / "leaderboard.md").read_text()
     assert "![greedy policies on course/GridWorld-v0 (layout=six_state)]" in md
     assert "![regret while learning on course/Bandit-v0]" in md
+
+
+def test_compare_picks_a_configuration_by_config_id_when_a_name_has_several(picture_results):
+    groups = [g for g in board.collect(picture_results).values() if g.name == "sixstate_qlearning"]
+    assert len(groups) == 2
+    ambiguous = run_cli("harness.compare", "sixstate_qlearning", "sixstate_value_iteration", results=picture_results)
+    assert ambiguous.returncode == 2 and "several configurations" in ambiguous.stderr
+    assert all(f"sixstate_qlearning@{g.config_id}" in ambiguous.stderr for g in groups)
+    long_run = next(g for g in groups if g.runs[0].experiment.total_timesteps == 3_000)
+    proc = run_cli("harness.compare", f"sixstate_qlearning@{long_run.config_id[:6]}", "sixstate_value_iteration",
+                   results=picture_results)
+    assert proc.returncode == 0, proc.stderr
+    assert f"sixstate_qlearning@{long_run.config_id}" in proc.stdout
+    assert proc.stdout.count("| sixstate_qlearning ") == 1  # the table has the chosen configuration only
