@@ -99,20 +99,56 @@ def _img(caption: str, path: Path) -> str:
     return f"<img alt='{html.escape(caption, quote=True)}' src='data:image/png;base64,{data}'>"
 
 
+SORT_SCRIPT = """
+// click a column header to sort that table by it (numbers by their leading value); click again to reverse
+document.querySelectorAll("table.board th").forEach((th, col) => th.addEventListener("click", () => {
+  const body = th.closest("table").tBodies[0];
+  const key = tr => { const t = tr.cells[col].textContent.trim(); const n = parseFloat(t.replace(/,/g, ""));
+                      return isNaN(n) ? t : n; };
+  const dir = th.dataset.dir === "asc" ? -1 : 1;
+  th.closest("tr").querySelectorAll("th").forEach(h => delete h.dataset.dir);
+  th.dataset.dir = dir === 1 ? "asc" : "desc";
+  [...body.rows].sort((a, b) => { const x = key(a), y = key(b);
+    return (typeof x === typeof y ? (x < y ? -1 : x > y ? 1 : 0) : (typeof x === "number" ? -1 : 1)) * dir; })
+    .forEach(tr => body.appendChild(tr));
+}));
+"""
+
+
+def _inline_markdown(text: str) -> str:
+    """The DEFINITIONS paragraph's **bold** and *italic* as HTML (after escaping)."""
+    out = html.escape(text)
+    out = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", out)
+    return re.sub(r"\*(.+?)\*", r"<i>\1</i>", out)
+
+
+def _anchor(label: str) -> str:
+    return "env-" + re.sub(r"[^A-Za-z0-9]+", "-", label).strip("-").lower()
+
+
 def html_page(df: pd.DataFrame, pictures: dict[str, list[tuple[str, Path]]]) -> str:
+    envs = sorted(df["env"].unique())
+    sections = aggregate_sections(df)
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>Leaderboard</title><style>",
              "body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;margin:1em 0}",
              "td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}th{background:#eee}",
-             "td:first-child,th:first-child{text-align:left}img{max-width:900px;display:block}</style></head><body>",
-             "<h1>Leaderboard</h1>", f"<p>{html.escape(DEFINITIONS)}</p>"]
+             "table.board th{cursor:pointer}th[data-dir=asc]::after{content:' \\25B2'}"
+             "th[data-dir=desc]::after{content:' \\25BC'}",
+             "td:first-child,th:first-child{text-align:left}img{max-width:900px;display:block;margin:0.5em 0}"
+             "</style></head><body>",
+             "<h1>Leaderboard</h1>", f"<p>{_inline_markdown(DEFINITIONS)}</p>",
+             "<p>(* = exact expected return from the env's model; click a column header to sort.)</p>",
+             "<p>Envs: " + " · ".join(f"<a href='#{_anchor(e)}'>{html.escape(e)}</a>" for e in envs)
+             + (" · <a href='#across-envs'>across envs</a>" if sections else "") + "</p>"]
     for env, rows in df.groupby("env", sort=True):
-        parts.append(f"<h2>{html.escape(env)}</h2>")
+        parts.append(f"<h2 id='{_anchor(env)}'>{html.escape(env)}</h2>")
         parts.append(display(rows).to_html(index=False, escape=True, classes="board"))
         parts += [_img(caption, path) for caption, path in pictures.get(env, [])]
-    for title, table in aggregate_sections(df):
-        parts += [f"<h2>{html.escape(title)}</h2>", table.to_html(index=False, escape=True)]
+    for i, (title, table) in enumerate(sections):
+        parts += [f"<h2{' id=across-envs' if i == 0 else ''}>{html.escape(title)}</h2>",
+                  table.to_html(index=False, escape=True, classes="board")]
     parts += [_img(caption, path) for caption, path in pictures.get(OVERALL, [])]
-    parts.append("</body></html>")
+    parts += [f"<script>{SORT_SCRIPT}</script>", "</body></html>"]
     return "\n".join(parts)
 
 

@@ -70,6 +70,21 @@ def test_report_page_renders_every_table_and_picture_in_headless_chromium(page):
             rows = table.find_elements("css selector", "tbody tr")
             assert rows and all(r.text.strip() for r in rows)
             assert table.size["width"] > 100 and table.size["height"] > 20
+        # sorting: a click on the IQM header orders that table's rows by it, a second click reverses them
+        board = next(t for t in tables if len(t.find_elements("css selector", "tbody tr")) >= 2
+                     and any(th.text.startswith("IQM") for th in t.find_elements("css selector", "th")))
+        col = next(i for i, th in enumerate(board.find_elements("css selector", "th")) if th.text.startswith("IQM"))
+        header = board.find_elements("css selector", "th")[col]
+
+        def iqms():
+            return [float(r.find_elements("css selector", "td")[col].text.split()[0].rstrip("*"))
+                    for r in board.find_elements("css selector", "tbody tr")]
+        header.click()
+        assert iqms() == sorted(iqms())
+        header.click()
+        assert iqms() == sorted(iqms(), reverse=True)
+        for link in browser.find_elements("css selector", "a[href^='#']"):  # the env index points at sections
+            assert browser.find_elements("id", link.get_attribute("href").split("#")[1])
         images = browser.find_elements("css selector", "img")
         assert len(images) == embedded
         for img in images:
