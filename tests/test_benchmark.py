@@ -30,7 +30,7 @@ def test_every_shipped_suite_resolves_and_full_is_course_plus_classic():
                        for algo in ("dqn", "a2c", "ppo", "random")}
     smoke_envs = {exp.env_id for exp in suites.experiments(suites.load_suite("smoke"))}
     course_envs = {exp.env_id for exp in suites.experiments(suites.load_suite("course"))}
-    assert course_envs - {"MountainCar-v0"} <= smoke_envs and {"CartPole-v1", "LunarLander-v3"} <= smoke_envs
+    assert course_envs | {"CartPole-v1", "LunarLander-v3"} == smoke_envs  # every env once
 
 
 def test_a_suite_entry_takes_the_same_overrides_as_train(tmp_path):
