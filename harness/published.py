@@ -101,9 +101,11 @@ def suite_line(results: Path, suite: str = "full") -> str:
         return f"(no record of suite `{suite}` under {path.parent})"
     r = json.loads(path.read_text())
     commits = sorted({j.get("commit") for j in r["jobs"] if j.get("commit")})
+    compute = sum(j.get("wall_seconds") or 0.0 for j in r["jobs"])
     return (f"Suite `{suite}` ({len(r['jobs'])} runs: {r['trained']} trained in this invocation, "
             f"{r['already_complete']} already complete, {r['failed']} failed) took {duration(r['wall_seconds'])} "
-            f"with {r['workers']} workers on {describe_machine(r['machine'])}; command `{r['command']}`, "
+            f"with {r['workers']} workers on {describe_machine(r['machine'])}; the runs' own wall times add up to "
+            f"{duration(compute)} (from scratch, about that divided by the workers); command `{r['command']}`, "
             f"git {r['git']['commit'][:10]}{' (uncommitted changes)' if r['git'].get('dirty') else ''}"
             + (f"; runs made at commits {', '.join(c[:10] for c in commits)}" if commits else "") + ".")
 

@@ -4,7 +4,7 @@
     meta.json         seed, eval seeds, package versions, git commit, command line, host, start/end, wall, FPS, status
     evaluations.csv   one row per evaluation: timesteps, gradient updates so far, mean/std return, mean/std episode
                       length, the episode returns
-    monitor/          SB3 Monitor CSVs of the training envs (one per env)
+    monitor/          SB3 Monitor CSVs of the training envs (one per env; git keeps only the bandit's, for its regret)
     final.json        final evaluation of the last policy: mean/std return over `final_eval_episodes` episodes
     model.zip         the trained model (ignored by git)
     complete          written last; a folder without it is not a result
