@@ -24,7 +24,7 @@ from harness.errors import ArgumentParser, UserError, cli
 from harness.fileio import write_json
 from harness.launch import Outcome, default_workers, run_many
 from harness.paths import RESULTS_ENV_VAR, results_dir
-from harness.progress import Tracker, duration, past_runs
+from harness.progress import Tracker, duration, estimate, past_runs
 from harness.provenance import describe_machine, git_state, machine_description, package_versions
 from harness.seeds import parse_seeds
 
@@ -45,8 +45,11 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
     """Run every (experiment, seed) of `suite` into `results`; return (and write) the suite's record."""
     console = console or Console()
     exps = suites.experiments(suite)  # every entry validated before anything starts
-    jobs = [(exp, seed) for exp in exps for seed in seeds]
-    tracker = Tracker(jobs, workers, past=past_runs(results))
+    past = past_runs(results)
+    # longest expected first (unknown counts as long): the last minutes are not one long run on one busy core
+    order = {id(e): -(estimate(e, past) or float("inf")) for e in exps}
+    jobs = [(exp, seed) for exp in sorted(exps, key=lambda e: order[id(e)]) for seed in seeds]
+    tracker = Tracker(jobs, workers, past=past)
     record = {"suite": suite.name, "description": suite.description, "seeds": seeds, "workers": workers,
               "command": command, "started_at": _now(), "machine": machine_description(), "git": git_state(),
               "packages": package_versions(), "jobs": []}
