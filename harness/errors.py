@@ -28,11 +28,24 @@ class ArgumentParser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def interrupt_on_sigterm() -> None:
+    """`kill PID` (SIGTERM) stops a command the way Ctrl-C does: runs are marked interrupted, records written."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
 def cli(main: Callable[..., int | None]) -> Callable[..., int]:
-    """Wrap a CLI entry point: UserError -> one line on stderr and exit 2; Ctrl-C -> exit 130. Bugs keep tracebacks."""
+    """Wrap a CLI entry point: UserError -> one line on stderr and exit 2; Ctrl-C or SIGTERM -> exit 130. Bugs keep
+    tracebacks."""
 
     @functools.wraps(main)
     def wrapper(*args, **kwargs) -> int:
+        interrupt_on_sigterm()
         try:
             return main(*args, **kwargs) or 0
         except UserError as exc:

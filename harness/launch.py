@@ -18,7 +18,7 @@ from pathlib import Path
 
 from harness import runfolder
 from harness.config import Experiment
-from harness.errors import UserError
+from harness.errors import UserError, interrupt_on_sigterm
 from harness.fileio import write_text
 from harness.run import RunResult, read_result, run
 
@@ -56,6 +56,7 @@ def _work(exp: Experiment, seed: int, results: Path, force: bool, command: str |
     import torch
 
     torch.set_num_threads(1)
+    interrupt_on_sigterm()
     try:
         run(exp, seed, results, force=force, command=command)
     except KeyboardInterrupt:
@@ -150,9 +151,16 @@ def run_many(
                 poll()
                 multiprocessing.connection.wait([j.process.sentinel for j in running], timeout=1.0)
     except KeyboardInterrupt:
-        for job in running:  # the children got the same SIGINT and mark their folders interrupted
-            job.process.join(timeout=30)
+        # Ctrl-C reached the children too (one process group); `kill` of this process alone did not: after a
+        # moment, stop them the same way (SIGTERM -> KeyboardInterrupt there), so every folder says interrupted
+        for job in running:
+            job.process.join(timeout=5)
+        for job in running:
             if job.process.is_alive():
                 job.process.terminate()
+        for job in running:
+            job.process.join(timeout=30)
+            if job.process.is_alive():
+                job.process.kill()
         raise
     return outcomes

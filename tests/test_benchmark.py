@@ -155,7 +155,8 @@ def test_a_run_folder_being_trained_by_another_process_is_refused_not_shared(res
     assert run(exp, 0, results).skipped is False  # the lock went with its holder
 
 
-def test_ctrl_c_stops_the_suite_marks_the_runs_interrupted_and_keeps_its_record(tmp_path, results):
+@pytest.mark.parametrize("how", ["ctrl-c", "kill"])
+def test_ctrl_c_or_kill_stops_the_suite_marks_the_runs_interrupted_and_keeps_its_record(tmp_path, results, how):
     import os
     import signal
     import subprocess
@@ -170,7 +171,10 @@ def test_ctrl_c_stops_the_suite_marks_the_runs_interrupted_and_keeps_its_record(
     while len(list(results.glob("runs/*/*/seed_*/meta.json"))) < 2 and time.monotonic() < deadline:
         time.sleep(0.5)
     time.sleep(2)
-    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole process group
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole process group
+    else:
+        proc.terminate()  # `kill PID`: SIGTERM to the benchmark process alone
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     metas = [json.loads(p.read_text()) for p in results.glob("runs/*/*/seed_*/meta.json")]
