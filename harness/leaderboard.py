@@ -130,7 +130,7 @@ def html_page(df: pd.DataFrame, pictures: dict[str, list[tuple[str, Path]]]) -> 
     envs = sorted(df["env"].unique())
     sections = aggregate_sections(df)
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>Leaderboard</title><style>",
-             "body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;margin:1em 0}",
+             "body{font-family:sans-serif;margin:2em;max-width:1500px}table{border-collapse:collapse;margin:1em 0;font-size:13px}",
              "td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}th{background:#eee}",
              "table.board th{cursor:pointer}th[data-dir=asc]::after{content:' \\25B2'}"
              "th[data-dir=desc]::after{content:' \\25BC'}",
