@@ -88,7 +88,8 @@ def grid_policies(env_id: str, env_kwargs: dict, learned: dict[str, list[list[in
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="V* (optimal value)")
-    fig.suptitle(f"{title}: greedy policies (small number: seeds choosing that action)", fontsize=10)
+    fig.suptitle(f"{title}: greedy policies. Red: not optimal for V* at γ={gamma:g} (a learner's own γ may differ); "
+                 "small number: seeds choosing that action", fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)

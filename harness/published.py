@@ -81,7 +81,8 @@ def targets(df: pd.DataFrame) -> list[str]:
             out.append(f"| LunarLander-v3 {name}: RL Zoo {zoo:g} ({steps:,} steps, 1 seed) | not run | - |")
             continue
         r = r.iloc[0]
-        verdict = ("above" if r["iqm_low"] > zoo else "below" if r["iqm_high"] < zoo else "CI includes it")
+        verdict = ("above" if r["iqm_low"] > zoo else "below" if r["iqm_high"] < zoo
+                   else f"CI includes it; our IQM is {'lower' if r['iqm'] < zoo else 'higher'}")
         out.append(f"| LunarLander-v3 {r['algo'].upper()}: beside RL Zoo's {zoo:g} ({steps:,} steps, 1 seed) | "
                    f"IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} seeds | "
                    f"{verdict} |")

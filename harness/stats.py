@@ -1,6 +1,8 @@
 """Statistics for reports, on top of scipy.stats. Fixed bootstrap seed, so reports are reproducible."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy import stats
 
@@ -90,7 +92,9 @@ def welch_p(x, y) -> float:
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     if len(x) < 2 or len(y) < 2 or (np.var(x) == 0 and np.var(y) == 0):
         return float("nan")
-    return float(stats.ttest_ind(x, y, equal_var=False).pvalue)
+    with warnings.catch_warnings():  # one constant sample (e.g. every seed at 500) is fine for Welch; scipy warns
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(stats.ttest_ind(x, y, equal_var=False).pvalue)
 
 
 def probability_of_improvement_ci(x, y, confidence: float = 0.95) -> tuple[float, float]:
