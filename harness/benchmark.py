@@ -47,8 +47,8 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
     exps = suites.experiments(suite)  # every entry validated before anything starts
     past = past_runs(results)
     # longest expected first (unknown counts as long): the last minutes are not one long run on one busy core
-    order = {id(e): -(estimate(e, past) or float("inf")) for e in exps}
-    jobs = [(exp, seed) for exp in sorted(exps, key=lambda e: order[id(e)]) for seed in seeds]
+    exps = sorted(exps, key=lambda e: -(estimate(e, past) or float("inf")))
+    jobs = [(exp, seed) for exp in exps for seed in seeds]
     tracker = Tracker(jobs, workers, past=past)
     record = {"suite": suite.name, "description": suite.description, "seeds": seeds, "workers": workers,
               "command": command, "started_at": _now(), "machine": machine_description(), "git": git_state(),
