@@ -3,7 +3,7 @@ VENV   ?= .venv
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PY      = $(VENV)/bin/python
 
-.PHONY: setup run test clean
+.PHONY: setup run test quick lint clean
 
 setup: $(VENV)/.installed
 
@@ -20,6 +20,15 @@ run: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+# the inner loop: everything but the tests marked slow (under two minutes on 2 cores)
+quick: setup
+	$(PY) -m pytest -q -m "not slow"
+
+# ruff (lint) and mypy (types), configured in pyproject.toml; CI runs this before the tests
+lint: setup
+	$(PY) -m ruff check harness envs tests
+	$(PY) -m mypy
 
 clean:
 	rm -rf $(VENV) build *.egg-info

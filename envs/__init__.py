@@ -1,13 +1,13 @@
 """The course's worlds as Gymnasium environments, registered on `import envs` as course/<Name>-v0.
 
-    course/Rooms-v0               seed 000's five-room house escape
-    course/GridWorld-v0           grid worlds: layout="russell_norvig" (seed 004's 4x3) or "six_state" (seed 002)
-    course/Bandit-v0              seed 000's k-armed bandit; the time limit is `pulls`
-    course/RecyclingRobot-v0      seed 003's recycling robot (continuing; cut at 100 steps)
-    course/Knapsack-v0            seed 000's treasure knapsack; the time limit is the number of items
-    course/MountainCarTabular-v0  MountainCar-v0 through DiscretizeObservation (10 x 10 cells, seed 002)
+    course/Rooms-v0               lecture notes 000's five-room house escape
+    course/GridWorld-v0           grid worlds: layout="russell_norvig" (lecture notes 004's 4x3) or "six_state" (lecture notes 002)
+    course/Bandit-v0              lecture notes 000's k-armed bandit; the time limit is `pulls`
+    course/RecyclingRobot-v0      lecture notes 003's recycling robot (continuing; cut at 100 steps)
+    course/Knapsack-v0            lecture notes 000's treasure knapsack; the time limit is the number of items
+    course/MountainCarTabular-v0  MountainCar-v0 through DiscretizeObservation (10 x 10 cells, lecture notes 002)
     course/CartPoleTabular-v0     CartPole-v1 through DiscretizeObservation
-Every one but the two discretised envs has an exact model `env.unwrapped.P` for harness.dp.
+Every one but the two discretised envs has an exact model `env.unwrapped.P` for harness.course.dp.
 """
 from __future__ import annotations
 

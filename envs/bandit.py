@@ -1,4 +1,4 @@
-"""The k-armed bandit of seed 000: `pulls` coins (default 100) per episode, one pull per step.
+"""The k-armed bandit of lecture notes 000: `pulls` coins (default 100) per episode, one pull per step.
 
 Bernoulli arms (default: the seed's four arms with success rates 40%, 50%, 60%, 30%; reward 1 on a win) or
 Gaussian arms (Sutton & Barto's 10-armed testbed: means drawn from N(0, 1) with `instance_seed`, rewards

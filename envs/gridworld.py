@@ -1,4 +1,4 @@
-"""Grid worlds from a layout: the 4x3 world of seed 004 (Russell & Norvig) and the six-state grid of seed 002.
+"""Grid worlds from a layout: the 4x3 world of lecture notes 004 (Russell & Norvig) and the six-state grid of lecture notes 002.
 
 A layout is rows separated by newlines or '/', cells separated by spaces:
     .   free cell            #   wall
@@ -20,9 +20,9 @@ ARROWS = {LEFT: "←", DOWN: "↓", RIGHT: "→", UP: "↑"}
 PERPENDICULAR = {LEFT: (UP, DOWN), RIGHT: (UP, DOWN), UP: (LEFT, RIGHT), DOWN: (LEFT, RIGHT)}
 
 PRESETS = {
-    # Seed 004: wall at column 2, row 2 counting from the bottom-left; +1 top-right, -1 below it; start bottom-left.
+    # Lecture notes 004: wall at column 2, row 2 counting from the bottom-left; +1 top-right, -1 below it; start bottom-left.
     "russell_norvig": {"layout": ". . . +1 / . # . -1 / S . . .", "noise": 0.2, "living_reward": -0.04},
-    # Seed 002: S1 S2 S3 / S4 S5 S6, +100 at S6, deterministic moves, no living reward; episodes start in S1.
+    # Lecture notes 002: S1 S2 S3 / S4 S5 S6, +100 at S6, deterministic moves, no living reward; episodes start in S1.
     "six_state": {"layout": "S . . / . . +100", "noise": 0.0, "living_reward": 0.0},
 }
 
@@ -55,12 +55,12 @@ class GridWorldEnv(TabularEnv):
             raise ValueError(f"unknown layout preset {layout!r}; presets: {', '.join(PRESETS)} (or a layout string)")
         self.preset = layout if preset else None
         grid = parse_layout(preset["layout"] if preset else layout)
-        noise = (preset or {}).get("noise", 0.0) if noise is None else float(noise)
-        living_reward = (preset or {}).get("living_reward", 0.0) if living_reward is None else float(living_reward)
+        noise = float((preset or {}).get("noise", 0.0) if noise is None else noise)
+        living_reward = float((preset or {}).get("living_reward", 0.0) if living_reward is None else living_reward)
         if not 0.0 <= noise <= 1.0:
             raise ValueError(f"noise must be in [0, 1], got {noise}")
         self.grid, self.noise, self.living_reward = grid, noise, living_reward
-        # the discount each preset is taught with: Russell & Norvig use 1, seed 002's six-state grid 0.5
+        # the discount each preset is taught with: Russell & Norvig use 1, lecture notes 002's six-state grid 0.5
         self.default_gamma = {"russell_norvig": 1.0, "six_state": 0.5}.get(layout, 0.99)
         self.nrow, self.ncol = len(grid), len(grid[0])
         self.cells = [(r, c) for r in range(self.nrow) for c in range(self.ncol) if grid[r][c] != "#"]

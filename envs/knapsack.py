@@ -1,4 +1,4 @@
-"""Indiana Jones's treasure knapsack of seed 000, decided one item at a time.
+"""Indiana Jones's treasure knapsack of lecture notes 000, decided one item at a time.
 
 Items are `[weight, value]` pairs (default: golden idol 3/4, peacock's eye 4/5, lost ark 7/8) and the bag holds
 `capacity` (default 7). At step i the agent takes (1) or skips (0) item i; taking an item that does not fit skips
@@ -48,7 +48,7 @@ class KnapsackEnv(TabularEnv):
             last = i == n - 1
             for left in range(C + 1):
                 s = i * (C + 1) + left
-                nxt = lambda cap: self.terminal if last else (i + 1) * (C + 1) + cap  # noqa: E731
+                nxt = lambda cap, i=i, last=last: self.terminal if last else (i + 1) * (C + 1) + cap  # noqa: E731
                 take = ([(1.0, nxt(left - w), v, last)] if w <= left
                         else [(1.0, nxt(left), float(overweight_reward), last)])
                 P[s] = {SKIP: [(1.0, nxt(left), 0.0, last)], TAKE: take}

@@ -1,4 +1,4 @@
-"""The recycling robot of seed 003 (Sutton & Barto, example 3.3): battery high or low; search, wait or recharge.
+"""The recycling robot of lecture notes 003 (Sutton & Barto, example 3.3): battery high or low; search, wait or recharge.
 
 From high: search keeps it high with probability alpha (else low), paying r_search; wait stays high paying
 r_wait; recharge stays high paying 0. From low: search keeps it low with probability beta, paying r_search, and

@@ -1,11 +1,11 @@
-"""The five-room house escape of seed 000: rooms 0-4, room 5 is outside (the goal). Action a = go to room a."""
+"""The five-room house escape of lecture notes 000: rooms 0-4, room 5 is outside (the goal). Action a = go to room a."""
 from __future__ import annotations
 
 import numpy as np
 
 from envs.tabular import TabularEnv
 
-# R[s][a]: reward for moving from room s to room a; -1 = no door (seed 000's reward matrix).
+# R[s][a]: reward for moving from room s to room a; -1 = no door (lecture notes 000's reward matrix).
 SEED_R = [
     [-1, -1, -1, -1, 0, -1],
     [-1, -1, -1, 0, -1, 100],
@@ -31,7 +31,7 @@ class RoomsEnv(TabularEnv):
         if not 0 <= goal < n:
             raise ValueError(f"goal must be a room in 0..{n - 1}, got {goal}")
         self.R, self.goal = [list(map(float, row)) for row in R], goal
-        self.default_gamma = 0.8  # seed 000's worked example
+        self.default_gamma = 0.8  # lecture notes 000's worked example
         P = {}
         for s in range(n):
             P[s] = {}

@@ -1,7 +1,7 @@
 """Shared base of the course's worlds: a finite MDP with its exact model.
 
 `P[s][a]` is a list of `(prob, next_state, reward, terminated)`, the convention gymnasium's toy-text envs
-(FrozenLake, Taxi, CliffWalking) expose, so one dynamic-programming solver (harness.dp) serves ours and theirs.
+(FrozenLake, Taxi, CliffWalking) expose, so one dynamic-programming solver (harness.course.dp) serves ours and theirs.
 Rewards in `P` are expected rewards; an env whose rewards are random (the bandits) samples them in `step`.
 """
 from __future__ import annotations

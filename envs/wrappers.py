@@ -1,5 +1,5 @@
 """DiscretizeObservation: a Box observation as one Discrete index, so tabular methods run on MountainCar-v0 and
-CartPole-v1 (seed 002 uses a 10 x 10 Q table for MountainCar)."""
+CartPole-v1 (lecture notes 002 uses a 10 x 10 Q table for MountainCar)."""
 from __future__ import annotations
 
 import gymnasium as gym

@@ -5,17 +5,9 @@ results/runs/NAME/<config-id>/seed_<k>/. Complete seeds are skipped (--force ret
 """
 from __future__ import annotations
 
-import shlex
-import sys
-
-from rich.console import Console
-from rich.table import Table
-
-from harness.config import build_experiment
-from harness.errors import ArgumentParser, UserError, cli
-from harness.launch import Outcome, default_workers, run_many
-from harness.paths import RESULTS_ENV_VAR, results_dir
-from harness.seeds import parse_seeds
+from harness.common.cli import ArgumentParser, cli, command_line, default_workers
+from harness.common.errors import UserError
+from harness.common.paths import RESULTS_ENV_VAR, results_dir
 
 
 def make_parser() -> ArgumentParser:
@@ -41,6 +33,12 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    from rich.console import Console
+
+    from harness.experiment.overrides import build_experiment
+    from harness.experiment.seeds import parse_seeds
+    from harness.training.batch import train_seeds
+
     seeds = parse_seeds(args.seeds)
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
@@ -54,38 +52,9 @@ def main(argv: list[str] | None = None) -> int:
         console.print(f"note: {note}")
     console.print(f"[bold]{exp.name}[/]: {exp.algo} on {exp.env_id}, {exp.total_timesteps:,} steps, "
                   f"config {exp.config_id()}, seeds {args.seeds}, {min(workers, len(seeds))} worker(s)")
-
-    def report(o: Outcome) -> None:
-        if o.ok:
-            r = o.result
-            what = "already complete" if r.skipped else f"{r.wall_seconds:.1f} s, {_fps(r.fps)} fps"
-            console.print(f"  seed {o.seed}: final return {r.final_mean:.2f} ± {r.final_std:.2f} ({what})")
-        else:
-            console.print(f"  [red]seed {o.seed} failed[/]: {o.error}")
-
-    command = shlex.join(["python", "-m", "harness.train", *(sys.argv[1:] if argv is None else argv)])
-    outcomes = run_many([(exp, s) for s in seeds], results, workers=workers, force=args.force, command=command,
-                        progress_bar=sys.stdout.isatty() and len(seeds) == 1, report=report)
-    console.print(summary_table(outcomes, results))
+    outcomes = train_seeds(exp, seeds, results, workers=workers, force=args.force,
+                           command=command_line("harness.train", argv), console=console)
     return 0 if all(o.ok for o in outcomes) else 1
-
-
-def _fps(fps: float) -> str:
-    return f"{fps:,.0f}" if fps else "-"  # planners and the random agent take no training steps
-
-
-def summary_table(outcomes: list[Outcome], results) -> Table:
-    table = Table(title=f"run folders under {results}", show_edge=False)
-    for col in ("seed", "final return", "wall s", "fps", "run folder"):
-        table.add_column(col, justify="right" if col != "run folder" else "left")
-    for o in sorted(outcomes, key=lambda o: o.seed):
-        if o.ok:
-            r = o.result
-            table.add_row(str(o.seed), f"{r.final_mean:.2f} ± {r.final_std:.2f}", f"{r.wall_seconds:.1f}",
-                          _fps(r.fps), str(r.path.relative_to(results)))
-        else:
-            table.add_row(str(o.seed), "[red]failed[/]", "", "", o.error or "")
-    return table
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ def files_under(path: Path) -> list[Path]:
 def postgres():
     """A real PostgreSQL server for the scale-out tests. Skipped (with the reason) only where no server can be
     started outside CI; in CI ($CI set, as .ci/run sets it) a missing server is a failure."""
-    from harness import pgtemp as pg
+    from harness.perf import pgtemp as pg
 
     try:
         server = pg.start()

@@ -3,7 +3,7 @@ import os
 
 import numpy as np
 
-from harness.agents import Agent
+from harness.course import Agent
 
 
 class _Tabular(Agent):

@@ -6,14 +6,13 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import ROOT, run_cli
 
 import envs  # noqa: F401
-from conftest import ROOT, run_cli
-from harness import dp
-from harness.agents import QLearning
-from harness.config import build_experiment
-from harness.environments import make_envs
-from harness.run import run
+from harness.course import QLearning, dp
+from harness.experiment import build_experiment
+from harness.experiment.envs import make_envs
+from harness.training.run import run
 
 
 def q_star(env_id, gamma, **kwargs):
@@ -50,6 +49,7 @@ def test_qlearning_six_state_table_from_seed_002():
     assert agent.q[s5, 2] == pytest.approx(100)  # Q(S5, A56)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["rooms_dqn", "rooms_ppo"])
 def test_sb3_reaches_the_optimum_on_rooms(name, results):
     exp = build_experiment(name, sets=["eval_episodes=5"])
@@ -124,9 +124,10 @@ def test_readme_example_agent_plugs_in(tmp_path, results):
     assert final["exact"]["policy_return"] == pytest.approx(100)
 
 
+@pytest.mark.slow
 def test_bad_plugin_names_are_clear(results):
     for algo, message in [("nosuchmodule:Agent", "cannot import nosuchmodule"),
-                          ("harness.agents:Nope", "has no class Nope"),
+                          ("harness.course:Nope", "has no class Nope"),
                           ("json:JSONDecoder", "lacks learn"), ("qlearnin", "did you mean: qlearning")]:
         proc = run_cli("harness.train", "rooms_qlearning", "--algo", algo, results=results)
         assert proc.returncode == 2 and message in proc.stderr, proc.stderr

@@ -2,8 +2,8 @@
 import pytest
 from stable_baselines3.common.utils import LinearSchedule
 
-from harness.config import build_experiment
-from harness.plain_sb3 import CONFIGS
+from harness.experiment import build_experiment
+from harness.perf.plain_sb3 import CONFIGS
 
 
 def _plain(v):

@@ -2,15 +2,13 @@
 import json
 
 import pytest
-
-from harness import suites
-from harness.errors import UserError
-from harness.progress import PastRun, Tracker, estimate
-from harness.config import build_experiment
-from harness.launch import Outcome, Running
-from harness.run import RunResult
-
 from conftest import ROOT, run_cli
+
+from harness.common.errors import UserError
+from harness.experiment import build_experiment, suites
+from harness.training.pool import Outcome, Running
+from harness.training.progress import PastRun, Tracker, estimate
+from harness.training.run import RunResult
 
 
 def write(tmp_path, name, text):
@@ -68,6 +66,7 @@ def test_cli_refuses_unknown_suite_with_exit_2(results):
     assert not any(results.iterdir())
 
 
+@pytest.mark.slow
 def test_a_suite_runs_records_failures_goes_on_resumes_and_builds_the_leaderboard(tmp_path, results):
     suite = write(tmp_path, "tiny", """
 description = "two quick learners, one agent that raises and one whose process dies"
@@ -144,8 +143,8 @@ def test_eta_spreads_what_is_left_over_the_workers():
 
 
 def test_a_run_folder_being_trained_by_another_process_is_refused_not_shared(results):
-    from harness import runfolder
-    from harness.run import run
+    from harness.training import runfolder
+    from harness.training.run import run
 
     exp = build_experiment("knapsack_qlearning", timesteps=50)
     path = runfolder.run_dir(results, exp, 0)
@@ -155,6 +154,7 @@ def test_a_run_folder_being_trained_by_another_process_is_refused_not_shared(res
     assert run(exp, 0, results).skipped is False  # the lock went with its holder
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["ctrl-c", "kill"])
 def test_ctrl_c_or_kill_stops_the_suite_marks_the_runs_interrupted_and_keeps_its_record(tmp_path, results, how):
     import os

@@ -1,25 +1,26 @@
 """Study files, overrides and their precedence, validation of every bad input, config-id stability."""
 import pytest
 
-from harness import config
-from harness.config import Experiment, build_experiment, load_study, parse_set, parse_value, study_names
-from harness.errors import UserError
-from harness.seeds import parse_seeds
+from harness.common.errors import UserError
+from harness.experiment import Experiment, build_experiment, experiment_names, load_experiment_file
+from harness.experiment.overrides import parse_set, parse_value
+from harness.experiment.seeds import parse_seeds
+from harness.experiment.validate import validate
 
 SHIPPED = ["cartpole_dqn", "cartpole_a2c", "cartpole_ppo", "lunarlander_dqn", "lunarlander_a2c", "lunarlander_ppo",
            "cartpole_dqn_book"]
 
 
 def test_every_shipped_study_loads_and_validates():
-    names = study_names()
+    names = experiment_names()
     for name in SHIPPED:
         assert name in names
-        exp, _ = load_study(name)
+        exp, _ = load_experiment_file(name)
         assert exp.name == name and exp.total_timesteps > 0
 
 
 def test_rl_zoo_defaults_for_dqn_cartpole():
-    exp, _ = load_study("cartpole_dqn")
+    exp, _ = load_experiment_file("cartpole_dqn")
     assert exp.env_id == "CartPole-v1" and exp.algo == "dqn" and exp.total_timesteps == 50_000
     hp = exp.hyperparams
     assert hp["learning_rate"] == 2.3e-3 and hp["batch_size"] == 64 and hp["buffer_size"] == 100_000
@@ -30,7 +31,7 @@ def test_rl_zoo_defaults_for_dqn_cartpole():
 
 
 def test_book_agent_maps_seed_004_values():
-    exp, _ = load_study("cartpole_dqn_book")
+    exp, _ = load_experiment_file("cartpole_dqn_book")
     hp = exp.hyperparams
     assert hp["gamma"] == 0.95 and hp["learning_rate"] == 1e-3 and hp["buffer_size"] == 2000
     assert hp["batch_size"] == 32 and hp["exploration_initial_eps"] == 1.0 and hp["exploration_final_eps"] == 0.01
@@ -118,13 +119,13 @@ def test_study_file_errors(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[experiment]\nenv_id = "CartPole-v1"\nalgo = "dqn"\ntotal_timesteps = 10\nevalfreq = 5\n')
     with pytest.raises(UserError, match="unknown \\[experiment\\] key 'evalfreq'"):
-        load_study(str(bad))
+        load_experiment_file(str(bad))
     bad.write_text("[experiment\n")
     with pytest.raises(UserError, match="not valid TOML"):
-        load_study(str(bad))
+        load_experiment_file(str(bad))
     bad.write_text('[experiment]\nenv_id = "CartPole-v1"\n')
     with pytest.raises(UserError, match="needs algo, total_timesteps"):
-        load_study(str(bad))
+        load_experiment_file(str(bad))
 
 
 def test_config_id_is_stable_and_sensitive():
@@ -134,11 +135,12 @@ def test_config_id_is_stable_and_sensitive():
     assert len(a.config_id()) == 10
     # key order and the experiment's name do not matter; any value does
     c = Experiment(**{**a.to_dict(), "name": "other", "hyperparams": dict(reversed(a.hyperparams.items()))})
-    assert config.validate(c).config_id() == a.config_id()
+    assert validate(c).config_id() == a.config_id()
     assert build_experiment("cartpole_dqn", sets=["gamma=0.98"]).config_id() != a.config_id()
     assert build_experiment("cartpole_dqn", timesteps=100).config_id() != a.config_id()
-    # a pinned value: changing how ids are computed would orphan every existing run folder
-    assert a.config_id() == build_experiment("cartpole_dqn").config_id()
+    # a pinned value (the committed runs of results/runs/cartpole_dqn/555db8c46e): changing how ids are computed,
+    # or the shipped configuration, would orphan every existing run folder
+    assert a.config_id() == "555db8c46e"
 
 
 @pytest.mark.parametrize("text,expected", [("0", [0]), ("0-4", [0, 1, 2, 3, 4]), ("3,1,2", [1, 2, 3]),

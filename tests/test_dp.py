@@ -4,11 +4,11 @@ import itertools
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import run_cli
 
 import envs  # noqa: F401
-from conftest import run_cli
-from harness import dp
 from envs.gridworld import DOWN, LEFT, RIGHT, UP
+from harness.course import dp
 
 
 def solve(env_id, gamma, **kwargs):
@@ -29,7 +29,7 @@ def test_six_state_grid_seed_002_fixed_point():
     env, _, V, Q, _ = solve("course/GridWorld-v0", 0.5, layout="six_state")
     u = env.unwrapped
     S = {f"S{i + 1}": u.index[(i // 3, i % 3)] for i in range(6)}
-    expected = {  # seed 002's final table, with the seeds README's correction Q(S2, A25) = 50
+    expected = {  # lecture notes 002's final table, with the lecture notes' README's correction Q(S2, A25) = 50
         ("S1", RIGHT): 25, ("S1", DOWN): 25, ("S2", LEFT): 12.5, ("S2", RIGHT): 50, ("S2", DOWN): 50,
         ("S3", LEFT): 25, ("S3", DOWN): 100, ("S4", UP): 12.5, ("S4", RIGHT): 50, ("S5", LEFT): 25,
         ("S5", UP): 25, ("S5", RIGHT): 100,
@@ -118,6 +118,7 @@ def test_solve_cli_prints_policy_picture():
     assert "best possible 0.7053" in proc.stdout
 
 
+@pytest.mark.slow
 def test_solve_cli_json_labels_and_gymnasium_envs():
     import json
 

@@ -21,12 +21,12 @@ def test_gymnasium_and_sb3_checks_pass(env_id):
     sb3_check_env(env.unwrapped, warn=True)
     env.reset(seed=0)
     assert isinstance(env.render(), str) and env.render()
-    assert env.spec.max_episode_steps or gym.make(env_id).spec is not None
+    assert env.spec is not None and env.spec.id == env_id
 
 
 @pytest.mark.parametrize("env_id", ALL_ENVS)
 def test_registered_with_a_time_limit_and_seeded(env_id):
-    from harness.dp import time_limit
+    from harness.course.dp import time_limit
 
     env = gym.make(env_id)
     assert time_limit(env) is not None and time_limit(env) > 0
@@ -80,7 +80,7 @@ def test_gridworld_presets():
 def test_bandit_arms_and_regret():
     env = gym.make("course/Bandit-v0")
     assert env.unwrapped.means == [0.4, 0.5, 0.6, 0.3]
-    from harness.dp import time_limit
+    from harness.course.dp import time_limit
 
     assert time_limit(gym.make("course/Bandit-v0", pulls=30)) == 30  # the time limit follows `pulls`
     env.reset(seed=0)

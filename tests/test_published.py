@@ -1,59 +1,72 @@
-"""The README's published block: the summary of shipped configurations and the benchmark targets, met or missed."""
-import pandas as pd
+"""The README's published block: the summary of shipped configurations and the benchmark targets, met or missed.
+
+The table comes from real run folders: a subset of the committed published runs, copied to a scratch results root
+(cartpole_ppo left out, so a target is "not run"). The figures expected are the ones the published README block
+states for the same runs.
+"""
+import shutil
+from pathlib import Path
+
 import pytest
 
-from harness import published
-from harness.config import build_experiment
-from harness.errors import UserError
+from harness.common.errors import UserError
+from harness.reports import readme_block
+from harness.reports.rows import load_board
+
+PUBLISHED = Path(__file__).resolve().parent.parent / "results" / "runs"
+PICK = ["cartpole_dqn", "cartpole_a2c", "cartpole_random", "lunarlander_dqn", "lunarlander_a2c", "lunarlander_ppo",
+        "gridworld_a2c", "gridworld_qlearning", "gridworld_random", "gridworld_value_iteration"]
 
 
-def row(name, env, family, scores, iqm, lo, hi, reference=None, kind=None, config=None, normalised=None):
-    exp = build_experiment(name)
-    return {"env": env, "experiment": name, "config": config or exp.config_id(), "algo": exp.algo, "family": family,
-            "seeds": len(scores), "scores": scores, "iqm": iqm, "iqm_low": lo, "iqm_high": hi,
-            "normalised_iqm": normalised, "reference": reference, "reference_kind": kind}
+@pytest.fixture(scope="module")
+def df(tmp_path_factory):
+    results = tmp_path_factory.mktemp("published")
+    for name in PICK:
+        shutil.copytree(PUBLISHED / name, results / "runs" / name)
+    return load_board(results, warn=pytest.fail).df
 
 
-@pytest.fixture
-def df():
-    return pd.DataFrame([
-        row("cartpole_dqn", "CartPole-v1", "value-based", [500, 500, 500, 480, 100], 493.3, 300, 500),
-        row("cartpole_dqn", "CartPole-v1", "value-based", [500] * 5, 500, 500, 500, config="tuned00000"),
-        row("cartpole_a2c", "CartPole-v1", "policy-gradient", [500, 500, 500, 400, 100], 466.7, 250, 500),
-        row("lunarlander_ppo", "LunarLander-v3", "policy-gradient", [250, 260, 265, 270, 240], 258.3, 250, 266),
-        row("lunarlander_dqn", "LunarLander-v3", "value-based", [100, 120, 130, 90, 110], 110, 95, 125),
-        row("gridworld_qlearning", "course/GridWorld-v0", "tabular", [0.7] * 5, 0.70, 0.70, 0.70, 0.7053,
-            "DP optimum", normalised=0.99),
-        row("gridworld_random", "course/GridWorld-v0", "random", [-1.55] * 5, -1.55, -1.55, -1.55, 0.7053,
-            "DP optimum", normalised=0.0),
-    ])
+def test_the_table_holds_tuned_configurations_beside_the_shipped_one(df):
+    dqn = df[df["experiment"] == "cartpole_dqn"]
+    assert len(dqn) == 4 and "555db8c46e" in set(dqn["config"])  # the shipped one and three tuned at 20k steps
 
 
 def test_targets_say_met_or_missed_with_the_figures(df):
-    lines = "\n".join(published.targets(df))
-    assert "DQN: final eval >= 475 in >= 4 of 5 seeds | 4 of 5 seeds (IQM 493.3 [300.0, 500.0]) | yes" in lines
-    assert "A2C: final eval >= 475 in >= 4 of 5 seeds | 3 of 5 seeds" in lines and lines.count("| no |") == 2
-    assert "cartpole_ppo: final eval >= 475 in >= 4 of 5 seeds | not run | no" in lines
-    assert "PPO: beside RL Zoo's 242 (1,000,000 steps, 1 seed) | IQM 258.3 [250.0, 266.0], 5 seeds | above" in lines
-    assert "DQN: beside RL Zoo's 154 (100,000 steps, 1 seed) | IQM 110.0 [95.0, 125.0], 5 seeds | below" in lines
-    assert "gridworld_qlearning 0.7 = 99.25% | yes" in lines and "gridworld_random" not in lines
+    lines = "\n".join(readme_block.targets(df))
+    assert "| CartPole-v1 DQN: final eval >= 475 in >= 4 of 5 seeds | 4 of 5 seeds (IQM 500.0 [244.0, 500.0]) | yes |" \
+        in lines
+    assert "| CartPole-v1 A2C: final eval >= 475 in >= 4 of 5 seeds | 4 of 5 seeds (IQM 500.0 [347.9, 500.0]) | yes |" \
+        in lines
+    assert "| CartPole-v1 cartpole_ppo: final eval >= 475 in >= 4 of 5 seeds | not run | no |" in lines
+    assert ("| LunarLander-v3 DQN: beside RL Zoo's 154 (100,000 steps, 1 seed) | IQM 83.2 [-4.2, 210.9], 5 seeds | "
+            "CI includes it; our IQM is lower |") in lines
+    assert "| LunarLander-v3 A2C: beside RL Zoo's 156 (200,000 steps, 1 seed) | IQM 49.5 [19.7, 79.2], 5 seeds | below |" \
+        in lines
+    assert ("| LunarLander-v3 PPO: beside RL Zoo's 242 (1,000,000 steps, 1 seed) | IQM 264.2 [259.8, 267.9], 5 seeds "
+            "| above |") in lines
+    assert ("| course/GridWorld-v0 (layout=russell_norvig): best learner >= 99% of the DP optimum (0.7053) | "
+            "gridworld_a2c 0.7053 = 100.00% | yes |") in lines
+    assert "value_iteration" not in lines  # a planner is not a learner
 
 
 def test_summary_shows_shipped_configurations_only(df):
-    table = published.summary_table(df)
-    assert "493.3 [300, 500]" in table and "500 [500, 500]" not in table  # the tuned row is left to the leaderboard
+    table = readme_block.summary_table(df)
+    cartpole = next(line for line in table.splitlines() if line.startswith("| CartPole-v1"))
+    cells = [c.strip() for c in cartpole.strip("|").split("|")]
+    assert cells[1:4] == ["500 [244, 500] (1.06)", "500 [347.9, 500] (1.06)", ""]  # DQN (shipped only), A2C, PPO
+    assert "21.62 [19.15, 22.62] (0.00)" in cells
     header = table.splitlines()[0]
     assert header.index("DQN") < header.index("A2C") < header.index("PPO") < header.index("tabular (qlearning)") \
-        < header.index("random")
+        < header.index("planner (value_iteration)") < header.index("random")
 
 
 def test_readme_block_is_replaced_and_the_rest_kept(df, tmp_path):
     readme = tmp_path / "README.md"
-    readme.write_text(f"# title\n\n{published.START}\nold\n{published.END}\n\n## after\n")
-    published.update_readme(readme, df, tmp_path)
+    readme.write_text(f"# title\n\n{readme_block.START}\nold\n{readme_block.END}\n\n## after\n")
+    readme_block.update_readme(readme, df, tmp_path)
     text = readme.read_text()
     assert text.startswith("# title\n") and text.endswith("## after\n") and "\nold\n" not in text
     assert "| target | ours | met? |" in text and "no record of suite `full`" in text
     readme.write_text("# no block\n")
     with pytest.raises(UserError, match="no <!-- published:start --> ... <!-- published:end --> block"):
-        published.check_readme(readme)
+        readme_block.check_readme(readme)

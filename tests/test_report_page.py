@@ -7,9 +7,12 @@ import shutil
 import numpy as np
 import pytest
 
-from harness import leaderboard
-from harness.config import build_experiment
-from harness.launch import run_many
+from harness.experiment import build_experiment
+from harness.reports.page import write_leaderboard
+from harness.reports.rows import load_board
+from harness.training.pool import run_many
+
+pytestmark = pytest.mark.slow  # starts a server or a browser
 
 
 def _browser():
@@ -51,7 +54,7 @@ def page(tmp_path_factory):
                          ("bandit_epsilon_greedy", 400), ("bandit_random", None))
             for s in range(2)]
     assert all(o.ok for o in run_many(jobs, results, workers=1))
-    return leaderboard.build(results, warn=lambda m: None)["html"]
+    return write_leaderboard(load_board(results, warn=pytest.fail), results)["html"]
 
 
 def test_report_page_renders_every_table_and_picture_in_headless_chromium(page):

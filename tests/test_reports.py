@@ -3,11 +3,11 @@
 import numpy as np
 import pandas as pd
 import pytest
-
 from conftest import run_cli
-from harness import board
-from harness.config import build_experiment
-from harness.launch import run_many
+
+from harness.experiment import build_experiment
+from harness.reports import rows as board
+from harness.training.pool import run_many
 
 
 @pytest.fixture(scope="module")
@@ -34,8 +34,8 @@ def test_table_rows_statistics_and_baselines(course_results):
     df = board.table(course_results, warn=warnings.append)
     assert any("seed_8" in w for w in warnings)                      # corrupt: named, skipped
     rooms = df[df["env"] == "course/Rooms-v0"].set_index("experiment")
-    assert list(rooms.index) == ["rooms_qlearning", "rooms_value_iteration", "rooms_random"] or \
-        rooms["iqm"].is_monotonic_decreasing
+    assert set(rooms.index[:2]) == {"rooms_qlearning", "rooms_value_iteration"} and rooms.index[2] == "rooms_random"
+    assert list(rooms["iqm"]) == pytest.approx([100, 100, 64.3996], abs=1e-4)  # the optimum twice, then random
     q = rooms.loc["rooms_qlearning"]
     assert q["seeds"] == 3 and q["incomplete"] == 1                    # seed_9 counted apart, not as a result
     assert q["reference"] == pytest.approx(100) and q["reference_kind"] == "DP optimum"
@@ -44,6 +44,7 @@ def test_table_rows_statistics_and_baselines(course_results):
     assert q["family"] == "tabular" and rooms.loc["rooms_value_iteration"]["family"] == "planner"
 
 
+@pytest.mark.slow
 def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results):
     proc = run_cli("harness.leaderboard", results=course_results)
     assert proc.returncode == 0, proc.stderr
@@ -62,6 +63,7 @@ def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results):
     assert only.returncode == 0 and "Rooms" not in only.stdout.split("written:")[0]
 
 
+@pytest.mark.slow
 def test_compare_line_and_refusals(course_results):
     proc = run_cli("harness.compare", "rooms_qlearning", "rooms_random", results=course_results)
     assert proc.returncode == 0, proc.stderr
@@ -78,6 +80,7 @@ def test_no_runs_is_a_clear_error(tmp_path):
     assert proc.returncode == 2 and "no run folders" in proc.stderr and len(proc.stderr.splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_enjoy_plays_text_and_records_a_gif(course_results, tmp_path):
     proc = run_cli("harness.enjoy", "rooms_qlearning", "--episodes", "2", results=course_results)
     assert proc.returncode == 0, proc.stderr
@@ -107,14 +110,14 @@ def picture_results(tmp_path_factory):
 
 
 def test_majority_policy_counts_votes_and_breaks_ties_to_the_lowest_action():
-    from harness.course_plots import majority_policy
+    from harness.reports.course_plots import majority_policy
 
     assert majority_policy([[0, 1, 2], [0, 1, 3], [1, 1, 3]]) == ([0, 1, 3], [2, 3, 2])
     assert majority_policy([[2], [1]]) == ([1], [1])
 
 
 def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results):
-    from harness.course_plots import regret_curves
+    from harness.reports.course_plots import regret_curves
 
     groups = board.collect(picture_results)
     vi = next(g for g in groups.values() if g.name == "sixstate_value_iteration")
@@ -137,6 +140,7 @@ def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results):
     assert "![regret while learning on course/Bandit-v0]" in md
 
 
+@pytest.mark.slow
 def test_compare_picks_a_configuration_by_config_id_when_a_name_has_several(picture_results):
     groups = [g for g in board.collect(picture_results).values() if g.name == "sixstate_qlearning"]
     assert len(groups) == 2

@@ -8,9 +8,10 @@ import time
 
 import optuna
 import pytest
+from conftest import ROOT, files_under, run_cli
 from optuna.trial import TrialState
 
-from conftest import ROOT, files_under, run_cli
+pytestmark = pytest.mark.slow  # starts a server or a browser
 
 TINY = ["--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
         "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "0", "--pruner", "none"]
@@ -25,7 +26,7 @@ def finished(study):
 
 
 def assert_no_password(pg, proc, results):
-    from harness.pgtemp import PASSWORD
+    from harness.perf.pgtemp import PASSWORD
 
     assert PASSWORD not in proc.stdout + proc.stderr
     for path in files_under(results):
@@ -91,7 +92,7 @@ def test_a_killed_worker_is_failed_by_heartbeat_and_its_trial_retried(postgres, 
     ("driver", "missing database driver"),
 ])
 def test_clear_failures_never_show_the_password(postgres, results, case, message):
-    from harness.pgtemp import PASSWORD, free_port
+    from harness.perf.pgtemp import PASSWORD, free_port
 
     url = {"unreachable": postgres.url().replace(str(postgres.port), str(free_port())),
            "password": postgres.url(password=PASSWORD + "x"),
@@ -108,7 +109,7 @@ def test_clear_failures_never_show_the_password(postgres, results, case, message
 
 
 def test_password_from_pgpass_or_environment(postgres, results, tmp_path):
-    from harness.pgtemp import PASSWORD
+    from harness.perf.pgtemp import PASSWORD
 
     env = {**os.environ, "HARNESS_RESULTS": str(results), "PGPASSWORD": PASSWORD}
     proc = subprocess.run([sys.executable, "-m", "harness.tune", "cartpole_dqn", "--storage",

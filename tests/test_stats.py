@@ -2,8 +2,15 @@
 import numpy as np
 import pytest
 
-from harness.stats import (bootstrap_ci, iqm, mean_difference_ci, probability_of_improvement,
-                           probability_of_improvement_ci, stratified_bootstrap_ci, welch_p)
+from harness.reports.stats import (
+    bootstrap_ci,
+    iqm,
+    mean_difference_ci,
+    probability_of_improvement,
+    probability_of_improvement_ci,
+    stratified_bootstrap_ci,
+    welch_p,
+)
 
 
 def test_iqm_is_the_mean_of_the_middle_half():
@@ -44,7 +51,7 @@ def test_bootstrap_intervals_are_reproducible_and_contain_the_estimate():
 
 
 def test_slm_lab_metrics_by_hand():
-    from harness import slm_metrics as m
+    from harness.reports import slm_metrics as m
 
     returns, ts = [10, 30, 20, 40], [0, 100, 200, 400]  # random policy returns 10: strengths 0, 20, 10, 30
     assert m.strength(returns, 10) == pytest.approx(15)

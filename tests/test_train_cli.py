@@ -6,7 +6,6 @@ import sys
 import time
 
 import pytest
-
 from conftest import ROOT, files_under, run_cli
 
 
@@ -39,11 +38,12 @@ def test_list_shows_every_experiment():
     assert proc.returncode == 0, proc.stderr
     for name, env, algo in [("cartpole_dqn", "CartPole-v1", "dqn"), ("lunarlander_ppo", "LunarLander-v3", "ppo"),
                             ("cartpole_dqn_book", "CartPole-v1", "dqn")]:
-        line = next(l for l in proc.stdout.splitlines() if l.split() and l.split()[0] == name)
+        line = next(x for x in proc.stdout.splitlines() if x.split() and x.split()[0] == name)
         assert env in line and algo in line
     assert "1,000,000" in proc.stdout  # LunarLander PPO's budget
 
 
+@pytest.mark.slow
 def test_parallel_seeds_then_rerun_skips_them(results):
     args = ["cartpole_ppo", "--seeds", "0-1", "--workers", "2", "--timesteps", "512",
             "--set", "eval_freq=256", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2"]
@@ -60,6 +60,7 @@ def test_parallel_seeds_then_rerun_skips_them(results):
     assert again.returncode == 0 and again.stdout.count("already complete") == 2
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_an_incomplete_run(results):
     env = {"HARNESS_RESULTS": str(results)}
     import os

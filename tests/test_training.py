@@ -6,10 +6,10 @@ import pandas as pd
 import pytest
 from stable_baselines3 import A2C, DQN, PPO
 
-from harness import runfolder
-from harness.config import build_experiment
-from harness.environments import make_envs
-from harness.run import run
+from harness.experiment import build_experiment
+from harness.experiment.envs import make_envs
+from harness.training import runfolder
+from harness.training.run import run
 
 ALGOS = {"dqn": DQN, "a2c": A2C, "ppo": PPO}
 
@@ -48,6 +48,7 @@ def test_short_run_makes_a_complete_folder_that_sb3_loads(algo, results):
     assert loaded.complete and loaded.experiment.to_dict() == exp.to_dict()
 
 
+@pytest.mark.slow
 def test_same_seed_twice_gives_identical_curves(tmp_path):
     exp = tiny("cartpole_dqn", timesteps=2500)
     a = run(exp, seed=7, results=tmp_path / "a")

@@ -4,15 +4,16 @@ import os
 import optuna
 import pandas as pd
 import pytest
+from conftest import ROOT, run_cli
 from optuna.trial import TrialState
 
-from conftest import ROOT, run_cli
-from harness.config import build_experiment
-from harness.errors import UserError
-from harness.objective import Objective, parse_objective
-from harness.search import check_space, nest, parse_space
-from harness.study import TuneConfig, open_study, recover_zombies
-from harness.trial import TUNING_SEED_BASE, trial_seeds
+from harness.common.dotted import nest
+from harness.common.errors import UserError
+from harness.experiment import build_experiment
+from harness.experiment.seeds import TUNING_SEED_BASE, trial_seeds
+from harness.tuning.objective import Objective, parse_objective
+from harness.tuning.space import check_space, parse_space
+from harness.tuning.study import TuneConfig, open_study, recover_zombies
 
 TINY = ["--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
         "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
@@ -78,6 +79,7 @@ def finished(study):
     return [t for t in study.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
 
 
+@pytest.mark.slow
 def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, results=results, timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -106,7 +108,7 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     assert data["validation"]["seeds"] == [0, 1] and len(data["validation"]["ci95"]) == 2
     assert "policy_kwargs" in data["hyperparams"] and data["experiment"]["total_timesteps"] == 600
     report = (out / "report.md").read_text()
-    assert "Validated on fresh seeds" in report and "Seed 004's claim" in report
+    assert "Validated on fresh seeds" in report and "The claim of lecture notes 004" in report
 
     # best.toml feeds harness.train directly, and its validation runs are the ordinary run folders
     train = run_cli("harness.train", "cartpole_dqn", "--params", str(out / "best.toml"), "--seeds", "0-1",
@@ -154,12 +156,14 @@ def test_zombie_trials_are_failed_and_requeued(tmp_path):
     (["cartpole_dqn_book"], "no [search] table"),
     (["cartpole_dqn", "--validation-seeds", "10000000"], "validation seeds must be below"),
 ])
+@pytest.mark.slow
 def test_bad_tune_input(args, message, results):
     proc = run_cli("harness.tune", *args, results=results, timeout=120)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
+@pytest.mark.slow
 def test_direction_contradicting_the_stored_study_is_refused(results, tmp_path):
     study_file = tmp_path / "mystudy.toml"
     text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
@@ -178,12 +182,12 @@ def test_direction_contradicting_the_stored_study_is_refused(results, tmp_path):
 
 
 def test_every_learnable_experiment_ships_a_valid_search_space():
-    from harness.config import load_study, study_names
+    from harness.experiment import experiment_names, load_experiment_file
 
     learnable = {"dqn", "a2c", "ppo", "qlearning", "epsilon_greedy"}
     checked = 0
-    for name in study_names():
-        exp, others = load_study(name)
+    for name in experiment_names():
+        exp, others = load_experiment_file(name)
         if exp.algo not in learnable or name == "cartpole_dqn_book":
             continue
         assert "search" in others, name

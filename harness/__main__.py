@@ -1,0 +1,46 @@
+"""`harness COMMAND ...` (or `python -m harness COMMAND ...`): one entry point for every command.
+`python -m harness.COMMAND ...` works the same."""
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS = {
+    "train": "train an experiment (studies/NAME.toml) on one or more seeds",
+    "tune": "tune an experiment's hyperparameters with Optuna, then validate on fresh seeds",
+    "benchmark": "run a benchmark suite (studies/suites/SUITE.toml) and build the leaderboard",
+    "leaderboard": "build the leaderboard (md, csv, html, pictures) from the run folders",
+    "compare": "compare experiments on one env: probability of improvement, Welch's test, curves",
+    "solve": "solve an env with an exact model: V*, Q*, the optimal policy",
+    "enjoy": "watch or record a trained run",
+    "list": "list the experiments in studies/",
+    "bench": "performance figures -> results/bench.md",
+}
+
+
+def usage() -> str:
+    width = max(map(len, COMMANDS))
+    lines = ["usage: harness COMMAND [ARGS...]   (or python -m harness.COMMAND [ARGS...])", "", "commands:"]
+    lines += [f"  {name:<{width}}  {what}" for name, what in COMMANDS.items()]
+    lines += ["", "`harness COMMAND --help` shows a command's options."]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(usage())
+        return 0
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        from harness.common.errors import suggest
+
+        sys.stderr.write(f"harness: unknown command {name!r}{suggest(name, COMMANDS)}; "
+                         f"allowed: {', '.join(COMMANDS)} (see harness --help)\n")
+        return 2
+    module = importlib.import_module(f"harness.{name}")
+    return int(module.main(rest) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,10 @@
+"""How figures are written for people."""
+from __future__ import annotations
+
+
+def duration(seconds: float) -> str:
+    """`1h02m`, `3m05s`, `42s`."""
+    seconds = int(round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}h{m:02d}m" if h else (f"{m}m{s:02d}s" if m else f"{s}s")

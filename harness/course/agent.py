@@ -1,0 +1,170 @@
+"""`Agent`: the small protocol the harness trains and evaluates, shared with SB3 models.
+
+What the harness calls (SB3's names and signatures, so SB3 callbacks and `evaluate_policy` work unchanged):
+    Agent(policy, env, seed=None, device="cpu", verbose=0, **hyperparameters)
+    agent.learn(total_timesteps, callback=None, progress_bar=False) -> agent
+    agent.predict(observation, state=None, episode_start=None, deterministic=False) -> (actions, None)
+    agent.save(path);  Agent.load(path, env=None)
+What a subclass writes:
+    choose(obs) -> action          the action to take while learning (exploration included)
+    greedy(obs) -> action          the action to take when evaluated (deterministic)
+    update(obs, action, reward, next_obs, terminated)   learn from one transition
+Hyperparameters are the keyword arguments of the subclass's __init__ (they are checked against its signature,
+like SB3's); store each one as an attribute of the same name so `save` can record it. Arrays named in
+`saved_arrays` are saved and loaded with the agent.
+"""
+from __future__ import annotations
+
+import inspect
+import io
+import json
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+HARNESS_ARGS = ("self", "policy", "env", "seed", "device", "verbose")
+
+
+class Agent:
+    policy_aliases: dict[str, type] = {}  # no policy classes: the experiment's `policy` field is ignored
+    family = "custom"
+    saved_arrays: tuple[str, ...] = ("q",)
+
+    def __init__(self, policy: Any, env: Any, seed: int | None = None, device: str = "cpu", verbose: int = 0):
+        if env is not None and not isinstance(env, VecEnv):
+            env = DummyVecEnv([lambda: env])
+        self.env: VecEnv | None = env
+        self.seed = seed
+        self.verbose = verbose
+        self.rng = np.random.default_rng(seed)
+        if env is not None:
+            self.observation_space, self.action_space = env.observation_space, env.action_space
+            self.action_space.seed(seed)
+        self.num_timesteps = 0
+        self.total_timesteps = 0
+        self.logger = Logger(folder=None, output_formats=[])
+
+    # ---- to be written by subclasses ---------------------------------------------------------------------------
+    def choose(self, obs) -> int:
+        return self.greedy(obs)
+
+    def greedy(self, obs) -> int:
+        raise NotImplementedError
+
+    def update(self, obs, action, reward: float, next_obs, terminated: bool) -> None:
+        pass
+
+    # ---- helpers for subclasses --------------------------------------------------------------------------------
+    @property
+    def progress(self) -> float:
+        """Fraction of the training budget used so far, 0 -> 1 (SB3's 1 - progress_remaining)."""
+        return min(self.num_timesteps / self.total_timesteps, 1.0) if self.total_timesteps else 0.0
+
+    def argmax_random_ties(self, values: np.ndarray) -> int:
+        """argmax with ties broken at random, as lecture notes 000's get_maxQ does."""
+        best = np.flatnonzero(values == values.max())
+        return int(best[0] if len(best) == 1 else self.rng.choice(best))
+
+    def linear(self, start: float, end: float, fraction: float) -> float:
+        """A value going linearly from start to end over the first `fraction` of training, then staying at end."""
+        if fraction <= 0:
+            return end
+        return start + (end - start) * min(self.progress / fraction, 1.0)
+
+    # ---- the protocol ------------------------------------------------------------------------------------------
+    def get_env(self) -> VecEnv | None:
+        return self.env
+
+    def get_vec_normalize_env(self):
+        return None
+
+    def learn(self, total_timesteps: int, callback=None, progress_bar: bool = False, reset_num_timesteps: bool = True):
+        """Step the env `total_timesteps` times (summed over its copies), choosing with `choose` and learning with
+        `update`; SB3 callbacks see every step and may stop training by returning False."""
+        if reset_num_timesteps:
+            self.num_timesteps = 0
+        self.total_timesteps = total_timesteps
+        callback = self._setup_callback(callback, progress_bar)
+        callback.on_training_start(locals(), globals())
+        env = self.env
+        obs = env.reset()
+        while self.num_timesteps < total_timesteps:
+            actions = np.array([self.choose(_scalar(o)) for o in obs])
+            new_obs, rewards, dones, infos = env.step(actions)
+            self.num_timesteps += env.num_envs
+            for i in range(env.num_envs):
+                truncated = bool(infos[i].get("TimeLimit.truncated", False))
+                next_obs = infos[i]["terminal_observation"] if dones[i] else new_obs[i]
+                self.update(_scalar(obs[i]), int(actions[i]), float(rewards[i]), _scalar(next_obs),
+                            bool(dones[i]) and not truncated)
+            callback.update_locals(locals())
+            if not callback.on_step():
+                break
+            obs = new_obs
+        callback.on_training_end()
+        return self
+
+    def _setup_callback(self, callback, progress_bar: bool) -> BaseCallback:
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        elif callback is None:
+            callback = CallbackList([])
+        elif not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        if progress_bar:
+            callback = CallbackList([callback, ProgressBarCallback()])
+        callback.init_callback(self)
+        return callback
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+        obs = np.asarray(observation)
+        single = obs.shape == tuple(self.observation_space.shape or ())  # one observation rather than a batch
+        pick = self.greedy if deterministic else self.choose
+        actions = np.array([pick(_scalar(o)) for o in (obs[None] if single else obs)])
+        return (actions[0] if single else actions), None
+
+    # ---- saving ------------------------------------------------------------------------------------------------
+    @classmethod
+    def hyperparameter_names(cls) -> list[str]:
+        return [k for k in inspect.signature(cls.__init__).parameters if k not in HARNESS_ARGS]
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        if path.suffix != ".zip":
+            path = path.with_suffix(".zip")
+        meta = {"class": f"{type(self).__module__}:{type(self).__qualname__}", "num_timesteps": self.num_timesteps,
+                "hyperparameters": {k: getattr(self, k) for k in self.hyperparameter_names() if hasattr(self, k)}}
+        arrays = {k: getattr(self, k) for k in self.saved_arrays if getattr(self, k, None) is not None}
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        with zipfile.ZipFile(path, "w") as zf:
+            zf.writestr("agent.json", json.dumps(meta, indent=2, default=float))
+            zf.writestr("arrays.npz", buf.getvalue())
+            zf.writestr("spaces.pkl", pickle.dumps((self.observation_space, self.action_space)))
+
+    @classmethod
+    def load(cls, path: str | Path, env=None, **kwargs):
+        with zipfile.ZipFile(path) as zf:
+            meta = json.loads(zf.read("agent.json"))
+            arrays = np.load(io.BytesIO(zf.read("arrays.npz")))
+            agent = cls(None, env, **{**meta["hyperparameters"], **kwargs})
+            if env is None:  # the agent's own file, written by save(): spaces as SB3 keeps them, pickled
+                agent.observation_space, agent.action_space = pickle.loads(zf.read("spaces.pkl"))
+            for k in arrays.files:
+                setattr(agent, k, arrays[k])
+        agent.num_timesteps = meta["num_timesteps"]
+        return agent
+
+
+def _scalar(o):
+    """Discrete observations arrive as 0-d or 1-element arrays; hand them to agents as plain ints."""
+    a = np.asarray(o)
+    if a.ndim == 0 or (a.size == 1 and np.issubdtype(a.dtype, np.integer)):
+        return int(a.reshape(-1)[0])
+    return a

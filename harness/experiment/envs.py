@@ -1,0 +1,41 @@
+"""Environment ids: checking them, and making the vectorised training and evaluation envs for a run."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import gymnasium as gym
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv
+
+import envs  # noqa: F401  (registers the course's environments, course/<Name>-v0)
+from harness.common.errors import UserError, suggest
+
+MONITOR_INFO: dict[str, tuple[str, ...]] = {"course/Bandit-v0": ("regret",)}
+"""Episode-end info keys the Monitor files record beside reward/length/time, per env."""
+
+
+def check_env_id(env_id: str) -> None:
+    if env_id not in gym.registry:
+        raise UserError(f"unknown env id {env_id!r}{suggest(env_id, gym.registry.keys())}; "
+                        "see gymnasium.pprint_registry() for the registered ones")
+
+
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
+    """Build the env once so that a bad kwarg fails now, with the env's own message, not inside a worker."""
+    try:
+        env = gym.make(env_id, **env_kwargs)
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"cannot make {env_id} with env_kwargs {env_kwargs}: {exc}") from None
+    env.close()
+
+
+def make_envs(env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int, vec_env: str = "dummy",
+              monitor_dir: str | None = None) -> VecEnv:
+    """A seeded SB3 VecEnv of `n_envs` Monitor-wrapped copies (env i seeded `seed + i`), via SB3's make_vec_env."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
+    return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=monitor_dir,
+                        vec_env_cls=cls, monitor_kwargs={"info_keywords": MONITOR_INFO.get(env_id, ())})

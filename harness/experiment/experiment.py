@@ -1,0 +1,91 @@
+"""The Experiment: everything a training run needs except its seed, as one typed object.
+
+Train, tune, benchmark, validation all build Experiments and hand them with a seed to `harness.training.run`.
+Hyperparameters keep SB3's own constructor names and plain TOML values (`policy_kwargs.net_arch = [64]` is
+`policy_kwargs={"net_arch": [64]}`); they become SB3 objects only when a run starts (`sb3_hyperparams`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the algorithm table imports SB3 (and torch); reports that only read runs never need it
+    from harness.experiment.algorithms import AlgoSpec
+
+VEC_ENV_KINDS = ("dummy", "subproc")
+
+
+@dataclass
+class Experiment:
+    """One experiment, resolved: a study file (`studies/<name>.toml`) after every override."""
+
+    name: str
+    """Experiment name: the study file's stem (`cartpole_dqn`), or `<study>__<algo>` when `--algo` swapped the
+    algorithm. Run folders live under `results/runs/<name>/`."""
+    env_id: str
+    """Gymnasium env id: `CartPole-v1`, `LunarLander-v3`, or a course world `course/<Name>-v0` (`import envs`)."""
+    algo: str
+    """Algorithm: `dqn`, `a2c`, `ppo` (SB3), `qlearning`, `epsilon_greedy`, `value_iteration`, `random` (the
+    course's), or `package.module:ClassName` for your own `harness.course.Agent` subclass."""
+    total_timesteps: int
+    """Training budget in env steps, summed over the `n_envs` parallel envs."""
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    """The algorithm's constructor arguments under SB3's names, as plain values (names for activations and
+    optimizers, `{linear = [start, end]}` for schedules); checked against the constructor's signature."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments for `gymnasium.make(env_id, **env_kwargs)`, e.g. `{layout = "six_state"}`."""
+    policy: str = "MlpPolicy"
+    """SB3 policy name; `none` for algorithms without policy classes (the course agents)."""
+    n_envs: int = 1
+    """Parallel training envs (SB3's make_vec_env), seeded seed, seed+1, ..."""
+    vec_env: str = "dummy"
+    """How the training envs are stepped: `dummy` (in this process, SB3's DummyVecEnv) or `subproc`."""
+    eval_freq: int = 10_000
+    """Env steps (summed over the envs) between periodic evaluations; 0 = the final evaluation only. The first
+    evaluation is at step 0 (the untrained policy)."""
+    eval_episodes: int = 10
+    """Deterministic episodes per periodic evaluation, on a separate evaluation env."""
+    final_eval_episodes: int = 20
+    """Deterministic episodes of the final evaluation of the last policy: the run's score."""
+    description: str = ""
+    """One line saying what the experiment is and where its values come from (not part of the config-id)."""
+
+    # ---- identity -------------------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Experiment:
+        """Rebuild an Experiment from a run folder's experiment.toml (no validation: the run already happened)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+    def config_id(self) -> str:
+        """Short hash of everything that changes results (not the name or description): runs with different
+        hyperparameters never share a folder, and the same configuration always lands in the same one."""
+        d = self.to_dict()
+        d.pop("name"), d.pop("description")
+        blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+    # ---- what SB3 gets --------------------------------------------------------------------------------------
+    def algo_spec(self) -> AlgoSpec:
+        from harness.experiment.algorithms import get_algo
+
+        return get_algo(self.algo)
+
+    def sb3_hyperparams(self) -> dict[str, Any]:
+        """Hyperparameters as SB3 objects (activation classes, schedules), ready for the constructor."""
+        from harness.experiment.hyperparams import resolve
+
+        return resolve(self.algo_spec(), self.policy, self.hyperparams)
+
+
+EXPERIMENT_FIELDS = [f.name for f in dataclasses.fields(Experiment) if f.name not in ("name", "hyperparams")]
+"""Keys an `[experiment]` table may hold (and `--set` keys that set a field rather than a hyperparameter)."""
+REQUIRED_FIELDS = ("env_id", "algo", "total_timesteps")
+PARAMS_EXPERIMENT_FIELDS = ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes")
+"""Fields a `--params` file's `[experiment]` table may set: the budget and evaluation schedule it was tuned with."""

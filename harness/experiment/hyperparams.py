@@ -1,0 +1,222 @@
+"""Hyperparameter values: from the plain TOML values of a study file to the objects SB3 expects, checked by type.
+
+Nothing is `eval`'d. Names become objects only through the small tables below:
+  activation functions  "relu", "tanh", ...          (for any `type[torch.nn.Module]` argument)
+  optimizers            "adam", "rmsprop", ...       (for any `type[torch.optim.Optimizer]` argument)
+  schedules             {linear = [start, end]}      (SB3's LinearSchedule: `start` at the beginning of training,
+                        {linear = [start, end, f]}    `end` after fraction `f` of it, default 1.0)
+                        {constant = value}
+Every value is then checked against the annotation of the SB3 constructor argument it is for, so
+`batch_size = "64"` fails before training starts, not halfway through it.
+"""
+from __future__ import annotations
+
+import collections.abc
+import inspect
+import math
+import types
+import typing
+from typing import TYPE_CHECKING, Any
+
+import torch
+from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
+
+from harness.common.errors import UserError, suggest
+
+if TYPE_CHECKING:
+    from harness.experiment.algorithms import AlgoSpec
+
+ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
+    "relu": torch.nn.ReLU,
+    "tanh": torch.nn.Tanh,
+    "sigmoid": torch.nn.Sigmoid,
+    "elu": torch.nn.ELU,
+    "leaky_relu": torch.nn.LeakyReLU,
+    "gelu": torch.nn.GELU,
+    "silu": torch.nn.SiLU,
+    "selu": torch.nn.SELU,
+}
+OPTIMIZERS: dict[str, type[torch.optim.Optimizer]] = {
+    "adam": torch.optim.Adam,
+    "adamw": torch.optim.AdamW,
+    "rmsprop": torch.optim.RMSprop,
+    "sgd": torch.optim.SGD,
+}
+NAME_TABLES: list[tuple[type, dict[str, type]]] = [(torch.nn.Module, ACTIVATIONS), (torch.optim.Optimizer, OPTIMIZERS)]
+
+
+def _args(annotation: Any) -> tuple[Any, ...]:
+    return typing.get_args(annotation)
+
+
+def _is_union(annotation: Any) -> bool:
+    return typing.get_origin(annotation) in (typing.Union, types.UnionType)
+
+
+def _accepts_schedule(annotation: Any) -> bool:
+    if _is_union(annotation):
+        return any(_accepts_schedule(a) for a in _args(annotation))
+    return typing.get_origin(annotation) is collections.abc.Callable
+
+
+def _type_target(annotation: Any) -> type | None:
+    """For `type[X]` (possibly inside a Union) return X."""
+    if _is_union(annotation):
+        for a in _args(annotation):
+            if (t := _type_target(a)) is not None:
+                return t
+        return None
+    if typing.get_origin(annotation) is type and _args(annotation):
+        target = _args(annotation)[0]
+        return target if isinstance(target, type) else None
+    return None
+
+
+def _schedule(value: dict[str, Any], where: str) -> ConstantSchedule | LinearSchedule:
+    if len(value) != 1 or next(iter(value)) not in ("linear", "constant"):
+        raise UserError(f"{where}: a schedule is {{linear = [start, end]}} or {{constant = value}}, got {value!r}")
+    kind, arg = next(iter(value.items()))
+    if kind == "constant":
+        if not _is_number(arg):
+            raise UserError(f"{where}: {{constant = value}} needs a number, got {arg!r}")
+        return ConstantSchedule(float(arg))
+    if not (isinstance(arg, list) and len(arg) in (2, 3) and all(_is_number(x) for x in arg)):
+        raise UserError(f"{where}: {{linear = [start, end]}} (or [start, end, end_fraction]) needs numbers, got {arg!r}")
+    start, end, *rest = (float(x) for x in arg)
+    end_fraction = rest[0] if rest else 1.0
+    if not 0 < end_fraction <= 1:
+        raise UserError(f"{where}: the linear schedule's end_fraction must be in (0, 1], got {end_fraction}")
+    return LinearSchedule(start, end, end_fraction)
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _describe(annotation: Any) -> str:
+    if annotation is type(None):
+        return "none"
+    if isinstance(annotation, type) and not typing.get_args(annotation):
+        return annotation.__name__
+    return str(annotation).replace("typing.", "").replace("collections.abc.", "")
+
+
+def coerce(value: Any, annotation: Any, where: str) -> Any:
+    """Turn a plain TOML value into what `annotation` wants, or raise UserError saying what was expected."""
+    if annotation is inspect.Parameter.empty or annotation is Any:
+        return value
+    if _is_union(annotation):
+        if isinstance(value, dict) and _accepts_schedule(annotation):
+            return _schedule(value, where)  # a table for a schedulable argument can only mean a schedule
+        for alt in _args(annotation):  # the first alternative that accepts the value wins
+            try:
+                return coerce(value, alt, where)
+            except UserError:
+                pass
+        raise UserError(f"{where}: expected {_describe(annotation)}, got {type(value).__name__} {value!r}")
+    if annotation is type(None):
+        if value is None:
+            return None
+        raise UserError(f"{where}: expected none, got {value!r}")
+    origin = typing.get_origin(annotation)
+    if origin is collections.abc.Callable:
+        if isinstance(value, dict):
+            return _schedule(value, where)
+        raise UserError(f"{where}: expected a number or a schedule, got {value!r}")
+    if origin is type:
+        target = _type_target(annotation)
+        for base, table in NAME_TABLES:
+            if target is base:
+                if isinstance(value, str) and value.lower() in table:
+                    return table[value.lower()]
+                raise UserError(f"{where}: unknown name {value!r}; allowed: {', '.join(table)}")
+        raise UserError(f"{where}: classes cannot be set from a file (expected {_describe(annotation)})")
+    if origin in (list, collections.abc.Sequence):
+        if not isinstance(value, list):
+            raise UserError(f"{where}: expected a list ({_describe(annotation)}), got {value!r}")
+        (item,) = _args(annotation) or (Any,)
+        return [coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value)]
+    if origin is tuple:
+        items = _args(annotation)
+        if not isinstance(value, (list, tuple)) or len(value) != len(items):
+            raise UserError(f"{where}: expected {len(items)} values ({_describe(annotation)}), got {value!r}")
+        return tuple(coerce(v, t, f"{where}[{i}]") for i, (v, t) in enumerate(zip(value, items)))
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise UserError(f"{where}: expected a table ({_describe(annotation)}), got {value!r}")
+        _, vtype = _args(annotation) or (str, Any)
+        return {k: coerce(v, vtype, f"{where}.{k}") for k, v in value.items()}
+    if annotation is bool:
+        if isinstance(value, bool):
+            return value
+        raise UserError(f"{where}: expected true or false, got {value!r}")
+    if annotation is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        raise UserError(f"{where}: expected an integer, got {value!r}")
+    if annotation is float:
+        if _is_number(value):
+            return float(value)
+        raise UserError(f"{where}: expected a number, got {value!r}")
+    if annotation is str:
+        if isinstance(value, str):
+            return value
+        raise UserError(f"{where}: expected a string, got {value!r}")
+    if annotation is torch.device:
+        raise UserError(f"{where}: the device is chosen by the harness (CPU)")
+    if isinstance(annotation, type):
+        if isinstance(value, annotation):
+            return value
+        raise UserError(f"{where}: expected {_describe(annotation)}, got {value!r}")
+    return value
+
+
+def resolve(spec: AlgoSpec, policy: str, hyperparams: dict[str, Any]) -> dict[str, Any]:
+    """Check every hyperparameter name and value for `spec`'s algorithm; return SB3-ready keyword arguments."""
+    params = spec.parameters()
+    out: dict[str, Any] = {}
+    for name, value in hyperparams.items():
+        if name not in params:
+            raise UserError(
+                f"unknown hyperparameter {name!r} for {spec.name}{suggest(name, params)}; "
+                f"valid: {', '.join(sorted(params))}"
+            )
+        if name == "policy_kwargs":
+            out[name] = resolve_policy_kwargs(spec, policy, value)
+        else:
+            out[name] = coerce(value, params[name].annotation, name)
+    return out
+
+
+def resolve_policy_kwargs(spec: AlgoSpec, policy: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise UserError(f"policy_kwargs: expected a table, got {value!r}")
+    params = spec.policy_parameters(policy)
+    out = {}
+    for key, v in value.items():
+        if key not in params:
+            raise UserError(
+                f"unknown policy_kwargs key {key!r} for {spec.name} {policy}{suggest(key, params)}; "
+                f"valid: {', '.join(sorted(params))}"
+            )
+        out[key] = coerce(v, params[key].annotation, f"policy_kwargs.{key}")
+    return out
+
+
+def normalise(spec: AlgoSpec, policy: str, hyperparams: dict[str, Any]) -> dict[str, Any]:
+    """The plain-value form of `hyperparams` with numbers in their annotated type (1e5 -> 100000 for an int),
+    so that equal configurations hash equally. Names and schedule tables stay as written."""
+    resolved = resolve(spec, policy, hyperparams)
+
+    def plain(original: Any, converted: Any) -> Any:
+        if isinstance(original, dict) and isinstance(converted, dict):
+            return {k: plain(original[k], converted[k]) for k in original}
+        if isinstance(original, list) and isinstance(converted, (list, tuple)) and len(original) == len(converted):
+            return [plain(o, c) for o, c in zip(original, converted)]
+        if isinstance(converted, (int, float, bool, str)) and not isinstance(original, str):
+            return converted
+        return original
+
+    return {k: plain(v, resolved[k]) for k, v in hyperparams.items()}

@@ -1,0 +1,63 @@
+"""The seed policy, in one place. A run is fully determined by (experiment, seed) on the CPU.
+
+    training envs        seed, seed + 1, ...   (one per parallel env; SB3 seeds Python, NumPy and torch with seed)
+    periodic evaluations seed + EVAL_SEED_OFFSET
+    final evaluation     seed + FINAL_EVAL_SEED_OFFSET (a fresh env)
+    reported runs        small seeds chosen by the user (`--seeds 0-4`), validation seeds (default 0-4)
+    tuning trials        >= TUNING_SEED_BASE, derived from (study, trial number): never a seed anything is reported on
+"""
+from __future__ import annotations
+
+import re
+import zlib
+
+from harness.common.errors import UserError
+
+EVAL_SEED_OFFSET = 1_000_000
+FINAL_EVAL_SEED_OFFSET = 2_000_000
+MAX_SEED = 2**31 - 1 - FINAL_EVAL_SEED_OFFSET  # room for the evaluation-seed offsets
+TUNING_SEED_BASE = 10_000_000  # tuning seeds are >= this; validation and reported runs use small seeds
+
+
+def eval_seed(seed: int) -> int:
+    """Seed of a run's periodic-evaluation env."""
+    return seed + EVAL_SEED_OFFSET
+
+
+def final_eval_seed(seed: int) -> int:
+    """Seed of a run's final-evaluation env."""
+    return seed + FINAL_EVAL_SEED_OFFSET
+
+
+def trial_seeds(study_name: str, trial_number: int, n: int) -> list[int]:
+    """Seeds for a tuning trial, derived from (study, trial number) only, and disjoint from the seeds below
+    TUNING_SEED_BASE that validation and `harness.train` use."""
+    base = TUNING_SEED_BASE + (zlib.crc32(f"{study_name}:{trial_number}".encode()) % 10_000_000) * 100
+    return [base + k for k in range(n)]
+
+
+def parse_seeds(text: str) -> list[int]:
+    """A seed spec from the command line ('0-4', '3', '0,2,7', '0-2,10-12') as a sorted list of distinct
+    non-negative integers."""
+    seeds: set[int] = set()
+    for part in str(text).split(","):
+        part = part.strip()
+        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if not m:
+            raise UserError(f"bad seeds {text!r}: use integers >= 0, ranges and commas, e.g. 0-4 or 0,3,7")
+        lo = int(m.group(1))
+        hi = int(m.group(2)) if m.group(2) is not None else lo
+        if hi < lo:
+            raise UserError(f"bad seeds {text!r}: range {part} is reversed (write {hi}-{lo})")
+        if hi > MAX_SEED:
+            raise UserError(f"bad seeds {text!r}: seeds must be <= {MAX_SEED}")
+        seeds.update(range(lo, hi + 1))
+    return sorted(seeds)
+
+
+def parse_reporting_seeds(text: str, what: str = "seeds") -> list[int]:
+    """Seeds a result is reported on: below TUNING_SEED_BASE, so never a tuning trial's."""
+    seeds = parse_seeds(text)
+    if max(seeds) >= TUNING_SEED_BASE:
+        raise UserError(f"{what} must be below {TUNING_SEED_BASE:,} (tuning seeds start there)")
+    return seeds

@@ -1,0 +1,115 @@
+"""Benchmark suites: `studies/suites/<name>.toml`, each a list of experiments (optionally with the same overrides
+`harness.train` takes) and/or other suites to include.
+
+    description = "..."
+    include = ["course", "classic"]        # other suites, run first, in order
+    experiments = ["cartpole_dqn", ...]    # studies/<name>.toml as they are
+    results = "smoke"                      # optional: a sub-folder of the results root for this suite's runs
+    seeds = "0"                            # optional: the default seeds (else 0-4); --seeds overrides
+    [[runs]]                               # an experiment with overrides (lowest precedence first)
+    experiment = "cartpole_dqn"
+    timesteps = 2_000                      # like --timesteps
+    set = ["eval_freq=1000"]               # like --set, one string per override
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from harness.common.errors import UserError, suggest
+from harness.common.paths import STUDIES_DIR
+from harness.experiment.experiment import Experiment
+from harness.experiment.files import read_toml
+from harness.experiment.overrides import build_experiment
+from harness.experiment.seeds import parse_seeds
+
+SUITES_DIR = STUDIES_DIR / "suites"
+SUITE_KEYS = {"description", "include", "experiments", "runs", "results", "seeds"}
+DEFAULT_SEEDS = "0-4"
+RUN_KEYS = {"experiment", "timesteps", "set"}
+
+
+@dataclass
+class Entry:
+    experiment: str
+    timesteps: int | None = None
+    sets: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Suite:
+    name: str
+    description: str
+    entries: list[Entry]
+    results: str | None = None  # sub-folder of the results root, or None for the root itself
+    seeds: str = DEFAULT_SEEDS
+
+
+def suite_names(suites_dir: Path = SUITES_DIR) -> list[str]:
+    return sorted(p.stem for p in Path(suites_dir).glob("*.toml"))
+
+
+def load_suite(name: str, suites_dir: Path = SUITES_DIR, _stack: tuple[str, ...] = ()) -> Suite:
+    """A suite by name, or by path to a .toml file (whose includes are then looked up beside it)."""
+    if name.endswith(".toml"):
+        path = Path(name)
+        if not path.is_file():
+            raise UserError(f"suite file not found: {path}")
+        name, suites_dir = path.stem, path.parent
+    names = suite_names(suites_dir)
+    if name not in names:
+        raise UserError(f"unknown suite {name!r}{suggest(name, names)}; available: {', '.join(names) or 'none'}")
+    if name in _stack:
+        raise UserError(f"suite {name!r} includes itself: {' -> '.join((*_stack, name))}")
+    path = Path(suites_dir) / f"{name}.toml"
+    data = read_toml(path, "suite")
+    where = f"suite {name} ({path})"
+    unknown = set(data) - SUITE_KEYS
+    if unknown:
+        raise UserError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(SUITE_KEYS))}")
+    entries: list[Entry] = []
+    for inc in _str_list(data.get("include", []), f"{where}: include"):
+        entries += load_suite(inc, suites_dir, (*_stack, name)).entries
+    entries += [Entry(e) for e in _str_list(data.get("experiments", []), f"{where}: experiments")]
+    runs = data.get("runs", [])
+    if not isinstance(runs, list) or not all(isinstance(r, dict) for r in runs):
+        raise UserError(f"{where}: runs must be an array of tables ([[runs]])")
+    for i, r in enumerate(runs):
+        bad = set(r) - RUN_KEYS
+        if bad or "experiment" not in r:
+            raise UserError(f"{where}: runs[{i}] needs `experiment` and may have only {', '.join(sorted(RUN_KEYS))}"
+                            + (f"; got {', '.join(sorted(bad))}" if bad else ""))
+        steps = r.get("timesteps")
+        if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps < 1):
+            raise UserError(f"{where}: runs[{i}].timesteps must be an integer >= 1, got {steps!r}")
+        entries.append(Entry(str(r["experiment"]), steps, _str_list(r.get("set", []), f"{where}: runs[{i}].set")))
+    if not entries:
+        raise UserError(f"{where} lists no experiments")
+    results = data.get("results")
+    if results is not None and (not isinstance(results, str) or not results or Path(results).is_absolute()
+                                or ".." in Path(results).parts):
+        raise UserError(f"{where}: results must be a relative folder name inside the results root, got {results!r}")
+    seeds = data.get("seeds", DEFAULT_SEEDS)
+    try:
+        parse_seeds(str(seeds))
+    except UserError as exc:
+        raise UserError(f"{where}: {exc}") from None
+    return Suite(name, str(data.get("description", "")), entries, results, str(seeds))
+
+
+def _str_list(value: object, what: str) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise UserError(f"{what} must be a list of strings, got {value!r}")
+    return list(value)
+
+
+def experiments(suite: Suite) -> list[Experiment]:
+    """Every entry resolved and validated (env kwargs checked by building the env once), duplicates dropped."""
+    out: dict[tuple[str, str], Experiment] = {}
+    for e in suite.entries:
+        try:
+            exp = build_experiment(e.experiment, timesteps=e.timesteps, sets=e.sets, check_env=True)
+        except UserError as exc:
+            raise UserError(f"suite {suite.name}, experiment {e.experiment}: {exc}") from None
+        out.setdefault((exp.name, exp.config_id()), exp)
+    return list(out.values())

@@ -1,0 +1,49 @@
+"""Validation of an Experiment: every field checked, numbers normalised, so equal configurations get equal ids."""
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from harness.common.errors import UserError, suggest
+from harness.experiment.experiment import VEC_ENV_KINDS, Experiment
+
+
+def positive_int(value: Any, what: str, minimum: int = 1) -> int:
+    """`value` as an int >= minimum (a float with an integer value, such as TOML's 1e5, is accepted)."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise UserError(f"{what} must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def validate(exp: Experiment) -> Experiment:
+    """Check every field; return a copy with numbers normalised (so equal configurations get equal ids)."""
+    from harness.experiment import algorithms, hyperparams
+    from harness.experiment.envs import check_env_id
+
+    exp = copy.deepcopy(exp)
+    for f in ("env_id", "algo", "policy", "vec_env"):
+        if not isinstance(getattr(exp, f), str):
+            raise UserError(f"{f} must be a string, got {getattr(exp, f)!r}")
+    if not isinstance(exp.env_kwargs, dict):
+        raise UserError(f"env_kwargs must be a table, got {exp.env_kwargs!r}")
+    if not isinstance(exp.hyperparams, dict):
+        raise UserError(f"hyperparams must be a table, got {exp.hyperparams!r}")
+    check_env_id(exp.env_id)
+    spec = algorithms.get_algo(exp.algo)
+    policies = spec.policy_aliases()
+    if not policies:
+        exp.policy = "none"  # the course agents have no policy classes
+    elif exp.policy not in policies:
+        raise UserError(f"unknown policy {exp.policy!r} for {exp.algo}{suggest(exp.policy, policies)}; "
+                        f"allowed: {', '.join(policies)}")
+    exp.total_timesteps = positive_int(exp.total_timesteps, "total_timesteps")
+    exp.n_envs = positive_int(exp.n_envs, "n_envs")
+    exp.eval_freq = positive_int(exp.eval_freq, "eval_freq", minimum=0)
+    exp.eval_episodes = positive_int(exp.eval_episodes, "eval_episodes")
+    exp.final_eval_episodes = positive_int(exp.final_eval_episodes, "final_eval_episodes")
+    if exp.vec_env not in VEC_ENV_KINDS:
+        raise UserError(f"vec_env must be one of {', '.join(VEC_ENV_KINDS)}, got {exp.vec_env!r}")
+    exp.hyperparams = hyperparams.normalise(spec, exp.policy, exp.hyperparams)
+    return exp

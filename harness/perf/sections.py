@@ -1,0 +1,257 @@
+"""The sections of `harness.bench`: each measures one performance figure and emits its markdown lines (see
+harness/bench.py for what each section measures and how). Training is timed in fresh processes
+(harness.perf.probes), beside the plain SB3 script (harness.perf.plain_sb3)."""
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from harness.common.paths import PROJECT_ROOT
+
+Emit = Callable[[str], None]
+
+
+def _fps(cmd: list[str]) -> float:
+    out = subprocess.run(cmd, cwd=PROJECT_ROOT, capture_output=True, text=True, check=True).stdout
+    return float(next(line for line in out.splitlines() if line.startswith("fps")).split()[1])
+
+
+ENV_IDS = ["FrozenLake-v1", "course/Rooms-v0", "course/GridWorld-v0", "course/Bandit-v0",
+           "course/RecyclingRobot-v0", "course/Knapsack-v0", "course/MountainCarTabular-v0"]
+
+
+def env_steps_per_second(env_id: str, steps: int = 20_000, seed: int = 0) -> float:
+    import time
+
+    import gymnasium as gym
+
+    import envs  # noqa: F401
+
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    start = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def _tune(results: str, *extra: str, study: str = "cartpole_dqn", storage: Any = None) -> dict[str, Any]:
+    import time
+    import tomllib
+
+    import optuna
+    from optuna.trial import TrialState
+
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "harness.tune", "cartpole_dqn", "--results", results, *extra],
+                   cwd=PROJECT_ROOT, check=True, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    study_dir = Path(results) / "studies" / study
+    if storage is None:
+        storage = optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(str(study_dir / "journal.log")))
+    loaded = optuna.load_study(study_name=study, storage=storage)
+    finished = [t for t in loaded.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+    steps = sum(json.loads(p.read_text())["timesteps"] for p in (study_dir / "trials").glob("*/seed_*/meta.json"))
+    ends = [t.datetime_complete for t in finished if t.datetime_complete is not None]
+    starts = [t.datetime_start for t in finished if t.datetime_start is not None]
+    span = (max(ends) - min(starts)).total_seconds()
+    best_file = study_dir / "best.toml"
+    best = tomllib.loads(best_file.read_text())["validation"] if best_file.is_file() else {"score": None, "ci95": None}
+    return {"wall": wall, "trials": len(finished), "pruned": sum(t.state == TrialState.PRUNED for t in finished),
+            "steps": steps, "trials_per_hour": len(finished) / span * 3600, "best": best["score"],
+            "ci": best["ci95"]}
+
+
+def storage_overhead_ms(storage: Any, n_trials: int = 100) -> float:
+    """Milliseconds per trial spent in the storage: a study whose objective only samples the cartpole_dqn space
+    and reports 5 intermediate values."""
+    import time
+
+    import optuna
+
+    from harness.experiment.files import load_experiment_file
+    from harness.tuning.space import parse_space, sample
+
+    _, others = load_experiment_file("cartpole_dqn")
+    params = parse_space(others["search"])
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(storage=storage, sampler=optuna.samplers.RandomSampler(seed=0))
+
+    def objective(trial):
+        sample(trial, params)
+        for step in range(5):
+            trial.report(float(step), step)
+        return 0.0
+
+    start = time.perf_counter()
+    study.optimize(objective, n_trials=n_trials)
+    return (time.perf_counter() - start) / n_trials * 1000
+
+
+def storage_section(pg_url: str | None, emit: Emit) -> None:
+    import optuna
+
+    from harness.perf import pgtemp
+    from harness.tuning.storage import rdb_storage, redact
+
+    server = None
+    if pg_url is None:
+        server = pgtemp.start()
+        pg_url = server.url()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            journal = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(f"{tmp}/j.log"))
+            rows = {"embedded journal file": storage_overhead_ms(journal),
+                    "PostgreSQL": storage_overhead_ms(rdb_storage(pg_url))}
+        for line in ["## Storage (PostgreSQL " + redact(pg_url) + " against the embedded journal file)", "",
+                     "| storage | overhead per trial, ms (100 trials, no training) |", "|---|---|"]:
+            emit(line)
+        for name, ms in rows.items():
+            emit(f"| {name} | {ms:.1f} |")
+        emit("")
+        tiny = ["--trials", "8", "--timesteps", "2000", "--set", "eval_freq=500", "--seeds-per-trial", "3",
+                "--pruner", "none", "--top-k", "0"]
+        for line in ["| storage | workers | trials/hour (8 trials of 2,000 steps x 3 seeds) |", "|---|---|---|"]:
+            emit(line)
+        for name, url in [("embedded journal file", None), ("PostgreSQL", pg_url)]:
+            for workers in (1, 2):
+                study = "cartpole_dqn" if url is None else f"bench_storage_{workers}_{os.getpid()}"
+                extra = [] if url is None else ["--storage", url, "--study-name", study]
+                with tempfile.TemporaryDirectory() as tmp:
+                    r = _tune(tmp, *tiny, "--workers", str(workers), *extra, study=study, storage=url)
+                emit(f"| {name} | {workers} | {r['trials_per_hour']:.0f} |")
+        emit("")
+    finally:
+        if server is not None:
+            server.stop()
+
+
+def tuning(trials: int, timesteps: int, emit: Emit) -> None:
+    # an evaluation every 2,000 steps, so the pruner has steps after the warm-up (learning_starts + one evaluation)
+    common = ["--trials", str(trials), "--timesteps", str(timesteps), "--top-k", "1", "--set", "eval_freq=2000"]
+    for line in ["## Tuning (harness.tune cartpole_dqn, "
+                 f"{trials} trials of {timesteps:,} steps x 3 seeds, an evaluation every 2,000 steps, TPE seed 0)", "",
+                 "| setting | finished trials (pruned) | env steps spent | wall s | trials/hour | validated best [95% CI], seeds 0-4 |",
+                 "|---|---|---|---|---|---|"]:
+        emit(line)
+    for label, extra in [("median pruner, 2 workers", ["--pruner", "median", "--workers", "2"]),
+                         ("no pruner, 2 workers", ["--pruner", "none", "--workers", "2"]),
+                         ("no pruner, 1 worker", ["--pruner", "none", "--workers", "1"])]:
+        with tempfile.TemporaryDirectory() as tmp:
+            r = _tune(tmp, *common, *extra)
+        emit(f"| {label} | {r['trials']} ({r['pruned']}) | {r['steps']:,} | {r['wall']:.0f} | "
+             f"{r['trials_per_hour']:.0f} | {r['best']:.1f} [{r['ci'][0]:.1f}, {r['ci'][1]:.1f}] |")
+
+
+SOLVED = 475.0
+
+
+def time_to_solve(study: str, seed: int) -> dict[str, Any]:
+    """One fresh process: seconds to the first evaluation >= 475, and whether the run stayed solved."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = subprocess.run([sys.executable, "-m", "harness.perf.probes", "solve", study, str(seed), tmp],
+                             cwd=PROJECT_ROOT,
+                             capture_output=True, text=True, check=True).stdout
+    r = json.loads(next(line for line in out.splitlines() if line.startswith("solve"))[len("solve"):])
+    hit = next((i for i, (_, ret, _) in enumerate(r["evals"]) if ret >= SOLVED), None)
+    return {"seed": seed, "seconds": r["evals"][hit][2] if hit is not None else None,
+            "steps": r["evals"][hit][0] if hit is not None else None, "wall": r["wall"], "final": r["final"],
+            "stayed": hit is not None and all(ret >= SOLVED for _, ret, _ in r["evals"][hit:]) and r["final"] >= SOLVED}
+
+
+def solve_section(study: str, emit: Emit) -> None:
+    runs = [time_to_solve(study, seed) for seed in range(5)]
+    solved = [r for r in runs if r["seconds"] is not None]
+    emit(f"## Seconds to solve CartPole-v1 ({study}, first evaluation >= {SOLVED:g}, evaluations included)")
+    emit("")
+    emit("| seed | seconds to solve | env steps then | stayed solved (later evaluations and final) | "
+         "final return | whole run, s |")
+    emit("|---|---|---|---|---|---|")
+    for r in runs:
+        secs = f"{r['seconds']:.1f}" if r["seconds"] is not None else "never"
+        steps = f"{r['steps']:,}" if r["steps"] is not None else "-"
+        emit(f"| {r['seed']} | {secs} | {steps} | {'yes' if r['stayed'] else 'no'} | {r['final']:.1f} | "
+             f"{r['wall']:.1f} |")
+    if solved:
+        times = [float(r["seconds"]) for r in solved]
+        emit("")
+        emit(f"Median {statistics.median(times):.1f} s (range {min(times):.1f}-{max(times):.1f}) over the {len(solved)} "
+             f"of 5 seeds that solved it; {sum(r['stayed'] for r in runs)} of 5 stayed solved. Goal: <= 10 s.")
+
+
+def smoke_wall(workers: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([sys.executable, "-m", "harness.benchmark", "smoke", "--workers", str(workers), "--results",
+                        tmp, "--no-leaderboard"], cwd=PROJECT_ROOT, capture_output=True, text=True, check=True)
+        (record,) = Path(tmp).glob("**/benchmarks/smoke.json")
+        return float(json.loads(record.read_text())["wall_seconds"])
+
+
+def parallel_section(repeats: int, emit: Emit) -> None:
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(repeats):
+        for w in walls:
+            walls[w].append(smoke_wall(w))
+    one, two = statistics.median(walls[1]), statistics.median(walls[2])
+    emit("## Parallel efficiency (harness.benchmark smoke, wall seconds)")
+    emit("")
+    emit("| workers | wall s (median) | runs |")
+    emit("|---|---|---|")
+    for w, xs in walls.items():
+        emit(f"| {w} | {statistics.median(xs):.1f} | {', '.join(f'{x:.1f}' for x in xs)} |")
+    emit("")
+    emit(f"Speed-up with 2 workers {one / two:.2f}x, parallel efficiency {one / two / 2:.2f}.")
+
+
+def overhead(algo: str, repeats: int, seed: int = 0) -> dict[str, Any]:
+    harness_fps, plain_fps = [], []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            harness_fps.append(_fps([sys.executable, "-m", "harness.perf.probes", "fps", f"cartpole_{algo}", str(seed),
+                                      tmp]))
+        plain_fps.append(_fps([sys.executable, "-m", "harness.perf.plain_sb3", algo, str(seed)]))
+    h, p = statistics.median(harness_fps), statistics.median(plain_fps)
+    return {"algo": algo, "harness_fps": harness_fps, "plain_fps": plain_fps, "harness_median": h,
+            "plain_median": p, "ratio": h / p}
+
+
+def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_trials: int, tune_timesteps: int,
+            solve_study: str) -> None:
+    """Run section `name` (one of SECTIONS), emitting its lines."""
+    if name == "overhead":
+        for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
+                     "| algo | harness FPS (median) | plain SB3 FPS (median) | ratio | runs per side |",
+                     "|---|---|---|---|---|"]:
+            emit(line)
+        for algo in ("dqn", "ppo"):
+            r = overhead(algo, repeats)
+            emit(f"| {algo} | {r['harness_median']:.0f} | {r['plain_median']:.0f} | {r['ratio']:.3f} | {repeats} |")
+    elif name == "envsteps":
+        for line in ["## Raw env steps per second (random actions, gym.make wrappers included)", "",
+                     "| env | steps/s (median) | relative to FrozenLake-v1 |", "|---|---|---|"]:
+            emit(line)
+        rates = {e: statistics.median(env_steps_per_second(e) for _ in range(repeats)) for e in ENV_IDS}
+        for env_id, rate in rates.items():
+            emit(f"| {env_id} | {rate:,.0f} | {rate / rates['FrozenLake-v1']:.2f} |")
+    elif name == "storage":
+        storage_section(pg_url, emit)
+    elif name == "tuning":
+        tuning(tune_trials, tune_timesteps, emit)
+    elif name == "solve":
+        solve_section(solve_study, emit)
+    elif name == "parallel":
+        parallel_section(repeats, emit)
+    else:
+        raise ValueError(f"unknown section {name!r}")

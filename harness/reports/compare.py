@@ -1,0 +1,92 @@
+"""Experiments on one env, side by side, with tests: for each pair, Welch's t-test p-value and the probability of
+improvement (Mann-Whitney U / (n m), rliable's definition) with a 95% bootstrap CI, over the per-seed final scores.
+
+NAME is the study file's own configuration (else the only configuration there is); NAME@CONFIG another one.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from harness.common.errors import UserError
+from harness.experiment.files import own_config_id
+from harness.reports.rows import Group, Warn, collect, compute_rows, score
+from harness.reports.stats import probability_of_improvement, probability_of_improvement_ci, welch_p
+
+MIN_SEEDS = 5
+
+
+def select(groups: list[Group], spec: str, results: Path) -> Group:
+    """NAME -> the runs of the study file's own configuration (else the only configuration there is);
+    NAME@CONFIG -> that configuration (a prefix of its config-id is enough)."""
+    name, _, config = spec.partition("@")
+    mine = [g for g in groups if g.name == name and g.runs]
+    if not mine:
+        raise UserError(f"no complete runs of {name} under {results}/runs "
+                        f"(train with python -m harness.train {name} --seeds 0-4)")
+    ids = ", ".join(f"{name}@{g.config_id}" for g in mine)
+    if config:
+        chosen = [g for g in mine if g.config_id.startswith(config)]
+        if len(chosen) != 1:
+            raise UserError(f"{spec}: {'no' if not chosen else 'more than one'} configuration matches; there are {ids}")
+        return chosen[0]
+    if len(mine) == 1:
+        return mine[0]
+    own = own_config_id(name)
+    chosen = [g for g in mine if g.config_id == own]
+    if not chosen:
+        raise UserError(f"{name} has runs of several configurations and none is the study file's own; "
+                        f"name one: {ids}")
+    return chosen[0]
+
+
+@dataclass
+class Comparison:
+    """What `harness.compare` prints and draws."""
+
+    lines: list[str]
+    """Warnings, then one line per pair: who is ahead, P(improvement) with its CI, Welch's p, seeds."""
+    df: pd.DataFrame
+    """The leaderboard rows of the compared configurations."""
+    groups: list[Group]
+    env: str
+
+
+def compare(results: Path, names: list[str], warn: Warn = print) -> Comparison:
+    """Experiments (NAME or NAME@CONFIG) with runs on one env, pairwise, on their per-seed final scores."""
+    collected = collect(results, warn=warn)
+    groups = [select(list(collected.values()), spec, results) for spec in names]
+    if len({(g.name, g.config_id) for g in groups}) < len(groups):
+        raise UserError("the same configuration is named twice")
+    envs = sorted({g.env for g in groups})
+    if len(envs) > 1:
+        raise UserError(f"refusing to compare different envs: {'; '.join(envs)}")
+    lines = []
+    for g in groups:
+        if len(g.runs) < MIN_SEEDS:
+            lines.append(f"warning: {g.name} [{g.config_id}] has only {len(g.runs)} seed(s); "
+                         f"conclusions need at least {MIN_SEEDS}")
+    chosen = {g.key for g in groups}
+    df = compute_rows({k: g for k, g in collected.items() if g.env == envs[0]})  # the env's reference and random
+    df = df[[(n, c) in chosen for n, c in zip(df["experiment"], df["config"])]]
+    lines.append("")
+    for a, b in itertools.combinations(groups, 2):
+        x, y = [score(r) for r in a.runs], [score(r) for r in b.runs]
+        p = probability_of_improvement(x, y)
+        lo, hi = probability_of_improvement_ci(x, y)
+        first, second, p_show, lo_show, hi_show = (a, b, p, lo, hi) if p >= 0.5 else (b, a, 1 - p, 1 - hi, 1 - lo)
+        lines.append(f"{_algo(first)} > {_algo(second)} on {envs[0]}: P(improvement) {p_show:.2f} "
+                     f"[{lo_show:.2f}, {hi_show:.2f}], Welch p = {welch_p(x, y):.3g}, "
+                     f"{len(first.runs)} vs {len(second.runs)} seeds ({_label(first)} vs {_label(second)})")
+    return Comparison(lines, df, groups, envs[0])
+
+
+def _label(g: Group) -> str:
+    return f"{g.name}@{g.config_id}"
+
+
+def _algo(g: Group) -> str:
+    return g.algo.upper() if ":" not in g.algo else g.algo

@@ -1,0 +1,48 @@
+"""The leaderboard's pictures, per env and across envs (matplotlib, written under results/plots/)."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pandas as pd
+
+from harness.reports import course_plots
+from harness.reports.aggregate import Aggregates
+from harness.reports.plots import aggregate_intervals, interval_plot, learning_curves, performance_profile
+from harness.reports.rows import Group, curves
+
+
+def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -> list[tuple[str, Path]]:
+    """The pictures of one env's section: learning curves, final-score intervals, and for the course's worlds
+    the learned policies beside the DP optimum (grid worlds) or the regret while learning (the bandit)."""
+    slug = re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower()
+    ref = rows["reference"].dropna()
+    out = [(f"learning curves on {label}", learning_curves(curves(gs), label, plots / f"curves_{slug}.png",
+                                                          ref.iloc[0] if len(ref) else None)),
+           (f"final scores on {label}", interval_plot(rows, label, plots / f"intervals_{slug}.png"))]
+    exp = next(r.experiment for g in gs for r in g.runs)
+    if course_plots.is_grid_world(exp.env_id, exp.env_kwargs):
+        learned = {f"{g.name} [{g.config_id[:6]}]": [r.final["exact"]["greedy_actions"] for r in g.runs]
+                   for g in gs if g.runs and all("greedy_actions" in r.final.get("exact", {}) for r in g.runs)}
+        out.append((f"greedy policies on {label}", course_plots.grid_policies(
+            exp.env_id, exp.env_kwargs, dict(sorted(learned.items())[:8]), label, plots / f"policies_{slug}.png")))
+    regret = course_plots.regret_curves(gs)
+    if regret:
+        ex = next((r.final["exact"] for g in gs for r in g.runs if r.final.get("exact")), None)
+        per_pull = (ex["optimal_return"] - ex["random_return"]) / ex["horizon"] if ex else None
+        out.append((f"regret while learning on {label}", course_plots.bandit_regret(
+            regret, per_pull, label, plots / f"regret_{slug}.png")))
+    return out
+
+
+def overall_pictures(agg: Aggregates, plots: Path) -> list[tuple[str, Path]]:
+    """The across-envs pictures: normalised IQM intervals per algorithm and the performance profile."""
+    by_algo = agg.by_algo
+    out = []
+    if not by_algo.empty:
+        out.append(("normalised IQM per algorithm across envs",
+                    aggregate_intervals(by_algo, plots / "aggregate_intervals.png")))
+    scores = agg.normalised
+    if scores:
+        out.append(("performance profile across envs", performance_profile(scores, plots / "performance_profile.png")))
+    return out

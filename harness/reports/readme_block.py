@@ -1,0 +1,133 @@
+"""The published summary: the README's block between `<!-- published:start -->` and `<!-- published:end -->`,
+written by `python -m harness.leaderboard --readme README.md` from the run folders and the suite record, so every
+figure in it comes from a command.
+
+It holds one table (env x algorithm family, the shipped configurations only: each study file's own config), the
+targets of the published benchmark, met or missed, and how long the suite took on what machine.
+"""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pandas as pd
+
+from harness.common.errors import UserError
+from harness.common.fileio import write_text
+from harness.common.format import duration
+from harness.experiment.files import own_config_id
+from harness.training.provenance import describe_machine
+
+START, END = "<!-- published:start -->", "<!-- published:end -->"
+SOLVED = 475.0
+FAMILY_ORDER = ["value-based", "policy-gradient", "tabular", "planner", "random"]
+# RL Zoo's published one-seed scores at the same budgets (the issue's figures, from the rl-baselines3-zoo
+# benchmark table, LunarLander listed there as v2): what our five-seed IQMs are set beside, never a result of ours.
+RL_ZOO = {"lunarlander_dqn": (154.0, 100_000), "lunarlander_a2c": (156.0, 200_000), "lunarlander_ppo": (242.0, 1_000_000)}
+
+
+def shipped(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows whose configuration is the study file's own (not a tuned or overridden one)."""
+    return df[[own_config_id(n) == c for n, c in zip(df["experiment"], df["config"])]]
+
+
+def summary_table(df: pd.DataFrame) -> str:
+    rows = shipped(df)
+    cells: dict[str, dict[str, str]] = {}
+    for r in rows.itertuples():
+        text = f"{r.iqm:.4g} [{r.iqm_low:.4g}, {r.iqm_high:.4g}]"
+        if r.normalised_iqm is not None and r.normalised_iqm == r.normalised_iqm:
+            text += f" ({r.normalised_iqm:.2f})"
+        if r.seeds != 5:
+            text += f" n={r.seeds}"
+        col = (r.algo.upper() if r.family in ("value-based", "policy-gradient")
+               else "random" if r.family == "random" else f"{r.family} ({r.algo})")
+        cells.setdefault(r.env, {})[col] = text
+    columns = sorted({c for v in cells.values() for c in v}, key=_column_order)
+    table = pd.DataFrame([{"env": env, **{c: v.get(c, "") for c in columns}} for env, v in sorted(cells.items())])
+    return table.to_markdown(index=False)
+
+
+def _column_order(col: str) -> tuple[int, str]:
+    deep = {"DQN": 0, "A2C": 1, "PPO": 2}
+    if col in deep:
+        return deep[col], col
+    return 3 + next((i for i, f in enumerate(FAMILY_ORDER) if col.startswith(f)), len(FAMILY_ORDER)), col
+
+
+def targets(df: pd.DataFrame) -> list[str]:
+    rows = shipped(df)
+    out = ["| target | ours | met? |", "|---|---|---|"]
+    for name in ("cartpole_dqn", "cartpole_a2c", "cartpole_ppo"):
+        r = rows[rows["experiment"] == name]
+        if r.empty:
+            out.append(f"| CartPole-v1 {name}: final eval >= 475 in >= 4 of 5 seeds | not run | no |")
+            continue
+        r = r.iloc[0]
+        k = sum(s >= SOLVED for s in r["scores"])
+        out.append(f"| CartPole-v1 {r['algo'].upper()}: final eval >= 475 in >= 4 of 5 seeds | {k} of {r['seeds']} "
+                   f"seeds (IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}]) | "
+                   f"{'yes' if k >= 4 and r['seeds'] >= 5 else 'no'} |")
+    for name, (zoo, steps) in RL_ZOO.items():
+        r = rows[rows["experiment"] == name]
+        if r.empty:
+            out.append(f"| LunarLander-v3 {name}: RL Zoo {zoo:g} ({steps:,} steps, 1 seed) | not run | - |")
+            continue
+        r = r.iloc[0]
+        verdict = ("above" if r["iqm_low"] > zoo else "below" if r["iqm_high"] < zoo
+                   else f"CI includes it; our IQM is {'lower' if r['iqm'] < zoo else 'higher'}")
+        out.append(f"| LunarLander-v3 {r['algo'].upper()}: beside RL Zoo's {zoo:g} ({steps:,} steps, 1 seed) | "
+                   f"IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} seeds | "
+                   f"{verdict} |")
+    learners = rows[rows["family"].isin(["value-based", "policy-gradient", "tabular"])
+                    & (rows["reference_kind"] == "DP optimum")]
+    for env, g in learners.groupby("env", sort=True):
+        best = g.sort_values("iqm", ascending=False).iloc[0]
+        frac = best["iqm"] / best["reference"] if best["reference"] else float("nan")
+        out.append(f"| {env}: best learner >= 99% of the DP optimum ({best['reference']:.4g}) | {best['experiment']} "
+                   f"{best['iqm']:.4g} = {100 * frac:.2f}% | {'yes' if frac >= 0.99 else 'no'} |")
+    return out
+
+
+def suite_line(results: Path, suite: str = "full") -> str:
+    path = Path(results) / "benchmarks" / f"{suite}.json"
+    if not path.is_file():
+        return f"(no record of suite `{suite}` under {path.parent})"
+    r = json.loads(path.read_text())
+    commits = sorted({j.get("commit") for j in r["jobs"] if j.get("commit")})
+    compute = sum(j.get("wall_seconds") or 0.0 for j in r["jobs"])
+    return (f"Suite `{suite}` ({len(r['jobs'])} runs: {r['trained']} trained in this invocation, "
+            f"{r['already_complete']} already complete, {r['failed']} failed) took {duration(r['wall_seconds'])} "
+            f"with {r['workers']} workers on {describe_machine(r['machine'])}; the runs' own wall times add up to "
+            f"{duration(compute)} (from scratch, about that divided by the workers); command `{r['command']}`, "
+            f"git {r['git']['commit'][:10]}{' (uncommitted changes)' if r['git'].get('dirty') else ''}"
+            + (f"; runs made at commits {', '.join(c[:10] for c in commits)}" if commits else "") + ".")
+
+
+def block(df: pd.DataFrame, results: Path) -> str:
+    lines = [START, "",
+             "Shipped configurations only (each study file as it is; tuned ones are rows of the full leaderboard). "
+             "Cell: IQM over 5 seeds (n= where fewer) of the final score [95% bootstrap CI] (normalised: random 0, "
+             "reference 1; reference = DP optimum on the course worlds, else the env's reward threshold; on the "
+             "course worlds the score is the policy's exact expected return).", "",
+             summary_table(df), "", "![CartPole-v1 learning curves](results/plots/curves_cartpole_v1.png)", "",
+             "Targets:", "", *targets(df), "", suite_line(results), "", END]
+    return "\n".join(lines)
+
+
+PATTERN = re.compile(re.escape(START) + ".*?" + re.escape(END), re.S)
+
+
+def check_readme(readme: Path) -> None:
+    try:
+        text = Path(readme).read_text()
+    except OSError as exc:
+        raise UserError(f"--readme {readme}: {exc.strerror}") from None
+    if not PATTERN.search(text):
+        raise UserError(f"--readme {readme}: no {START} ... {END} block to fill")
+
+
+def update_readme(readme: Path, df: pd.DataFrame, results: Path) -> None:
+    check_readme(readme)
+    write_text(readme, PATTERN.sub(lambda m: block(df, results), Path(readme).read_text()))

@@ -1,0 +1,223 @@
+"""Leaderboard data: run folders -> one row per (env, experiment, configuration), with honest statistics.
+
+Reports read run folders only; they never train. A folder without its `complete` marker is counted apart as
+incomplete; a corrupt folder is skipped with a warning naming it.
+
+Per seed, the score is the final evaluation's mean return (`final.json`, the last policy, `final_eval_episodes`
+deterministic episodes). Rows give mean +- std over seeds and the IQM (25% trimmed mean, as rliable) with a 95%
+bootstrap CI. The normalised score is (score - random) / (reference - random): reference = the DP optimum within
+the time limit where the env has an exact model (its exact return is used for the score too: no sampling noise),
+else the env's `spec.reward_threshold`; random = the exact uniform-random return, else the mean score of that
+env's `random` runs.
+"""
+from __future__ import annotations
+
+import statistics
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+
+from harness.common.errors import UserError
+from harness.experiment.algorithms import family
+from harness.reports import slm_metrics
+from harness.reports.stats import bootstrap_ci, iqm
+from harness.training import runfolder
+from harness.training.runfolder import Run
+
+
+def env_label(env_id: str, env_kwargs: dict) -> str:
+    if not env_kwargs:
+        return env_id
+    return f"{env_id} ({', '.join(f'{k}={v}' for k, v in sorted(env_kwargs.items()))})"
+
+
+@dataclass
+class Group:
+    """The runs of one configuration on one env: one leaderboard row."""
+
+    env: str
+    """Env label: the env id, with its env kwargs when it has any."""
+    name: str
+    """Experiment name."""
+    config_id: str
+    algo: str
+    runs: list[Run] = field(default_factory=list)
+    """Complete runs only."""
+    incomplete: int = 0
+    """Folders without their `complete` marker (interrupted, failed, or still training)."""
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return self.name, self.config_id
+
+
+Warn = Callable[[str], None]
+
+
+def collect(results: Path, warn: Warn = lambda m: warnings.warn(m, stacklevel=2)) -> dict[tuple[str, str, str], Group]:
+    """Every run folder under `results`, grouped by (env label, experiment, config-id)."""
+    groups: dict[tuple[str, str, str], Group] = {}
+    for path in runfolder.iter_run_dirs(results):
+        try:
+            run = runfolder.load_run(path)
+        except ValueError as exc:
+            warn(f"skipping {exc}")
+            continue
+        exp = run.experiment
+        key = (env_label(exp.env_id, exp.env_kwargs), exp.name, run.meta.get("config_id", path.parent.name))
+        g = groups.setdefault(key, Group(key[0], exp.name, key[2], exp.algo))
+        if run.complete:
+            g.runs.append(run)
+        else:
+            g.incomplete += 1
+    return groups
+
+
+def _reference(env_id: str, groups: list[Group]) -> tuple[float | None, float | None, str]:
+    """(reference, random, what the reference is) for an env label's rows."""
+    for g in groups:
+        for r in g.runs:
+            ex = r.final.get("exact")
+            if ex:
+                return ex["optimal_return"], ex["random_return"], "DP optimum"
+    random_scores = [r.final["mean_return"] for g in groups if g.algo == "random" for r in g.runs]
+    random = statistics.fmean(random_scores) if random_scores else None
+    try:
+        threshold = gym.spec(env_id).reward_threshold
+    except Exception:  # noqa: BLE001 - unregistered ids have no threshold
+        threshold = None
+    return threshold, random, "reward threshold"
+
+
+def steps_to(curve: pd.DataFrame, threshold: float | None) -> float | None:
+    if threshold is None or curve.empty:
+        return None
+    hit = curve.loc[curve["mean_return"] >= threshold, "timesteps"]
+    return float(hit.iloc[0]) if len(hit) else None
+
+
+def score(run: Run) -> float:
+    """A run's score: the exact expected return of its policy where the env has a model, else its final mean return."""
+    ex = run.final.get("exact")
+    return float(ex["policy_return"]) if ex else float(run.final["mean_return"])
+
+
+def table(results: Path, env: str | None = None, min_seeds: int = 1, warn: Warn = print) -> pd.DataFrame:
+    """The leaderboard rows of the run folders under `results` (see `Board` to keep the groups too)."""
+    return load_board(results, env, min_seeds, warn).df
+
+
+@dataclass
+class Board:
+    """The leaderboard, computed once per command: its rows and the run groups they were computed from."""
+
+    df: pd.DataFrame
+    """One row per (env, experiment, configuration), sorted by env then IQM (best first)."""
+    groups: list[Group]
+    """The groups behind the rows, in no particular order."""
+
+    def groups_of(self, env_label: str) -> list[Group]:
+        rows = self.df[self.df["env"] == env_label]
+        keep = {(r.experiment, r.config) for r in rows.itertuples()}
+        return [g for g in self.groups if g.env == env_label and g.key in keep]
+
+
+def load_board(results: Path, env: str | None = None, min_seeds: int = 1, warn: Warn = print) -> Board:
+    """Read every run folder once and compute the rows (env: an env id or its label with kwargs, or None for all;
+    rows with fewer than `min_seeds` complete seeds are left out)."""
+    groups = collect(results, warn=warn)
+    if not groups:
+        raise UserError(f"no run folders under {Path(results) / 'runs'}; train something first "
+                        "(python -m harness.train NAME --seeds 0-4)")
+    return Board(compute_rows(groups, env, min_seeds), list(groups.values()))
+
+
+def compute_rows(groups: dict[tuple[str, str, str], Group], env: str | None = None,
+                 min_seeds: int = 1) -> pd.DataFrame:
+    """One row per group (see the module docstring for what each column means)."""
+    rows = []
+    by_env: dict[str, list[Group]] = {}
+    for g in groups.values():
+        by_env.setdefault(g.env, []).append(g)
+    for label, gs in sorted(by_env.items()):
+        env_id = gs[0].runs[0].experiment.env_id if gs[0].runs else label.split(" ")[0]
+        if env is not None and env not in (label, env_id):
+            continue
+        reference, random, ref_kind = _reference(env_id, gs)
+        for g in gs:
+            if len(g.runs) < min_seeds:
+                continue
+            scores = np.array([score(r) for r in g.runs])
+            sampled = np.array([r.final["mean_return"] for r in g.runs])
+            lo, hi = bootstrap_ci(scores, statistic=iqm)
+            norm = None
+            if reference is not None and random is not None and abs(reference - random) > 1e-12:
+                norm = (scores - random) / (reference - random)
+            # 99% of the way from random to the reference: sampled evaluations of an optimal policy scatter
+            # around the optimum, so demanding the optimum itself would call half of the optimal runs failures
+            thr = reference if random is None or reference is None else reference - 0.01 * abs(reference - random)
+            steps = [steps_to(r.evaluations(), thr) for r in g.runs]
+            reached = [s for s in steps if s is not None]
+            slm = slm_lab_metrics(g, random)
+            rows.append({
+                "env": label, "experiment": g.name, "config": g.config_id, "algo": g.algo, "family": family(g.algo),
+                "seeds": len(g.runs), "incomplete": g.incomplete,
+                "mean": float(sampled.mean()), "std": float(sampled.std(ddof=1)) if len(sampled) > 1 else 0.0,
+                "iqm": iqm(scores), "iqm_low": lo, "iqm_high": hi,
+                "score_is_exact": bool(g.runs[0].final.get("exact")),
+                "normalised_iqm": iqm(norm) if norm is not None else None,
+                "normalised_scores": [float(x) for x in norm] if norm is not None else None,
+                "scores": [float(x) for x in scores],
+                "reference": reference, "reference_kind": ref_kind if reference is not None else None,
+                "random": random,
+                "threshold": thr,
+                "steps_to_reference": float(np.median(reached)) if reached else None,
+                "never_reached": len(steps) - len(reached) if thr is not None else None,
+                "wall_s": float(np.median([r.meta["wall_seconds"] for r in g.runs])),
+                "fps": float(np.median([r.meta["fps"] for r in g.runs])),
+                "timesteps": int(g.runs[0].experiment.total_timesteps),
+                "commits": " ".join(sorted({str((r.meta.get("git") or {}).get("commit") or "?")[:10] for r in g.runs})),
+                **slm,
+            })
+    if not rows:
+        raise UserError(f"no experiment has {min_seeds} complete seed(s)" + (f" on {env}" if env else ""))
+    df = pd.DataFrame(rows)
+    return df.sort_values(["env", "iqm"], ascending=[True, False]).reset_index(drop=True)
+
+
+def slm_lab_metrics(g: Group, random: float | None) -> dict[str, float | None]:
+    """SLM Lab's strength, sample and training efficiency, stability (means over seeds) and consistency, on the
+    evaluation curves, against the env's random baseline (see harness.reports.slm_metrics)."""
+    names = ("strength", "sample_efficiency", "training_efficiency", "stability", "consistency")
+    if random is None:
+        return dict.fromkeys(names)
+    per_seed: dict[str, list[float]] = {k: [] for k in names[:4]}
+    for r in g.runs:
+        c = r.evaluations()
+        if c.empty:
+            continue
+        per_seed["strength"].append(slm_metrics.strength(c["mean_return"], random))
+        per_seed["sample_efficiency"].append(slm_metrics.efficiency(c["mean_return"], c["timesteps"], random))
+        if "updates" in c:
+            per_seed["training_efficiency"].append(slm_metrics.efficiency(c["mean_return"], c["updates"], random))
+        per_seed["stability"].append(slm_metrics.stability(c["mean_return"], random))
+    out = {k: (float(np.nanmean(v)) if v and not np.all(np.isnan(v)) else None) for k, v in per_seed.items()}
+    shared = next(iter(curves([g]).values()), None)
+    out["consistency"] = (slm_metrics.consistency(shared.to_numpy().T, random)
+                          if shared is not None and shared.shape[1] > 1 and shared.shape[0] > 1 else None)
+    return out
+
+
+def curves(groups: list[Group]) -> dict[str, pd.DataFrame]:
+    """Per row: timesteps x seeds matrix of evaluation means (the evaluations the seeds share)."""
+    out = {}
+    for g in groups:
+        frames = [r.evaluations().set_index("timesteps")["mean_return"].rename(r.seed) for r in g.runs]
+        if frames:
+            out[f"{g.name} [{g.config_id[:6]}]"] = pd.concat(frames, axis=1).dropna()
+    return out

@@ -1,0 +1,114 @@
+"""Statistics for reports, on top of scipy.stats. Fixed bootstrap seed, so reports are reproducible."""
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+Values = Sequence[float] | np.ndarray
+"""Scores: a list of floats or a 1-d array."""
+BOOTSTRAP_SEED = 0
+N_RESAMPLES = 10_000
+
+
+def bootstrap_ci(values: Values, statistic: Callable[..., Any] = np.mean, confidence: float = 0.95,
+                 n_resamples: int = N_RESAMPLES) -> tuple[float, float]:
+    """Percentile bootstrap CI of `statistic` over `values` (scipy.stats.bootstrap, fixed seed). With fewer than
+    two distinct values the interval is the point itself."""
+    x = np.asarray(values, dtype=float)
+    if len(x) == 0:
+        return (float("nan"), float("nan"))
+    if len(np.unique(x)) < 2:
+        v = float(statistic(x))
+        return (v, v)
+    res = stats.bootstrap((x,), statistic, confidence_level=confidence, n_resamples=n_resamples,
+                          method="percentile", rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return (float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
+def mean_difference_ci(a: Values, b: Values, confidence: float = 0.95) -> tuple[float, float, float]:
+    """(mean(a) - mean(b), CI low, CI high): independent-samples percentile bootstrap, fixed seed."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    diff = float(a.mean() - b.mean())
+    if len(a) < 2 or len(b) < 2:
+        return diff, float("nan"), float("nan")
+    res = stats.bootstrap((a, b), lambda x, y, axis=-1: np.mean(x, axis=axis) - np.mean(y, axis=axis),
+                          confidence_level=confidence, n_resamples=N_RESAMPLES, method="percentile",
+                          vectorized=True, rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return diff, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def iqm(values: Values, axis: int | None = None) -> Any:
+    """Interquartile mean: the 25% trimmed mean (scipy.stats.trim_mean), rliable's IQM for pooled runs. With `axis`
+    it works on batches, which lets scipy.stats.bootstrap vectorise it."""
+    if axis is None:
+        return float(stats.trim_mean(np.asarray(values, dtype=float), 0.25, axis=None))
+    return stats.trim_mean(values, 0.25, axis=axis)
+
+
+def stratified_bootstrap_ci(groups: Sequence[Values], statistic: Callable[..., Any] = iqm, confidence: float = 0.95) -> tuple[float, float]:
+    """CI of `statistic` over the pooled runs of several tasks, resampling runs within each task independently
+    (rliable's stratified bootstrap): scipy.stats.bootstrap with one sample per task."""
+    groups = [np.asarray(g, dtype=float) for g in groups if len(g)]
+    pooled = np.concatenate(groups) if groups else np.array([])
+    if len(pooled) == 0:
+        return (float("nan"), float("nan"))
+    if len(np.unique(pooled)) < 2 or all(len(g) < 2 for g in groups):
+        v = float(statistic(pooled))
+        return (v, v)
+    res = stats.bootstrap(tuple(groups), lambda *xs: statistic(np.concatenate(xs)), confidence_level=confidence,
+                          n_resamples=N_RESAMPLES // 5, method="percentile", vectorized=False,
+                          rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return (float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
+def performance_profile(groups: Sequence[Values], taus: Values) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """rliable's performance profile of runs grouped by task: the fraction of pooled runs with score > tau, for
+    each tau, with a 95% stratified-bootstrap band (runs resampled within each task; scipy.stats.bootstrap,
+    one vector-valued statistic for all taus). Returns (fraction, low, high)."""
+    arrays = [np.asarray(g, dtype=float) for g in groups if len(g)]
+    taus = np.asarray(taus, dtype=float)
+
+    def frac(*xs: np.ndarray, axis: int = -1) -> np.ndarray:
+        x = np.concatenate(xs, axis=axis)
+        return np.stack([(x > t).mean(axis=axis) for t in taus], axis=0)
+
+    point = frac(*arrays)
+    if len(np.unique(np.concatenate(arrays))) < 2 or all(len(g) < 2 for g in arrays):
+        return point, point, point
+    res = stats.bootstrap(tuple(arrays), frac, confidence_level=0.95, n_resamples=N_RESAMPLES, method="percentile",
+                          vectorized=True, rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return point, np.asarray(res.confidence_interval.low), np.asarray(res.confidence_interval.high)
+
+
+def probability_of_improvement(x: Values, y: Values) -> float:
+    """P(X > Y) + P(X = Y) / 2 for a random run of X against one of Y: Mann-Whitney U / (n m), as rliable defines it."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    u = stats.mannwhitneyu(x, y, alternative="two-sided").statistic
+    return float(u / (len(x) * len(y)))
+
+
+def welch_p(x: Values, y: Values) -> float:
+    """Two-sided p-value of Welch's t-test (scipy.stats.ttest_ind with equal_var=False); nan when undefined."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if len(x) < 2 or len(y) < 2 or (np.var(x) == 0 and np.var(y) == 0):
+        return float("nan")
+    with warnings.catch_warnings():  # one constant sample (e.g. every seed at 500) is fine for Welch; scipy warns
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(stats.ttest_ind(x, y, equal_var=False).pvalue)
+
+
+def probability_of_improvement_ci(x: Values, y: Values, confidence: float = 0.95) -> tuple[float, float]:
+    """Bootstrap CI of the probability of improvement, resampling each side's runs independently."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if len(x) < 2 or len(y) < 2:
+        return (float("nan"), float("nan"))
+    if len(np.unique(np.concatenate([x, y]))) < 2:
+        return (0.5, 0.5)
+    res = stats.bootstrap((x, y), probability_of_improvement, confidence_level=confidence,
+                          n_resamples=N_RESAMPLES // 5, method="percentile", vectorized=False,
+                          rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return (float(res.confidence_interval.low), float(res.confidence_interval.high))

@@ -1,0 +1,296 @@
+"""The one pool: every batch of runs goes through `run_many` — `harness.train --seeds`, a benchmark suite's jobs,
+a tuning trial's seeds and the validation of tuned configurations.
+
+Each job is one `run(experiment, seed)`. With several jobs and workers, each runs in its own spawned process (one
+torch thread, set by `run`), at most `workers` at a time; a single job, or any number with one worker, runs in
+this process unless `processes=True`. A child's result is its run folder; an error comes back as one line (the
+traceback goes into the run folder as traceback.txt, and meta.json says `status = "failed"`); a process that died
+without a word (killed, out of memory) is recorded with its exit code. Either way the other jobs go on, unless the
+batch is in lock-step.
+
+**Lock-step** (what a tuning trial needs to prune its seeds together): with `lockstep`, every job runs at once and
+each pauses after every evaluation; when all the jobs still training have reported their k-th evaluation,
+`lockstep(step, means)` is called with the step and their mean returns, and its answer goes to all of them: True,
+train on; False, stop now (each run then ends early, is evaluated and marked complete). A failing job stops the
+whole batch (the others are killed), and an exception raised by `lockstep` ends the batch the same way.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import multiprocessing.connection
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any, Protocol
+
+from harness.common.cli import interrupt_on_sigterm
+from harness.common.errors import UserError
+from harness.common.fileio import write_text
+from harness.experiment.experiment import Experiment
+from harness.training import runfolder
+from harness.training.run import RunResult, read_result, run
+
+TRACEBACK = "traceback.txt"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run to make: an experiment and a seed, into its usual run folder unless `path` says otherwise."""
+
+    exp: Experiment
+    seed: int
+    path: Path | None = None
+    """Run folder; default `<results>/runs/<name>/<config-id>/seed_<seed>` (tuning trials keep theirs apart)."""
+    save_model: bool = True
+    """Write model.zip (tuning trials do not: thousands of models nobody loads)."""
+
+    def folder(self, results: Path) -> Path:
+        return Path(self.path) if self.path is not None else runfolder.run_dir(results, self.exp, self.seed)
+
+
+@dataclass
+class Outcome:
+    """How a job ended: its result (the run folder's figures) or one line saying why it failed."""
+
+    exp: Experiment
+    seed: int
+    result: RunResult | None = None
+    error: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.result is not None
+
+
+@dataclass
+class Running:
+    """A job that has started: what it is and since when (time.monotonic())."""
+
+    exp: Experiment
+    seed: int
+    started: float = field(default_factory=time.monotonic)
+    process: multiprocessing.process.BaseProcess | None = None
+    job: Job | None = None
+    conn: Connection | None = None
+    evals: list[tuple[int, float]] = field(default_factory=list)  # lock-step: evaluations not yet answered
+    done: bool = False  # the child said its run ended (complete, or with `error`)
+    error: str | None = None
+
+
+class LockStep(Protocol):
+    def __call__(self, step: int, means: list[float]) -> bool:
+        """Called when every job still training has reported its evaluation at `step`; False stops them all."""
+        ...
+
+
+def _child(job: Job, results: Path, force: bool, command: str | None, conn: Connection, lockstep: bool) -> None:
+    """A worker process: one run; tells the parent how it ended (and, in lock-step, each evaluation)."""
+    interrupt_on_sigterm()
+
+    def hook(timesteps: int, mean: float) -> bool:
+        conn.send(("eval", timesteps, mean))
+        return conn.recv() == "go"
+
+    try:
+        run(job.exp, job.seed, results, force=force, command=command, path=job.path, save_model=job.save_model,
+            on_evaluation=hook if lockstep else None)
+        conn.send(("done",))
+    except KeyboardInterrupt:
+        raise SystemExit(130) from None
+    except Exception as exc:  # noqa: BLE001 - reported to the parent; the traceback goes into the run folder
+        message = f"{type(exc).__name__}: {exc}"
+        path = job.folder(results)
+        if not isinstance(exc, UserError) and path.is_dir():  # a UserError may be about a folder not ours
+            write_text(path / TRACEBACK, traceback.format_exc())
+            message += f" (traceback: {path / TRACEBACK})"
+        conn.send(("error", message))
+        raise SystemExit(1) from None
+    finally:
+        conn.close()
+
+
+def _as_job(job: Job | tuple[Experiment, int]) -> Job:
+    return job if isinstance(job, Job) else Job(*job)
+
+
+def run_many(
+    jobs: Sequence[Job | tuple[Experiment, int]],
+    results: Path,
+    *,
+    workers: int,
+    force: bool = False,
+    command: str | None = None,
+    progress_bar: bool = False,
+    processes: bool | None = None,
+    lockstep: LockStep | None = None,
+    report: Callable[[Outcome], None] = lambda o: None,
+    on_start: Callable[[Running], None] = lambda r: None,
+    poll: Callable[[], None] = lambda: None,
+) -> list[Outcome]:
+    """Run every job; a failing job is recorded with its error and the others go on (in lock-step, it ends the
+    batch). Complete runs are skipped (no process is started) unless `force`. `report` sees each outcome as it
+    arrives, `on_start` each job as it starts, `poll` is called about once a second while jobs run (to refresh a
+    display).
+
+    `processes=None` runs a single job (or any number with one worker) in this process and more as separate
+    processes; True always uses separate processes (a crash then costs one run, not the batch)."""
+    outcomes: list[Outcome] = []
+    todo: list[Job] = []
+    for job in map(_as_job, jobs):
+        path = job.folder(results)
+        if runfolder.is_complete(path) and not force:
+            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=True))
+            outcomes.append(outcome)
+            report(outcome)
+        else:
+            todo.append(job)
+    if processes is None:
+        processes = len(todo) > 1 and (workers > 1 or lockstep is not None)
+    if lockstep is not None and processes and len(todo) > workers:
+        raise ValueError(f"lock-step needs every job running at once: {len(todo)} jobs, {workers} workers")
+    if lockstep is not None and not processes and len(todo) > 1:
+        raise ValueError("lock-step with several jobs needs processes")
+    if not processes:
+        for job in todo:
+            outcome = _in_process(job, results, force, command, progress_bar, lockstep, on_start)
+            outcomes.append(outcome)
+            report(outcome)
+        return outcomes
+    return outcomes + _in_children(todo, results, workers, force, command, lockstep, report, on_start, poll)
+
+
+def _in_process(job: Job, results: Path, force: bool, command: str | None, progress_bar: bool,
+                lockstep: LockStep | None, on_start: Callable[[Running], None]) -> Outcome:
+    on_start(Running(job.exp, job.seed, job=job))
+    hook = (lambda t, m: lockstep(t, [m])) if lockstep is not None else None
+    try:
+        result = run(job.exp, job.seed, results, force=force, command=command, progress_bar=progress_bar,
+                     path=job.path, save_model=job.save_model, on_evaluation=hook)
+    except Exception as exc:  # noqa: BLE001 - recorded and reported; the other seeds go on
+        if lockstep is not None:
+            raise
+        return Outcome(job.exp, job.seed, error=f"{type(exc).__name__}: {exc}")
+    return Outcome(job.exp, job.seed, result=result)
+
+
+def _in_children(todo: list[Job], results: Path, workers: int, force: bool, command: str | None,
+                 lockstep: LockStep | None, report: Callable[[Outcome], None], on_start: Callable[[Running], None],
+                 poll: Callable[[], None]) -> list[Outcome]:
+    ctx = multiprocessing.get_context("spawn")
+    outcomes: list[Outcome] = []
+    queue = list(todo)
+    running: list[Running] = []
+
+    def finish(job: Running, error: str | None = None) -> None:
+        assert job.process is not None and job.job is not None
+        job.process.join()
+        running.remove(job)
+        path = job.job.folder(results)
+        if error is None and job.process.exitcode == 0 and runfolder.is_complete(path):
+            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=False))
+        else:
+            outcome = Outcome(job.exp, job.seed, error=error or job.error
+                              or f"training process died with exit code {job.process.exitcode}")
+        outcomes.append(outcome)
+        report(outcome)
+
+    try:
+        while queue or running:
+            while queue and len(running) < max(workers, 1):
+                job = queue.pop(0)
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_child, args=(job, results, force, command, child, lockstep is not None),
+                                   name=f"{job.exp.name}-seed{job.seed}", daemon=lockstep is not None)
+                proc.start()
+                child.close()
+                started = Running(job.exp, job.seed, process=proc, job=job, conn=parent)
+                running.append(started)
+                on_start(started)
+            for r in running:
+                _drain(r)
+            if lockstep is not None:  # a seed that reported an error fails the batch now, before another round
+                for r in [j for j in running if j.error is not None][:1]:
+                    finish(r)
+                    for other in list(running):
+                        if other.process is not None:
+                            other.process.kill()
+                        finish(other, error=f"stopped: seed {r.seed} failed")
+            for r in [j for j in running if j.process is not None and not j.process.is_alive()]:
+                if r not in running:  # stopped with a failed lock-step batch just now
+                    continue
+                _drain(r)
+                finish(r)
+                if lockstep is not None and not outcomes[-1].ok:  # one seed failed: the trial has failed
+                    for other in list(running):
+                        if other.process is not None:
+                            other.process.kill()
+                        finish(other, error=f"stopped: seed {r.seed} failed")
+            if lockstep is not None:
+                _lockstep_rounds(running, lockstep)
+            if running:
+                poll()
+                waitables: list[Any] = [j.conn for j in running if j.conn is not None and not j.done]
+                waitables += [j.process.sentinel for j in running if j.process is not None]
+                multiprocessing.connection.wait(waitables, timeout=1.0)
+    except KeyboardInterrupt:
+        # Ctrl-C reached the children too (one process group); `kill` of this process alone did not: after a
+        # moment, stop them the same way (SIGTERM -> KeyboardInterrupt there), so every folder says interrupted
+        procs = [j.process for j in running if j.process is not None]
+        for p in procs:
+            p.join(timeout=5)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=30)
+            if p.is_alive():
+                p.kill()
+        raise
+    except BaseException:  # a lock-step callback gave up on the batch (a diverged trial): nothing else is wanted
+        for j in running:
+            if j.process is not None:
+                j.process.kill()
+                j.process.join()
+        raise
+    finally:
+        for j in running:
+            if j.conn is not None:
+                j.conn.close()
+    return outcomes
+
+
+def _drain(job: Running) -> None:
+    """Read what a child has said so far."""
+    conn = job.conn
+    if conn is None or job.done:
+        return
+    try:
+        while conn.poll():
+            msg: tuple[Any, ...] = conn.recv()
+            if msg[0] == "eval":
+                job.evals.append((int(msg[1]), float(msg[2])))
+            elif msg[0] == "done":
+                job.done = True
+            else:
+                job.done, job.error = True, str(msg[1])
+    except (EOFError, OSError):  # the child is gone; its exit code says the rest
+        job.done = True
+
+
+def _lockstep_rounds(running: list[Running], lockstep: LockStep) -> None:
+    """Answer every complete round of evaluations: all jobs still training have reported one more."""
+    while True:
+        waiting = [j for j in running if not j.done]
+        if not waiting or not all(len(j.evals) > 0 for j in waiting):
+            return
+        step = waiting[0].evals[0][0]
+        go = lockstep(step, [j.evals[0][1] for j in waiting])
+        for j in waiting:
+            j.evals.pop(0)
+            try:
+                j.conn.send("go" if go else "stop")  # type: ignore[union-attr]
+            except (BrokenPipeError, OSError):
+                pass  # it died meanwhile: the next pass records how

@@ -1,0 +1,154 @@
+"""run(experiment, seed): the one training path. Train, tune and benchmark all come through here.
+
+A run is fully determined by (experiment, seed) on the CPU; which env gets which seed is the seed policy of
+harness.experiment.seeds. This is also the one place that sets torch to one thread: parallelism comes from
+processes (harness.training.pool), never from threads inside one.
+"""
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from harness.common.fileio import write_json, write_text, write_toml
+from harness.experiment.algorithms import build_model
+from harness.experiment.envs import make_envs
+from harness.experiment.experiment import Experiment
+from harness.experiment.seeds import eval_seed, final_eval_seed
+from harness.training import runfolder
+from harness.training.callbacks import CurveEvalCallback, EvaluationHook, RecordEvaluation
+from harness.training.exact import exact_scores
+from harness.training.provenance import git_state, machine, package_versions
+
+
+@dataclass
+class RunResult:
+    path: Path
+    seed: int
+    skipped: bool  # True when a complete run was already there
+    final_mean: float
+    final_std: float
+    wall_seconds: float
+    fps: float
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def read_result(path: Path, skipped: bool = True) -> RunResult:
+    """The RunResult of a complete run folder."""
+    run = runfolder.load_run(path)
+    return RunResult(path=path, seed=run.seed, skipped=skipped, final_mean=run.final["mean_return"],
+                     final_std=run.final["std_return"], wall_seconds=run.meta["wall_seconds"], fps=run.meta["fps"])
+
+
+def run(
+    exp: Experiment,
+    seed: int,
+    results: Path,
+    *,
+    force: bool = False,
+    progress_bar: bool = False,
+    command: str | None = None,
+    on_evaluation: EvaluationHook | None = None,
+    path: Path | None = None,
+    save_model: bool = True,
+) -> RunResult:
+    """Train `exp` with `seed` into its run folder (or `path`), evaluate the final policy, mark it complete.
+
+    A complete folder is reused unless `force`; anything else there is wiped and retrained. On an exception or
+    Ctrl-C the folder is left without its `complete` marker and meta.json says why. `on_evaluation` is called
+    after every evaluation with (timesteps, mean return); returning False ends training early (tuning prunes so).
+    """
+    path = Path(path) if path is not None else runfolder.run_dir(results, exp, seed)
+    if runfolder.is_complete(path) and not force:
+        return read_result(path)
+    with runfolder.lock(path):
+        if runfolder.is_complete(path) and not force:  # another process finished it since the check above
+            return read_result(path)
+        return _train(exp, seed, path, force=force, progress_bar=progress_bar, command=command,
+                      on_evaluation=on_evaluation, save_model=save_model)
+
+
+def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar: bool, command: str | None,
+           on_evaluation: EvaluationHook | None, save_model: bool) -> RunResult:
+    torch.set_num_threads(1)  # the one place: see the module docstring
+    runfolder.reset(path)
+    write_toml(path / runfolder.EXPERIMENT, exp.to_dict(),
+               header=f"# resolved experiment {exp.name}, config-id {exp.config_id()}\n")
+    meta: dict[str, Any] = {
+        "name": exp.name, "config_id": exp.config_id(), "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
+        "eval_seed": eval_seed(seed), "final_eval_seed": final_eval_seed(seed),
+        "command": command or shlex.join([Path(sys.executable).name, *sys.argv]),
+        "packages": package_versions(), "git": git_state(), "machine": machine(),
+        "started_at": _now(), "status": "running",
+    }
+    write_json(path / runfolder.META, meta)
+
+    train_env = eval_env = final_env = None
+    wall_start = time.perf_counter()
+    try:
+        train_env = make_envs(exp.env_id, exp.env_kwargs, exp.n_envs, seed, exp.vec_env,
+                              monitor_dir=str(path / runfolder.MONITOR_DIR))
+        eval_env = make_envs(exp.env_id, exp.env_kwargs, 1, eval_seed(seed))
+        model = build_model(exp.algo_spec(), exp.policy, train_env, seed, exp.sb3_hyperparams())
+        recorder = RecordEvaluation(path / runfolder.EVALUATIONS, on_evaluation)
+        evaluator = CurveEvalCallback(
+            eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
+            eval_freq=max(exp.eval_freq // exp.n_envs, 1) if exp.eval_freq else 0,
+            log_path=str(path), callback_after_eval=recorder,
+        )
+        learn_start = time.perf_counter()
+        model.learn(total_timesteps=exp.total_timesteps, callback=evaluator, progress_bar=progress_bar)
+        learn_seconds = time.perf_counter() - learn_start
+
+        final_env = make_envs(exp.env_id, exp.env_kwargs, 1, final_eval_seed(seed))
+        returns, lengths = evaluate_policy(model, final_env, n_eval_episodes=exp.final_eval_episodes,
+                                           deterministic=True, return_episode_rewards=True, warn=False)
+        rets, lens = np.asarray(returns, float), np.asarray(lengths, float)
+        final = {
+            "timesteps": int(model.num_timesteps), "episodes": len(rets),
+            "mean_return": float(rets.mean()), "std_return": float(rets.std()),
+            "mean_length": float(lens.mean()), "returns": rets.tolist(), "lengths": lens.astype(int).tolist(),
+        }
+        exact = exact_scores(exp.env_id, exp.env_kwargs, model)
+        if exact is not None:
+            final["exact"] = exact
+        if save_model:  # tuning trials skip it: thousands of model zips nobody loads
+            _save_model(model, path)
+        write_json(path / runfolder.FINAL, final)
+        train_seconds = max(learn_seconds - evaluator.eval_seconds, 1e-9)
+        meta.update(
+            status="complete", ended_at=_now(), wall_seconds=round(time.perf_counter() - wall_start, 3),
+            learn_seconds=round(learn_seconds, 3), eval_seconds=round(evaluator.eval_seconds, 3),
+            timesteps=int(model.num_timesteps), fps=round(model.num_timesteps / train_seconds, 1),
+            stopped_early=recorder.stopped,  # an evaluation hook said stop
+        )
+        write_json(path / runfolder.META, meta)
+        write_text(path / runfolder.COMPLETE, _now() + "\n")
+    except BaseException as exc:
+        meta.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
+                    ended_at=_now(), error=f"{type(exc).__name__}: {exc}")
+        write_json(path / runfolder.META, meta)
+        raise
+    finally:
+        for env in (train_env, eval_env, final_env):
+            if env is not None:
+                env.close()
+    return RunResult(path=path, seed=seed, skipped=False, final_mean=final["mean_return"],
+                     final_std=final["std_return"], wall_seconds=meta["wall_seconds"], fps=meta["fps"])
+
+
+def _save_model(model: Any, path: Path) -> None:
+    tmp = path / "model.tmp.zip"
+    model.save(tmp)
+    tmp.replace(path / runfolder.MODEL)

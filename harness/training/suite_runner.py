@@ -1,0 +1,113 @@
+"""Running a benchmark suite: every (experiment, seed) of the suite as its own process in the one pool, longest
+expected first, with live progress and an ETA; complete runs skipped (an interrupted suite resumes), failures
+recorded while the others go on; the suite's record (machine, commit, wall time, every job) written to
+<results>/benchmarks/SUITE.json, also when interrupted."""
+from __future__ import annotations
+
+import json
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from rich.console import Console, Group
+from rich.live import Live
+from rich.table import Table
+from rich.text import Text
+
+from harness.common.errors import UserError
+from harness.common.fileio import write_json
+from harness.common.format import duration
+from harness.experiment import suites
+from harness.training.pool import Outcome, run_many
+from harness.training.progress import Tracker, estimate, past_runs
+from harness.training.provenance import git_state, machine_description, package_versions
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _commit_of(run_path: Path) -> str | None:
+    try:
+        return json.loads((run_path / "meta.json").read_text())["git"]["commit"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: int, force: bool = False,
+              command: str | None = None, console: Console | None = None) -> dict[str, Any]:
+    """Run every (experiment, seed) of `suite` into `results`; return (and write) the suite's record."""
+    console = console or Console()
+    exps = suites.experiments(suite)  # every entry validated before anything starts
+    past = past_runs(results)
+    # longest expected first (unknown counts as long): the last minutes are not one long run on one busy core
+    exps = sorted(exps, key=lambda e: -(estimate(e, past) or float("inf")))
+    jobs = [(exp, seed) for exp in exps for seed in seeds]
+    tracker = Tracker(jobs, workers, past=past)
+    record: dict[str, Any] = {"suite": suite.name, "description": suite.description, "seeds": seeds, "workers": workers,
+              "command": command, "started_at": _now(), "machine": machine_description(), "git": git_state(),
+              "packages": package_versions(), "jobs": []}
+    started = time.perf_counter()
+
+    def report(o: Outcome) -> None:
+        tracker.finish(o)
+        job = {"experiment": o.exp.name, "config_id": o.exp.config_id(), "env_id": o.exp.env_id,
+               "algo": o.exp.algo, "seed": o.seed}
+        if o.result is not None:
+            r = o.result
+            job.update(status="already complete" if r.skipped else "trained", wall_seconds=r.wall_seconds,
+                       final_return=r.final_mean, run_folder=str(r.path.relative_to(results)),
+                       commit=_commit_of(r.path))
+            if not r.skipped:
+                console.print(f"[green]done[/] {o.exp.name} seed {o.seed}: final return {r.final_mean:.2f} "
+                              f"({duration(r.wall_seconds)})  [dim]{tracker.line()}[/]")
+        else:
+            job.update(status="failed", error=o.error)
+            console.print(f"[red]FAILED[/] {o.exp.name} seed {o.seed}: {o.error}  [dim]{tracker.line()}[/]")
+        record["jobs"].append(job)
+
+    def render() -> Group:
+        return Group(Text(tracker.line(), style="bold"), *(Text(x) for x in tracker.running_lines()))
+
+    console.print(f"[bold]suite {suite.name}[/]: {len(exps)} experiments x {len(seeds)} seeds = {len(jobs)} runs, "
+                  f"{workers} worker(s), results in {results}")
+    status = "interrupted"
+    try:
+        with Live(get_renderable=render, console=console, refresh_per_second=1, transient=True,
+                  redirect_stdout=False, redirect_stderr=False) as live:
+            run_many(jobs, results, workers=workers, force=force, command=command, processes=True, report=report,
+                     on_start=tracker.start, poll=live.refresh)
+        status = "finished"
+    finally:  # an interrupted suite leaves its record too: what finished, what did not
+        record.update(status=status, ended_at=_now(), wall_seconds=round(time.perf_counter() - started, 1),
+                      trained=tracker.done, already_complete=tracker.skipped, failed=tracker.failed,
+                      not_finished=len(jobs) - len(record["jobs"]))
+        write_json(results / "benchmarks" / f"{suite.name}.json", record)
+    return record
+
+
+def list_table() -> Table:
+    table = Table(show_edge=False)
+    for col in ("suite", "experiments", "seeds", "description"):
+        table.add_column(col)
+    for name in suites.suite_names():
+        try:
+            s = suites.load_suite(name)
+            table.add_row(name, str(len(s.entries)), s.seeds, s.description)
+        except UserError as exc:
+            table.add_row(name, "[red]invalid[/]", "", str(exc))
+    return table
+
+
+def best_rows(df: pd.DataFrame) -> Table:
+    table = Table(title="best per env (full tables in the leaderboard)", show_edge=False)
+    for col in ("env", "best", "IQM [95% CI]", "normalised", "seeds"):
+        table.add_column(col)
+    for env, rows in df.groupby("env", sort=True):
+        r = rows.iloc[0]
+        norm = "" if r["normalised_iqm"] is None or r["normalised_iqm"] != r["normalised_iqm"] else f"{r['normalised_iqm']:.3f}"
+        table.add_row(env, r["experiment"], f"{r['iqm']:.2f} [{r['iqm_low']:.2f}, {r['iqm_high']:.2f}]", norm,
+                      str(r["seeds"]))
+    return table

@@ -1,0 +1,73 @@
+"""The claim of lecture notes 004, tested on a study's trials: SLM Lab's tuning of its CartPole DQN found one hidden
+layer of 64 tanh units, a learning rate near 0.02 and exploration annealed over ~10 episodes beating 50 or 100."""
+from __future__ import annotations
+
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+
+from harness.reports.stats import mean_difference_ci
+from harness.tuning.study import TuneConfig
+
+
+def random_episode_length(env_id: str = "CartPole-v1", episodes: int = 200, seed: int = 0) -> float:
+    """Mean episode length of the uniformly random policy: how many steps an early, exploring episode lasts."""
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    env.action_space.seed(seed)
+    lengths = []
+    for i in range(episodes):
+        env.reset(seed=seed + i)
+        n, done = 0, False
+        while not done:
+            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            n, done = n + 1, term or trunc
+        lengths.append(n)
+    return float(np.mean(lengths))
+
+
+def notes004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
+    """Test each part of lecture notes 004's SLM Lab claim against the study's complete trials: the claimed group's mean
+    objective against the rest, with a 95% bootstrap CI of the difference. supported = CI above 0."""
+    names = {p.name for p in cfg.params}
+    needed = {"policy_kwargs.net_arch", "policy_kwargs.activation_fn", "learning_rate", "exploration_fraction"}
+    if not needed <= names:
+        return []
+    trials = [t for t in study.trials if t.state == TrialState.COMPLETE]
+    pruned = [t for t in study.trials if t.state == TrialState.PRUNED]
+    ep_len = random_episode_length(cfg.base.env_id)
+    steps = cfg.base.total_timesteps
+
+    def anneal_episodes(t: optuna.trial.FrozenTrial) -> float:
+        return t.params["exploration_fraction"] * steps / ep_len
+
+    parts = [
+        ("a single hidden layer of 64 units", lambda t: t.params["policy_kwargs.net_arch"] == "[64]"),
+        ("tanh activations", lambda t: t.params["policy_kwargs.activation_fn"] == "tanh"),
+        ("a learning rate near 0.02 (0.01-0.04)", lambda t: 0.01 <= t.params["learning_rate"] <= 0.04),
+        ("exploration annealed over about 10 episodes (<= 25) rather than 50-100",
+         lambda t: anneal_episodes(t) <= 25),
+    ]
+    lines = ["## The claim of lecture notes 004", "",
+             "Lecture notes 004 report that SLM Lab's tuning of its CartPole DQN found one hidden layer of 64 tanh units, "
+             "a learning rate near 0.02 and exploration annealed over ~10 episodes beating 50 or 100. Each part is "
+             "tested on this study's complete trials: the mean objective of trials with the claimed setting minus "
+             "that of the others, with a 95% bootstrap CI (fixed seed). *supported*: CI above 0; *refuted*: CI "
+             "below 0; else *inconclusive*. Anneal length in episodes = exploration_fraction x "
+             f"{steps:,} steps / {ep_len:.1f} steps per episode (the random policy's mean episode length, "
+             "200 seeded episodes).", "",
+             "| claim | trials with / without | pruned with / without | mean with | mean without | difference [95% CI] | verdict |",
+             "|---|---|---|---|---|---|---|"]
+    for label, has in parts:
+        a = [float(t.value or 0.0) for t in trials if has(t)]
+        b = [float(t.value or 0.0) for t in trials if not has(t)]
+        pa, pb = sum(has(t) for t in pruned), sum(not has(t) for t in pruned)
+        if len(a) < 2 or len(b) < 2:
+            lines.append(f"| {label} | {len(a)} / {len(b)} | {pa} / {pb} | | | too few trials | inconclusive |")
+            continue
+        d, lo, hi = mean_difference_ci(a, b)
+        verdict = "supported" if lo > 0 else "refuted" if hi < 0 else "inconclusive"
+        lines.append(f"| {label} | {len(a)} / {len(b)} | {pa} / {pb} | {np.mean(a):.1f} | {np.mean(b):.1f} | "
+                     f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | **{verdict}** |")
+    return lines + [""]

@@ -1,0 +1,77 @@
+"""How a study is run: the study file's `[tune]` table, overridden by the command's flags. Checked here, once.
+
+    [tune]
+    trials = 30                # finished trials (complete + pruned) of the study, all workers together
+    seeds_per_trial = 3
+    top_k = 3
+    validation_seeds = "0-4"
+    timesteps = 20_000         # per run, trials and validation alike (best.toml records it)
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from harness.common.errors import UserError
+from harness.experiment.seeds import parse_reporting_seeds
+
+SAMPLERS = ("tpe", "random", "qmc")
+PRUNERS = ("median", "halving", "hyperband", "none")
+
+
+@dataclass
+class TuneSettings:
+    """The fields of `[tune]`; each is also a flag of `harness.tune` (`seeds_per_trial` is `--seeds-per-trial`)."""
+
+    trials: int = 30
+    """Finished trials (complete + pruned) the study should reach, all workers and machines together."""
+    seeds_per_trial: int = 3
+    """Seeds each trial trains, in lock-step; the trial's value is the mean of their objectives."""
+    top_k: int = 3
+    """Distinct configurations (best trials first) retrained on the validation seeds; 0 = no validation."""
+    validation_seeds: str = "0-4"
+    """Seeds of the validation runs (a seed spec); never a tuning seed."""
+    sampler: str = "tpe"
+    """Optuna sampler: tpe (multivariate, constant liar), random or qmc."""
+    pruner: str = "median"
+    """Optuna pruner on the across-seed mean at each evaluation: median, halving, hyperband or none."""
+    timeout: float | None = None
+    """Seconds after which no new trial starts (None: no limit)."""
+    timesteps: int | None = None
+    """Env steps per run for trials and validation alike (None: the experiment's total_timesteps)."""
+    sampler_seed: int = 0
+    """Seed of the sampler; worker i of this command uses sampler_seed + i."""
+
+    @property
+    def validation_seed_list(self) -> list[int]:
+        return parse_reporting_seeds(self.validation_seeds, "validation seeds")
+
+
+FIELDS = [f.name for f in dataclasses.fields(TuneSettings)]
+
+
+def choice(value: Any, allowed: tuple[str, ...], what: str) -> str:
+    if value not in allowed:
+        raise UserError(f"unknown {what} {value!r}; allowed: {', '.join(allowed)}")
+    return str(value)
+
+
+def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettings:
+    """The study file's [tune] table, then every flag that was given (not None), checked."""
+    unknown = set(table) - set(FIELDS)
+    if unknown:
+        raise UserError(f"[tune]: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(FIELDS)}")
+    values = {**table, **{k: v for k, v in flags.items() if k in FIELDS and v is not None}}
+    s = TuneSettings(**values)
+    for key, low in (("trials", 1), ("seeds_per_trial", 1), ("top_k", 0)):
+        value = getattr(s, key)
+        if not isinstance(value, int) or isinstance(value, bool) or value < low:
+            raise UserError(f"--{key.replace('_', '-')} must be an integer >= {low}, got {value!r}")
+    s.sampler = choice(s.sampler, SAMPLERS, "sampler")
+    s.pruner = choice(s.pruner, PRUNERS, "pruner")
+    if s.timeout is not None and s.timeout <= 0:
+        raise UserError(f"--timeout must be > 0, got {s.timeout}")
+    s.validation_seeds = str(s.validation_seeds)
+    s.validation_seed_list  # noqa: B018 - parsed now, so a bad spec fails before any trial runs
+    return s

@@ -1,0 +1,143 @@
+"""Search spaces declared in a study file's [search] table, under SB3's own hyperparameter names.
+
+    [search]
+    learning_rate = {log_uniform = [1e-5, 5e-2]}
+    batch_size = {choice = [32, 64, 128]}
+    gamma = {uniform = [0.9, 0.9999]}
+    train_freq = {int = [1, 256], step = 1}          # {log_int = [lo, hi]} samples integers on a log scale
+    policy_kwargs.net_arch = {choice = [[32], [64], [32, 16], [64, 32]]}
+    policy_kwargs.activation_fn = {choice = ["relu", "tanh", "sigmoid"]}
+
+Each entry becomes one Optuna parameter named by its dotted path, so trial parameters, trials.csv and best.toml all
+use SB3's names. The whole space is validated before any trial runs: every name must be a hyperparameter the
+algorithm accepts, every choice a value it accepts, ranges non-empty. No conditional parameters: a study that
+needs two structures is two study files.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import optuna
+
+from harness.common.dotted import flatten
+from harness.common.errors import UserError
+from harness.experiment.experiment import Experiment
+from harness.experiment.overrides import apply_sets
+from harness.experiment.validate import validate
+
+KINDS = ("choice", "uniform", "log_uniform", "int", "log_int")
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str  # dotted SB3 path, e.g. policy_kwargs.net_arch
+    kind: str
+    low: float | None = None
+    high: float | None = None
+    step: float | None = None
+    choices: tuple = ()
+
+    def suggest(self, trial: optuna.Trial) -> Any:
+        if self.kind == "choice":
+            # Optuna's categorical choices must be scalars: lists are offered by their JSON text.
+            labels = [_label(c) for c in self.choices]
+            picked = trial.suggest_categorical(self.name, labels)
+            return self.choices[labels.index(picked)]
+        assert self.low is not None and self.high is not None
+        if self.kind in ("uniform", "log_uniform"):
+            return trial.suggest_float(self.name, self.low, self.high, log=self.kind == "log_uniform", step=self.step)
+        assert self.low is not None and self.high is not None
+        return trial.suggest_int(self.name, int(self.low), int(self.high), log=self.kind == "log_int",
+                                 step=int(self.step or 1))
+
+    def decode(self, value: Any) -> Any:
+        """The hyperparameter value of a stored trial parameter (choices are stored by label)."""
+        if self.kind == "choice":
+            labels = [_label(c) for c in self.choices]
+            return self.choices[labels.index(value)] if value in labels else value
+        return value
+
+
+def _label(value: Any) -> Any:
+    return value if isinstance(value, (str, int, float, bool)) or value is None else json.dumps(value)
+
+
+def _is_distribution(value: Any) -> bool:
+    """In [search], a table of tables is a dotted path (policy_kwargs.net_arch); a table of values is one
+    distribution."""
+    return not all(isinstance(v, dict) for v in value.values())
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def parse_space(table: dict[str, Any]) -> list[Param]:
+    """The [search] table as Params; raises UserError on anything malformed."""
+    if not isinstance(table, dict) or not table:
+        raise UserError("the study file has no [search] table (or it is empty): nothing to tune")
+    params = []
+    for name, spec in flatten(table, is_leaf=_is_distribution).items():
+        where = f"[search] {name}"
+        if not isinstance(spec, dict):
+            raise UserError(f"{where}: expected a table such as {{choice = [...]}} or {{log_uniform = [lo, hi]}}")
+        kinds = [k for k in spec if k in KINDS]
+        extra = set(spec) - set(KINDS) - {"step"}
+        if len(kinds) != 1 or extra:
+            raise UserError(f"{where}: give exactly one of {', '.join(KINDS)} (plus an optional step), got {spec}")
+        kind, arg = kinds[0], spec[kinds[0]]
+        if kind == "choice":
+            if not isinstance(arg, list) or not arg:
+                raise UserError(f"{where}: choice needs a non-empty list, got {arg!r}")
+            labels = [_label(c) for c in arg]
+            if len(set(map(str, labels))) != len(labels):
+                raise UserError(f"{where}: choice lists a value twice: {arg!r}")
+            params.append(Param(name, kind, choices=tuple(arg)))
+            continue
+        if not (isinstance(arg, list) and len(arg) == 2 and all(_number(x) for x in arg)):
+            raise UserError(f"{where}: {kind} needs [low, high] numbers, got {arg!r}")
+        low, high = arg
+        if low > high:
+            raise UserError(f"{where}: low {low} > high {high}")
+        if kind.startswith("log") and low <= 0:
+            raise UserError(f"{where}: {kind} needs low > 0, got {low}")
+        if kind in ("int", "log_int") and not (float(low).is_integer() and float(high).is_integer()):
+            raise UserError(f"{where}: int bounds must be integers, got {arg!r}")
+        step = spec.get("step")
+        if step is not None and (not _number(step) or step <= 0):
+            raise UserError(f"{where}: step must be a positive number, got {step!r}")
+        if step is not None and kind.startswith("log"):
+            raise UserError(f"{where}: step cannot be combined with {kind}")
+        params.append(Param(name, kind, float(low), float(high), step))
+    return params
+
+
+def apply_params(exp: Experiment, values: dict[str, Any]) -> Experiment:
+    """The experiment with dotted hyperparameter values set, validated (so a bad sampled value is an error)."""
+    return validate(apply_sets(exp, sorted(values.items())))
+
+
+def check_space(exp: Experiment, params: list[Param]) -> None:
+    """Every name and every value the space can produce must be accepted by the algorithm."""
+    for p in params:
+        probes: list[Any] = list(p.choices) if p.kind == "choice" else [p.low, p.high]
+        if p.kind in ("int", "log_int"):
+            probes = [int(x) for x in probes]
+        for value in probes:
+            try:
+                apply_params(copy.deepcopy(exp), {p.name: value})
+            except UserError as exc:
+                raise UserError(f"[search] {p.name}: {exc}") from None
+
+
+def sample(trial: optuna.Trial, params: list[Param]) -> dict[str, Any]:
+    return {p.name: p.suggest(trial) for p in params}
+
+
+def decode(params: list[Param], stored: dict[str, Any]) -> dict[str, Any]:
+    by_name = {p.name: p for p in params}
+    return {k: by_name[k].decode(v) if k in by_name else v for k, v in stored.items()}

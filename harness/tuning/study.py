@@ -1,0 +1,224 @@
+"""An Optuna study for an experiment: its configuration, sampler, pruner, creating or joining it, recovering trials
+left running by dead workers, the worker loop, and reading its trials back (complete trials, best first).
+
+The study records its search space, objective and base experiment as study attributes; a process whose study file
+says otherwise refuses to join.
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+from harness.common.errors import UserError
+from harness.experiment.experiment import Experiment
+from harness.tuning.objective import Objective
+from harness.tuning.space import Param, decode
+from harness.tuning.storage import describe_storage, make_storage
+
+# Optuna flags long-standing features (heartbeat retry, multivariate TPE, the plots) as experimental on every use;
+# the notice is for Optuna's users, not ours, and would break "one line" error output.
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+
+FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
+"""Trials that count towards the budget."""
+
+
+@dataclass
+class TuneConfig:
+    """Everything a tuning worker needs; picklable, so worker processes rebuild storage and sampler from it."""
+
+    study_name: str
+    """The study's name in its storage (default: the experiment's name)."""
+    base: Experiment
+    """The experiment every trial starts from (the study file, at the study's budget)."""
+    params: list[Param]
+    """The search space."""
+    objective: Objective
+    study_dir: Path
+    """results/studies/<study>/: the journal file, trial run folders, the outputs."""
+    storage_url: str | None = None
+    """An Optuna storage URL, or None for the journal file in study_dir."""
+    command: str = ""
+    """The tune command line, password redacted; recorded in every trial's run folders."""
+    sampler: str = "tpe"
+    sampler_seed: int = 0
+    pruner: str = "median"
+    n_trials: int = 30
+    seeds_per_trial: int = 3
+    timeout: float | None = None
+    search_table: dict[str, Any] = field(default_factory=dict)
+    """The [search] table as written: part of what the study is."""
+
+    def attributes(self) -> dict[str, str]:
+        """What a study is: joining it with anything else is refused."""
+        base = self.base.to_dict()
+        base.pop("description")
+        return {"search_space": json.dumps(self.search_table, sort_keys=True),
+                "objective": json.dumps(self.objective.__dict__, sort_keys=True),
+                "base_experiment": json.dumps(base, sort_keys=True)}
+
+    def storage(self) -> optuna.storages.BaseStorage:
+        return make_storage(self.study_dir, self.storage_url)
+
+    def describe_storage(self) -> str:
+        return describe_storage(self.study_dir, self.storage_url)
+
+
+def make_sampler(name: str, seed: int) -> optuna.samplers.BaseSampler:
+    """The sampler for a name of harness.tuning.settings.SAMPLERS (checked there)."""
+    if name == "tpe":  # both set explicitly: Optuna 5 changed their defaults
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True)
+    if name == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    if name == "qmc":
+        return optuna.samplers.QMCSampler(seed=seed, scramble=True)
+    raise ValueError(f"unknown sampler {name!r}")
+
+
+def warmup_steps(exp: Experiment) -> int:
+    """Env steps before which no trial is pruned: DQN's `learning_starts` plus one evaluation. A learner that has
+    not started learning is not judged (rl-baselines3-zoo #344)."""
+    return int(exp.hyperparams.get("learning_starts", 0)) + exp.eval_freq
+
+
+def make_pruner(name: str, base: Experiment) -> optuna.pruners.BasePruner:
+    """The pruner for a name of harness.tuning.settings.PRUNERS (checked there), never before the warm-up."""
+    warmup = warmup_steps(base)
+    if name == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=warmup)
+    if name == "halving":
+        return optuna.pruners.SuccessiveHalvingPruner(min_resource=max(warmup, 1))
+    if name == "hyperband":
+        return optuna.pruners.HyperbandPruner(min_resource=max(warmup, 1), max_resource=base.total_timesteps)
+    if name == "none":
+        return optuna.pruners.NopPruner()
+    raise ValueError(f"unknown pruner {name!r}")
+
+
+def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optuna.Study:
+    """Create the study, or join it after checking it is the same study (direction, space, objective, base)."""
+    storage = cfg.storage()
+    sampler = make_sampler(cfg.sampler, cfg.sampler_seed + worker)
+    pruner = make_pruner(cfg.pruner, cfg.base)
+    existing = optuna.get_all_study_names(storage)
+    if cfg.study_name in existing:
+        study = optuna.load_study(study_name=cfg.study_name, storage=storage, sampler=sampler, pruner=pruner)
+        check_same_study(study, cfg)
+        return study
+    if not create:
+        raise UserError(f"no study {cfg.study_name!r} in {cfg.describe_storage()}; run without --report first")
+    study = optuna.create_study(study_name=cfg.study_name, storage=storage, sampler=sampler, pruner=pruner,
+                                direction=cfg.objective.direction,  # type: ignore[arg-type]  # checked by parse_objective
+                                load_if_exists=True)
+    for k, v in cfg.attributes().items():
+        study.set_user_attr(k, v)
+    study.set_user_attr("sampler", f"{cfg.sampler} (seed {cfg.sampler_seed} + worker index)")
+    return study
+
+
+def check_same_study(study: optuna.Study, cfg: TuneConfig) -> None:
+    direction = study.direction.name.lower()
+    if direction != cfg.objective.direction:
+        raise UserError(f"study {cfg.study_name!r} was created to {direction}, but the study file says "
+                        f"{cfg.objective.direction}; use --fresh to start over or --study-name for a new study")
+    stored = study.user_attrs
+    for key, value in cfg.attributes().items():
+        if key in stored and stored[key] != value:
+            raise UserError(f"study {cfg.study_name!r} was created with a different {key.replace('_', ' ')}; "
+                            "refusing to mix them (use --fresh, or --study-name for a new study)")
+
+
+def delete_study(cfg: TuneConfig) -> None:
+    """The study (in an external storage) and its folder of outputs, gone."""
+    import shutil
+
+    if cfg.storage_url is not None:
+        storage = cfg.storage()
+        if cfg.study_name in optuna.get_all_study_names(storage):
+            optuna.delete_study(study_name=cfg.study_name, storage=storage)
+    if cfg.study_dir.exists():
+        shutil.rmtree(cfg.study_dir)
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def recover_zombies(study: optuna.Study) -> list[int]:
+    """RUNNING trials whose worker (this host, recorded PID) is gone: mark FAIL and queue their parameters again,
+    so a resumed study carries no zombie trials. Returns their numbers. For the journal storage, which has no
+    heartbeat; RDB storages use Optuna's heartbeat instead, which also covers workers on other machines."""
+    host = socket.gethostname()
+    recovered = []
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        pid = t.user_attrs.get("pid")
+        if t.user_attrs.get("host") != host or pid is None or pid_alive(int(pid)):
+            continue
+        study._storage.set_trial_user_attr(t._trial_id, "fail_reason", f"worker {host}:{pid} died mid-trial")
+        study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
+        recovered.append(t.number)
+    return recovered
+
+
+def finished_count(study: optuna.Study) -> int:
+    return len(study.get_trials(deepcopy=False, states=FINISHED))
+
+
+def complete_trials(study: optuna.Study) -> list[FrozenTrial]:
+    """The COMPLETE trials, best first (by the study's direction)."""
+    maximize = study.direction == optuna.study.StudyDirection.MAXIMIZE
+    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    return sorted(done, key=lambda t: float(t.value or 0.0), reverse=maximize)  # COMPLETE trials have values
+
+
+def best_trials(study: optuna.Study, params: list[Param], k: int) -> list[tuple[FrozenTrial, dict[str, Any]]]:
+    """The top k COMPLETE trials with distinct configurations, best first, with decoded hyperparameters."""
+    out, seen = [], set()
+    for t in complete_trials(study):
+        key = json.dumps(t.params, sort_keys=True)
+        if key not in seen:
+            seen.add(key)
+            out.append((t, decode(params, t.params)))
+        if len(out) == k:
+            break
+    return out
+
+
+class StopAfterFailures:
+    """Stop a worker once failures reach `limit`: a study whose every trial diverges should end, not spin."""
+
+    def __init__(self, limit: int):
+        self.limit = limit
+
+    def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:
+        if len(study.get_trials(deepcopy=False, states=(TrialState.FAIL,))) >= self.limit:
+            study.stop()
+
+
+def worker(cfg: TuneConfig, index: int = 0) -> None:
+    """One tuning process: trials until the study has `n_trials` finished (all workers together) or the timeout.
+    Each trial's seeds train in their own processes (harness.training.pool), so this one does not train."""
+    from harness.tuning.trial import TrialFailed, make_objective
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = open_study(cfg, worker=index)
+    if finished_count(study) >= cfg.n_trials:
+        return
+    study.optimize(make_objective(cfg), timeout=cfg.timeout, catch=(TrialFailed,), gc_after_trial=True,
+                   callbacks=[optuna.study.MaxTrialsCallback(cfg.n_trials, states=FINISHED),
+                              StopAfterFailures(max(10, cfg.n_trials))])

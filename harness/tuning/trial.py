@@ -1,0 +1,108 @@
+"""One tuning trial: sample a configuration, train its seeds through the one pool in lock-step, prune them together.
+
+The seeds run as parallel processes of harness.training.pool, each pausing after every evaluation. When all have
+reported, the trial reports their mean to Optuna as the intermediate value for that step and asks the pruner;
+the answer goes to every seed. Pruning is never considered before the warm-up (harness.tuning.study.warmup_steps).
+A seed that crashes or a mean that is not finite fails the trial (FAIL, with the reason); the study goes on.
+"""
+from __future__ import annotations
+
+import math
+import os
+import socket
+import statistics
+from collections.abc import Callable
+
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+
+from harness.experiment.experiment import Experiment
+from harness.experiment.seeds import trial_seeds
+from harness.tuning.objective import Objective
+from harness.tuning.space import apply_params, sample
+from harness.tuning.study import FINISHED, TuneConfig, warmup_steps
+
+
+class TrialFailed(Exception):
+    """A trial that diverged or crashed: marked FAIL with the reason; the study goes on."""
+
+
+class BudgetReached(TrialFailed):
+    """Raised by a trial that started after the study's budget was already taken by earlier trials."""
+
+
+BUDGET_REASON = "not run: the study's trial budget was already taken by earlier trials"
+
+
+class PruneInStep:
+    """The lock-step callback of a trial: report the across-seed mean at each evaluation, prune all seeds at once."""
+
+    def __init__(self, trial: optuna.Trial, warmup: int):
+        self.trial, self.warmup = trial, warmup
+        self.pruned = False
+        self.reported = 0
+
+    def __call__(self, step: int, means: list[float]) -> bool:
+        mean = float(np.mean(means))
+        if not math.isfinite(mean):
+            raise TrialFailed(f"diverged: mean return {mean} at step {step}")
+        self.trial.report(mean, step)
+        self.reported += 1
+        self.pruned = self.pruned or (step >= self.warmup and self.trial.should_prune())
+        return not self.pruned
+
+
+def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir: os.PathLike[str] | str,
+              objective: Objective, command: str = "") -> list[float]:
+    """Train every seed in lock-step, reporting across-seed means; returns the per-seed objective values.
+    Raises optuna.TrialPruned when pruned and TrialFailed when a seed crashes or diverges."""
+    from pathlib import Path
+
+    from harness.training.pool import Job, run_many
+
+    trial_dir = Path(trial_dir)
+    jobs = [Job(exp, seed, path=trial_dir / f"seed_{seed}", save_model=False) for seed in seeds]
+    step = PruneInStep(trial, warmup_steps(exp))
+    outcomes = run_many(jobs, trial_dir, workers=len(jobs), command=command, processes=True, lockstep=step)
+    failed = [o for o in outcomes if not o.ok and not (o.error or "").startswith("stopped:")]
+    if failed:
+        raise TrialFailed(f"seed {failed[0].seed}: {failed[0].error}")
+    if step.pruned:
+        raise optuna.TrialPruned(f"pruned after {step.reported} evaluations")
+    values = []
+    for o in sorted(outcomes, key=lambda o: seeds.index(o.seed)):
+        try:
+            values.append(objective.of_run(o.result.path))  # type: ignore[union-attr]
+        except (ValueError, OSError) as exc:
+            raise TrialFailed(f"seed {o.seed}: {exc}") from None
+    return values
+
+
+def make_objective(cfg: TuneConfig) -> Callable[[optuna.Trial], float]:
+    def objective(trial: optuna.Trial) -> float:
+        trial.set_user_attr("host", socket.gethostname())
+        trial.set_user_attr("pid", os.getpid())
+        # MaxTrialsCallback checks after a trial, so concurrent workers can each start one too many. A trial whose
+        # predecessors (finished or still running) already fill the budget does not run: --trials stays exact.
+        earlier = [t for t in trial.study.get_trials(deepcopy=False, states=(*FINISHED, TrialState.RUNNING))
+                   if t.number < trial.number]
+        if len(earlier) >= cfg.n_trials:
+            trial.set_user_attr("fail_reason", BUDGET_REASON)
+            trial.study.stop()
+            raise BudgetReached(BUDGET_REASON)
+        values = sample(trial, cfg.params)
+        exp = apply_params(cfg.base, values)
+        seeds = trial_seeds(cfg.study_name, trial.number, cfg.seeds_per_trial)
+        trial.set_user_attr("seeds", seeds)
+        trial.set_user_attr("config_id", exp.config_id())
+        try:
+            per_seed = run_trial(trial, exp, seeds, cfg.study_dir / "trials" / f"trial_{trial.number:04d}",
+                                 cfg.objective, command=cfg.command)
+        except TrialFailed as exc:
+            trial.set_user_attr("fail_reason", str(exc))
+            raise
+        trial.set_user_attr("seed_values", per_seed)
+        return statistics.fmean(per_seed)
+
+    return objective

@@ -1,0 +1,157 @@
+"""The whole of `harness.tune`: set up the study, run trials on worker processes, validate the best configurations
+on fresh seeds, write the outputs (best.toml, validation.json, trials.csv, report.md, plots)."""
+from __future__ import annotations
+
+import multiprocessing
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import optuna
+from rich.console import Console
+from rich.table import Table
+
+from harness.experiment.files import load_experiment_file
+from harness.experiment.overrides import build_experiment
+from harness.tuning import outputs, plots, report, validation
+from harness.tuning.objective import parse_objective
+from harness.tuning.settings import TuneSettings, resolve_settings
+from harness.tuning.space import check_space, parse_space
+from harness.tuning.storage import redact
+from harness.tuning.study import (
+    FINISHED,
+    TuneConfig,
+    complete_trials,
+    delete_study,
+    finished_count,
+    open_study,
+    recover_zombies,
+    worker,
+)
+
+
+@dataclass
+class Plan:
+    """A tuning command, resolved: the study's configuration and how to run it."""
+
+    cfg: TuneConfig
+    settings: TuneSettings
+
+
+def plan(name: str, results: Path, flags: dict[str, object], *, sets: Sequence[str] = (),
+         storage_url: str | None = None, study_name: str | None = None, command: str = "") -> Plan:
+    """Everything checked before a trial runs: the study file's [search], [objective] and [tune] tables with the
+    flags on top, the base experiment at the study's budget, every value the space can produce."""
+    _, others = load_experiment_file(name)
+    s = resolve_settings(others.get("tune", {}), flags)
+    base = build_experiment(name, timesteps=s.timesteps, sets=list(sets), check_env=True)
+    params = parse_space(others.get("search", {}))
+    check_space(base, params)
+    objective = parse_objective(others.get("objective"))
+    study_name = study_name or base.name
+    cfg = TuneConfig(study_name=study_name, base=base, params=params, objective=objective, command=command,
+                     study_dir=results / "studies" / study_name, storage_url=storage_url, sampler=s.sampler,
+                     sampler_seed=s.sampler_seed, pruner=s.pruner, n_trials=s.trials,
+                     seeds_per_trial=s.seeds_per_trial, timeout=s.timeout, search_table=others.get("search", {}))
+    return Plan(cfg, s)
+
+
+def redacted_command(argv: Sequence[str], storage_url: str | None) -> list[str]:
+    return [redact(a) if a == storage_url else a for a in argv]
+
+
+def top_table(study: optuna.Study, n: int = 10) -> Table:
+    table = Table(title=f"top trials of {study.study_name}", show_edge=False)
+    for col in ("trial", "value", "per seed", "hyperparameters"):
+        table.add_column(col)
+    for t in complete_trials(study)[:n]:
+        table.add_row(str(t.number), f"{t.value:.2f}", ", ".join(f"{v:.0f}" for v in t.user_attrs.get("seed_values", [])),
+                      ", ".join(f"{k}={v}" for k, v in sorted(t.params.items())))
+    return table
+
+
+def watch(cfg: TuneConfig, procs: Sequence[multiprocessing.process.BaseProcess], console: Console) -> None:
+    """Show progress until the worker processes end: a bar on a terminal, a line per finished trial otherwise."""
+    from tqdm import tqdm
+
+    study = open_study(cfg)
+    seen: set[int] = {t.number for t in study.get_trials(deepcopy=False) if t.state.is_finished()}
+    bar = tqdm(total=cfg.n_trials, initial=min(finished_count(study), cfg.n_trials), desc="trials",
+               disable=not sys.stderr.isatty())
+    while True:
+        alive = any(p.is_alive() for p in procs)
+        for t in study.get_trials(deepcopy=False):
+            if t.state.is_finished() and t.number not in seen:
+                seen.add(t.number)
+                if t.state in FINISHED:
+                    bar.update(1)
+                if bar.disable:
+                    value = f"{t.value:.2f}" if t.value is not None else t.user_attrs.get("fail_reason", "")
+                    console.print(f"  trial {t.number}: {t.state.name.lower()} {value}")
+        if not alive:
+            break
+        time.sleep(2)
+    bar.close()
+
+
+def summarise(p: Plan, console: Console) -> None:
+    """`--report`: the outputs of an existing study, no new trials."""
+    study = open_study(p.cfg, create=False)
+    console.print(top_table(study))
+    write_outputs(p.cfg, study, validation.load_validated(p.cfg.study_dir / "validation.json"), console)
+
+
+def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool = False) -> None:
+    """Trials on `workers` processes until the study's budget, then validation and the outputs."""
+    cfg, s = p.cfg, p.settings
+    if fresh:
+        delete_study(cfg)
+        console.print(f"deleted study {cfg.study_name} and {cfg.study_dir}")
+    study = open_study(cfg)
+    for n in (recover_zombies(study) if cfg.storage_url is None else []):  # RDB storages: Optuna's heartbeat
+        console.print(f"trial {n} was left running by a dead worker: marked FAIL, its parameters queued again")
+    base = cfg.base
+    console.print(f"[bold]{cfg.study_name}[/]: {base.algo} on {base.env_id}, {base.total_timesteps:,} steps per run, "
+                  f"{cfg.seeds_per_trial} seeds per trial; {finished_count(study)}/{cfg.n_trials} trials finished; "
+                  f"{workers} worker(s); storage {cfg.describe_storage()}")
+    start = time.perf_counter()
+    ctx = multiprocessing.get_context("spawn")
+    procs = [ctx.Process(target=worker, args=(cfg, i)) for i in range(workers)]
+    for proc in procs:
+        proc.start()
+    try:
+        watch(cfg, procs, console)
+    except KeyboardInterrupt:
+        for proc in procs:
+            proc.join(timeout=30)
+        raise
+    for proc in procs:
+        proc.join()
+    if any(proc.exitcode for proc in procs):
+        console.print(f"[red]a tuning worker exited with status {[proc.exitcode for proc in procs]}[/]")
+    wall = time.perf_counter() - start
+    study = open_study(cfg)
+    console.print(top_table(study))
+    validated = validation.validate_top(cfg, study, s.top_k, s.validation_seed_list, workers, results,
+                                        report=console.print) if s.top_k else []
+    write_outputs(cfg, study, validated, console)
+    console.print(f"wall time of this command: {wall / 60:.1f} min (tuning), "
+                  f"{(time.perf_counter() - start) / 60:.1f} min (with validation and reports)")
+
+
+def write_outputs(cfg: TuneConfig, study: optuna.Study, validated: list[validation.Validated],
+                  console: Console) -> None:
+    out = cfg.study_dir
+    if validated:
+        outputs.write_best(out / "best.toml", cfg, validated[0])
+        validation.save_validated(out / "validation.json", validated)
+    outputs.write_trials_csv(study, out / "trials.csv")
+    made = plots.write_plots(study, out)
+    report.write_report(out / "report.md", study, cfg, validated, made)
+    if validated:
+        b = validated[0]
+        console.print(f"best: trial {b.trial}, validated {b.mean:.2f} [{b.ci[0]:.2f}, {b.ci[1]:.2f}] on seeds "
+                      f"{b.seeds} -> {out / 'best.toml'}")
+    console.print(f"report: {out / 'report.md'}")
