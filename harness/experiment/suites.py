@@ -31,18 +31,27 @@ RUN_KEYS = {"experiment", "timesteps", "set"}
 
 @dataclass
 class Entry:
+    """One experiment of a suite: an `experiments` name, or a `[[runs]]` table with overrides."""
+
     experiment: str
+    """Experiment name (studies/<name>.toml)."""
     timesteps: int | None = None
+    """Like --timesteps: the budget in env steps (None: the study file's)."""
     sets: list[str] = field(default_factory=list)
+    """Like --set, one "key=value" string per override."""
 
 
 @dataclass
 class Suite:
+    """A suite file, its includes flattened in order."""
+
     name: str
     description: str
     entries: list[Entry]
-    results: str | None = None  # sub-folder of the results root, or None for the root itself
+    results: str | None = None
+    """Sub-folder of the results root for this suite's runs (smoke keeps its own), or None for the root."""
     seeds: str = DEFAULT_SEEDS
+    """The suite's default seeds (a seed spec); --seeds overrides."""
 
 
 def suite_names(suites_dir: Path = SUITES_DIR) -> list[str]:

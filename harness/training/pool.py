@@ -188,6 +188,8 @@ def _in_children(todo: list[Job], results: Path, workers: int, force: bool, comm
         assert job.process is not None and job.job is not None
         job.process.join()
         running.remove(job)
+        if job.conn is not None:
+            job.conn.close()
         path = job.job.folder(results)
         if error is None and job.process.exitcode == 0 and runfolder.is_complete(path):
             outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=False))
@@ -196,6 +198,14 @@ def _in_children(todo: list[Job], results: Path, workers: int, force: bool, comm
                               or f"training process died with exit code {job.process.exitcode}")
         outcomes.append(outcome)
         report(outcome)
+
+    def fail_batch(failed: Running) -> None:
+        """Lock-step: one seed failed, so the batch has failed; the others are killed, never complete."""
+        finish(failed)
+        for other in list(running):
+            if other.process is not None:
+                other.process.kill()
+            finish(other, error=f"stopped: seed {failed.seed} failed")
 
     try:
         while queue or running:
@@ -211,23 +221,17 @@ def _in_children(todo: list[Job], results: Path, workers: int, force: bool, comm
                 on_start(started)
             for r in running:
                 _drain(r)
-            if lockstep is not None:  # a seed that reported an error fails the batch now, before another round
+            if lockstep is not None:  # a seed that said it failed ends the batch now, before another round
                 for r in [j for j in running if j.error is not None][:1]:
-                    finish(r)
-                    for other in list(running):
-                        if other.process is not None:
-                            other.process.kill()
-                        finish(other, error=f"stopped: seed {r.seed} failed")
+                    fail_batch(r)
             for r in [j for j in running if j.process is not None and not j.process.is_alive()]:
                 if r not in running:  # stopped with a failed lock-step batch just now
                     continue
                 _drain(r)
-                finish(r)
-                if lockstep is not None and not outcomes[-1].ok:  # one seed failed: the trial has failed
-                    for other in list(running):
-                        if other.process is not None:
-                            other.process.kill()
-                        finish(other, error=f"stopped: seed {r.seed} failed")
+                if lockstep is not None and (r.error is not None or r.process.exitcode != 0):  # type: ignore[union-attr]
+                    fail_batch(r)
+                else:
+                    finish(r)
             if lockstep is not None:
                 _lockstep_rounds(running, lockstep)
             if running:

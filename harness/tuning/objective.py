@@ -27,9 +27,15 @@ METRICS = ("last_evals", "final", "mean_evals")
 
 @dataclass(frozen=True)
 class Objective:
+    """The study file's [objective] table."""
+
     metric: str = "last_evals"
+    """last_evals (mean of the last `last` periodic evaluations), final (the final evaluation of the last policy)
+    or mean_evals (mean of every periodic evaluation: the area under the learning curve)."""
     last: int = 3
+    """How many periodic evaluations last_evals averages."""
     direction: str = "maximize"
+    """maximize or minimize."""
 
     def describe(self) -> str:
         what = {"last_evals": f"the mean of the last {self.last} evaluations",

@@ -34,12 +34,18 @@ KINDS = ("choice", "uniform", "log_uniform", "int", "log_int")
 
 @dataclass(frozen=True)
 class Param:
-    name: str  # dotted SB3 path, e.g. policy_kwargs.net_arch
+    """One entry of [search]: one Optuna parameter."""
+
+    name: str
+    """Dotted SB3 path, e.g. policy_kwargs.net_arch; also the Optuna parameter's name."""
     kind: str
+    """choice, uniform, log_uniform, int or log_int."""
     low: float | None = None
     high: float | None = None
     step: float | None = None
-    choices: tuple = ()
+    """Grid step of uniform or int ranges (None: continuous, or 1 for ints)."""
+    choices: tuple[Any, ...] = ()
+    """The values of a choice, as written (lists are offered to Optuna by their JSON text)."""
 
     def suggest(self, trial: optuna.Trial) -> Any:
         if self.kind == "choice":
