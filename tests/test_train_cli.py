@@ -83,3 +83,16 @@ def test_ctrl_c_leaves_an_incomplete_run(results):
     folder = curve.parent
     assert not (folder / "complete").exists()
     assert json.loads((folder / "meta.json").read_text())["status"] == "interrupted"
+
+
+def test_one_console_command_lists_and_dispatches_every_command():
+    from harness.__main__ import COMMANDS
+
+    proc = run_cli("harness", "--help")
+    assert proc.returncode == 0
+    for name in ("train", "tune", "benchmark", "leaderboard", "compare", "solve", "enjoy", "list", "bench"):
+        assert name in COMMANDS and any(line.split()[:1] == [name] for line in proc.stdout.splitlines())
+    solved = run_cli("harness", "solve", "course/Rooms-v0")
+    assert solved.returncode == 0 and "go to 4" in solved.stdout  # the same command as python -m harness.solve
+    wrong = run_cli("harness", "trian")
+    assert wrong.returncode == 2 and "unknown command 'trian' (did you mean: train" in wrong.stderr
