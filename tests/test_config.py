@@ -43,6 +43,7 @@ def test_book_agent_maps_seed_004_values():
 @pytest.mark.parametrize("text,expected", [
     ("3e-4", 3e-4), ("64", 64), ("[64, 64]", [64, 64]), ("true", True), ('"x"', "x"), ("tanh", "tanh"),
     ("{linear = [1e-3, 0.0]}", {"linear": [1e-3, 0.0]}), ('{"pi": [64], "vf": [64]}', {"pi": [64], "vf": [64]}),
+    ("8x8", "8x8"), ("maps/my_map.txt", "maps/my_map.txt"), ("./best.toml", "./best.toml"),  # plain words, paths
 ])
 def test_parse_value_literals(text, expected):
     assert parse_value(text) == expected

@@ -96,3 +96,4 @@ def test_one_console_command_lists_and_dispatches_every_command():
     assert solved.returncode == 0 and "go to 4" in solved.stdout  # the same command as python -m harness.solve
     wrong = run_cli("harness", "trian")
     assert wrong.returncode == 2 and "unknown command 'trian' (did you mean: train" in wrong.stderr
+

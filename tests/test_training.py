@@ -105,3 +105,16 @@ def test_evaluation_hook_sees_every_evaluation_and_can_stop(results):
     res = run(exp, seed=0, results=results, on_evaluation=hook)
     assert [t for t, _ in seen] == [0, 1000, 2000]
     assert json.loads((res.path / "final.json").read_text())["timesteps"] < 5000
+
+
+def test_sb3_writes_nothing_outside_the_run_folder(tmp_path, monkeypatch):
+    import tempfile
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where SB3's default logger would make SB3-<date>/
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    exp = build_experiment("cartpole_dqn", timesteps=300, sets=["learning_starts=100", "eval_freq=150",
+                                                                 "eval_episodes=1", "final_eval_episodes=1"])
+    run(exp, 0, tmp_path / "results")
+    assert not list(scratch.glob("SB3-*")), list(scratch.iterdir())

@@ -24,12 +24,13 @@ from harness.experiment.experiment import EXPERIMENT_FIELDS, PARAMS_EXPERIMENT_F
 from harness.experiment.files import load_experiment_file, read_toml
 from harness.experiment.validate import validate
 
-_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.:/-]*$")
+_BARE_WORD = re.compile(r"^[A-Za-z0-9_.~/][A-Za-z0-9_.:/~+-]*$")  # a word or a path: tanh, 8x8, ./my.toml
 
 
 def parse_value(text: str) -> Any:
     """A --set value as a TOML literal (`3e-4`, `[64, 64]`, `true`, `"x"`, `{linear = [1e-3, 0]}`), else JSON,
-    else a bare word (`tanh`, `CartPole-v1`) as a string. Anything else is an error."""
+    else a plain word or path (`tanh`, `CartPole-v1`, `8x8`, `maps/my_map.txt`) as a string. Anything else (spaces,
+    quotes, brackets that do not parse) is an error."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:

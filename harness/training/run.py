@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import Logger
 
 from harness.common.fileio import write_json, write_text, write_toml
 from harness.experiment.algorithms import build_model
@@ -101,6 +102,8 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
                               monitor_dir=str(path / runfolder.MONITOR_DIR))
         eval_env = make_envs(exp.env_id, exp.env_kwargs, 1, eval_seed(seed))
         model = build_model(exp.algo_spec(), exp.policy, train_env, seed, exp.sb3_hyperparams())
+        if hasattr(model, "set_logger"):  # SB3's default logger makes an empty $TMPDIR/SB3-<date> folder per run
+            model.set_logger(Logger(folder=None, output_formats=[]))
         recorder = RecordEvaluation(path / runfolder.EVALUATIONS, on_evaluation)
         evaluator = CurveEvalCallback(
             eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
