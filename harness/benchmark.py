@@ -8,6 +8,7 @@ goes to <results>/benchmarks/SUITE.json.
 from __future__ import annotations
 
 from harness.common.cli import ArgumentParser, cli, command_line, default_workers
+from harness.common.cli import console as make_console
 from harness.common.errors import UserError
 from harness.common.format import duration
 from harness.common.paths import RESULTS_ENV_VAR, results_dir
@@ -31,14 +32,12 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
-    from rich.console import Console
-
     from harness.experiment import suites
     from harness.experiment.seeds import parse_seeds
     from harness.training.provenance import describe_machine
     from harness.training.suite_runner import best_rows, list_table, run_suite
 
-    console = Console()
+    console = make_console()
     if args.list:
         console.print(list_table())
         return 0

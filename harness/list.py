@@ -1,7 +1,7 @@
 """python -m harness.list: every experiment in studies/, with its env, algorithm and budget."""
 from __future__ import annotations
 
-from harness.common.cli import ArgumentParser, cli
+from harness.common.cli import ArgumentParser, cli, console
 
 
 def make_parser() -> ArgumentParser:
@@ -11,12 +11,11 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     make_parser().parse_args(argv)
-    from rich.console import Console
-
     from harness.experiment.listing import experiments_table
 
-    table, broken = experiments_table()
-    Console(width=200).print(table)
+    out = console()
+    table, broken = experiments_table(out.width)
+    out.print(table)
     return 1 if broken else 0
 
 

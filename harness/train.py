@@ -6,6 +6,7 @@ results/runs/NAME/<config-id>/seed_<k>/. Complete seeds are skipped (--force ret
 from __future__ import annotations
 
 from harness.common.cli import ArgumentParser, cli, command_line, default_workers
+from harness.common.cli import console as make_console
 from harness.common.errors import UserError
 from harness.common.paths import RESULTS_ENV_VAR, results_dir
 
@@ -33,8 +34,6 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
-    from rich.console import Console
-
     from harness.experiment.overrides import build_experiment
     from harness.experiment.seeds import parse_seeds
     from harness.training.batch import train_seeds
@@ -47,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     exp = build_experiment(args.name, params_file=args.params, timesteps=args.timesteps, sets=args.sets,
                            check_env=True, algo=args.algo, notes=notes)
     results = results_dir(args.results)
-    console = Console(stderr=False)
+    console = make_console()
     for note in notes:
         console.print(f"note: {note}")
     console.print(f"[bold]{exp.name}[/]: {exp.algo} on {exp.env_id}, {exp.total_timesteps:,} steps, "

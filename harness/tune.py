@@ -11,6 +11,7 @@ import shlex
 import sys
 
 from harness.common.cli import ArgumentParser, cli, default_workers
+from harness.common.cli import console as make_console
 from harness.common.errors import UserError
 from harness.common.paths import RESULTS_ENV_VAR, results_dir
 from harness.tuning.settings import PRUNERS, SAMPLERS
@@ -42,8 +43,6 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
-    from rich.console import Console
-
     from harness.tuning import workflow
 
     workers = default_workers() if args.workers is None else args.workers
@@ -53,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     shown = workflow.redacted_command(sys.argv[1:] if argv is None else argv, args.storage)
     plan = workflow.plan(args.name, results, vars(args), sets=args.sets, storage_url=args.storage,
                          study_name=args.study_name, command=shlex.join(["python", "-m", "harness.tune", *shown]))
-    console = Console()
+    console = make_console()
     if args.report:
         workflow.summarise(plan, console)
     else:

@@ -98,7 +98,14 @@ def test_params_file_without_table_is_all_hyperparams(tmp_path):
     (dict(name="cartpole_dqn", sets=["learning_rate={cosine = [1, 0]}"]), "a schedule is"),
     (dict(name="cartpole_dqn", sets=["device=cuda"]), "unknown hyperparameter 'device'"),
     (dict(name="cartpole_dqn", params_file="no/such/best.toml"), "--params file not found"),
-    (dict(name="cartpole_dqn", sets=["env_kwargs.gravity=1"], check_env=True), "cannot make CartPole-v1"),
+    (dict(name="cartpole_dqn", sets=["env_kwargs.gravity=1"], check_env=True),
+     "unknown env kwarg 'gravity' for CartPole-v1; valid: disable_env_checker, max_episode_steps, render_mode, "
+     "sutton_barto_reward"),
+    (dict(name="gridworld_value_iteration", sets=["env_kwargs.layot=x"], check_env=True),
+     "unknown env kwarg 'layot' for course/GridWorld-v0 (did you mean: layout?)"),
+    (dict(name="gridworld_value_iteration", sets=["env_kwargs.layout=nope"], check_env=True),
+     "cannot make course/GridWorld-v0 with env_kwargs {'layout': 'nope'}: unknown layout preset 'nope'"),
+    (dict(name="cartpole_ppo", sets=["n_env=4"]), "unknown hyperparameter 'n_env' for ppo (did you mean: n_envs"),
 ])
 def test_bad_input_is_one_clear_error(kwargs, message):
     with pytest.raises(UserError, match=None) as info:

@@ -1,5 +1,6 @@
 """`python -m harness.train` and `python -m harness.list` as a user runs them."""
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -97,3 +98,28 @@ def test_one_console_command_lists_and_dispatches_every_command():
     wrong = run_cli("harness", "trian")
     assert wrong.returncode == 2 and "unknown command 'trian' (did you mean: train" in wrong.stderr
 
+
+
+@pytest.mark.parametrize("args", [["harness.list"], ["harness.solve", "FrozenLake-v1"], ["harness.benchmark", "--list"],
+                                  ["harness.train", "--help"]])
+def test_a_closed_pipe_ends_the_command_quietly(args, tmp_path):
+    """`python -m harness.list | true`: the reader is gone before the first line; no traceback, exit 0."""
+    env = {**os.environ, "HARNESS_RESULTS": str(tmp_path)}
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # closed before the command writes anything: every write fails with EPIPE
+    proc = subprocess.Popen([sys.executable, "-m", *args], cwd=ROOT, env=env, stdout=write_end,
+                            stderr=subprocess.PIPE)
+    os.close(write_end)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err.decode()
+    assert err.decode() == ""
+
+
+def test_list_to_a_pipe_is_100_columns_one_line_per_experiment():
+    env = {k: v for k, v in os.environ.items() if k != "COLUMNS"}
+    proc = subprocess.run([sys.executable, "-m", "harness.list"], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=120)
+    lines = proc.stdout.splitlines()
+    assert max(len(line) for line in lines) <= 100
+    names = {p.stem for p in (ROOT / "studies").glob("*.toml")}
+    assert sum(1 for line in lines if line.split()[:1] and line.split()[0] in names) == len(names)

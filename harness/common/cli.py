@@ -8,7 +8,10 @@ import signal
 import sys
 from collections.abc import Callable
 from types import FrameType
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 from harness.common.errors import EXIT_USAGE, UserError
 
@@ -45,8 +48,36 @@ def cli(main: Callable[..., int | None]) -> Callable[..., int]:
         except KeyboardInterrupt:
             sys.stderr.write("interrupted\n")
             return 130
+        except BrokenPipeError:  # the reader went away (`| head -1`): what it wanted, it has; end quietly
+            _silence_stdout()
+            return 0
 
     return wrapper
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that Python's flush at exit does not fail again on the closed pipe."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+
+
+def console(**kwargs: object) -> Console:
+    """The rich Console commands print with: on a closed pipe it raises BrokenPipeError (ended quietly by `cli`)
+    where rich's own exits with status 1; to a file or pipe it is 100 columns wide (or $COLUMNS), not rich's 80."""
+    from rich.console import Console as RichConsole
+
+    class _Console(RichConsole):
+        def on_broken_pipe(self) -> None:
+            self.quiet = True
+            raise BrokenPipeError
+
+    import os
+
+    if "width" not in kwargs and not sys.stdout.isatty() and "COLUMNS" not in os.environ:
+        kwargs["width"] = 100
+    return _Console(**kwargs)  # type: ignore[arg-type]
 
 
 def default_workers() -> int:

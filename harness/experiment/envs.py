@@ -23,11 +23,35 @@ def check_env_id(env_id: str) -> None:
 
 def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
     """Build the env once so that a bad kwarg fails now, with the env's own message, not inside a worker."""
+    accepted = env_kwarg_names(env_id)
+    for key in env_kwargs:
+        if accepted is not None and key not in accepted:
+            raise UserError(f"unknown env kwarg {key!r} for {env_id}{suggest(key, accepted)}; "
+                            f"valid: {', '.join(sorted(accepted)) or 'none'}")
     try:
         env = gym.make(env_id, **env_kwargs)
     except (TypeError, ValueError) as exc:
         raise UserError(f"cannot make {env_id} with env_kwargs {env_kwargs}: {exc}") from None
     env.close()
+
+
+def env_kwarg_names(env_id: str) -> list[str] | None:
+    """The keyword arguments `gymnasium.make(env_id, ...)` accepts: the env constructor's, plus make's own
+    (`max_episode_steps`, `render_mode`, ...), or None when the constructor takes **kwargs and so accepts anything."""
+    import inspect
+
+    spec = gym.spec(env_id)
+    creator = spec.entry_point if callable(spec.entry_point) else gym.envs.registration.load_env_creator(spec.entry_point)
+    try:
+        params = inspect.signature(creator).parameters.values()
+    except (TypeError, ValueError):
+        return None
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return None
+    names = {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self"}
+    made = {p.name for p in inspect.signature(gym.make).parameters.values() if p.kind is p.KEYWORD_ONLY
+            or (p.kind is p.POSITIONAL_OR_KEYWORD and p.name != "id")}  # max_episode_steps, disable_env_checker, ...
+    return sorted(names | made | {"render_mode"})
 
 
 def make_envs(env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int, vec_env: str = "dummy",

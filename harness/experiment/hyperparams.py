@@ -179,9 +179,11 @@ def resolve(spec: AlgoSpec, policy: str, hyperparams: dict[str, Any]) -> dict[st
     out: dict[str, Any] = {}
     for name, value in hyperparams.items():
         if name not in params:
+            from harness.experiment.experiment import EXPERIMENT_FIELDS  # `--set n_env=4` means the field n_envs
+
             raise UserError(
-                f"unknown hyperparameter {name!r} for {spec.name}{suggest(name, params)}; "
-                f"valid: {', '.join(sorted(params))}"
+                f"unknown hyperparameter {name!r} for {spec.name}{suggest(name, [*params, *EXPERIMENT_FIELDS])}; "
+                f"valid: {', '.join(sorted(params))}; [experiment] fields: {', '.join(EXPERIMENT_FIELDS)}"
             )
         if name == "policy_kwargs":
             out[name] = resolve_policy_kwargs(spec, policy, value)
