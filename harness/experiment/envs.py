@@ -41,7 +41,10 @@ def env_kwarg_names(env_id: str) -> list[str] | None:
     import inspect
 
     spec = gym.spec(env_id)
-    creator = spec.entry_point if callable(spec.entry_point) else gym.envs.registration.load_env_creator(spec.entry_point)
+    entry = spec.entry_point
+    if entry is None:
+        return None
+    creator = entry if callable(entry) else gym.envs.registration.load_env_creator(entry)
     try:
         params = inspect.signature(creator).parameters.values()
     except (TypeError, ValueError):
