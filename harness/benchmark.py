@@ -25,6 +25,8 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--results", default=None, metavar="DIR",
                    help=f"results root (default: ${RESULTS_ENV_VAR} or results/); a suite may name a sub-folder")
     p.add_argument("--force", action="store_true", help="retrain runs that are already complete")
+    p.add_argument("--tensorboard", action="store_true",
+                   help="also write TensorBoard logs into each run folder (tensorboard --logdir results/runs)")
     p.add_argument("--no-leaderboard", action="store_true", help="do not build the leaderboard at the end")
     return p
 
@@ -52,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     if suite.results:
         results = results / suite.results
     console.print(f"machine: {describe_machine()}")
-    record = run_suite(suite, seeds, results, workers=workers, force=args.force,
+    record = run_suite(suite, seeds, results, workers=workers, force=args.force, tensorboard=args.tensorboard,
                        command=command_line("harness.benchmark", argv), console=console)
     console.print(f"suite {suite.name}: {record['trained']} trained, {record['already_complete']} already complete, "
                   f"{record['failed']} failed in {duration(record['wall_seconds'])}; record: "

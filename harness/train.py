@@ -28,6 +28,8 @@ def make_parser() -> ArgumentParser:
                    help="train the study's env and budget with another algorithm: a built-in name or "
                         "package.module:ClassName (your own agent); runs go under <name>__<algo>")
     p.add_argument("--force", action="store_true", help="retrain seeds that are already complete")
+    p.add_argument("--tensorboard", action="store_true",
+                   help="also write TensorBoard logs into each run folder (tensorboard --logdir results/runs)")
     return p
 
 
@@ -43,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
     notes: list[str] = []
-    exp = build_experiment(args.name, params_file=args.params, timesteps=args.timesteps, sets=args.sets,
+    exp = build_experiment(args.name, params_file=args.params, timesteps=args.timesteps,
+                           sets=[*args.sets, *(["tensorboard=true"] if args.tensorboard else [])],
                            check_env=True, algo=args.algo, notes=notes)
     results = results_dir(args.results)
     console = make_console()

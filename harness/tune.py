@@ -36,6 +36,8 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--timesteps", type=int, help="override the experiment's total_timesteps")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override the base experiment, as in harness.train")
+    p.add_argument("--tensorboard", action="store_true",
+                   help="also write TensorBoard logs into each trial's and validation run's folder (tensorboard --logdir results/runs)")
     p.add_argument("--results", metavar="DIR", help=f"where outputs go (default: ${RESULTS_ENV_VAR} or results/)")
     return p
 
@@ -50,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--workers must be >= 1, got {workers}")
     results = results_dir(args.results)
     shown = workflow.redacted_command(sys.argv[1:] if argv is None else argv, args.storage)
-    plan = workflow.plan(args.name, results, vars(args), sets=args.sets, storage_url=args.storage,
+    plan = workflow.plan(args.name, results, vars(args), sets=[*args.sets, *(["tensorboard=true"] if args.tensorboard else [])], storage_url=args.storage,
                          study_name=args.study_name, command=shlex.join(["python", "-m", "harness.tune", *shown]))
     console = make_console()
     if args.report:

@@ -118,3 +118,33 @@ def test_sb3_writes_nothing_outside_the_run_folder(tmp_path, monkeypatch):
                                                                  "eval_episodes=1", "final_eval_episodes=1"])
     run(exp, 0, tmp_path / "results")
     assert not list(scratch.glob("SB3-*")), list(scratch.iterdir())
+
+
+@pytest.mark.parametrize("name,sets", [
+    ("cartpole_ppo", ["n_steps=64", "batch_size=32", "eval_freq=256", "eval_episodes=2", "final_eval_episodes=1"]),
+    ("rooms_qlearning", ["eval_freq=500"]),  # a course agent: our evaluations go to TensorBoard too
+])
+def test_tensorboard_event_files_hold_training_logs_and_every_evaluation(name, sets, results):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    plain = build_experiment(name, timesteps=1024 if name == "cartpole_ppo" else 1500, sets=sets)
+    exp = build_experiment(name, timesteps=plain.total_timesteps, sets=[*sets, "tensorboard=true"])
+    assert exp.config_id() == plain.config_id()  # logging changes nothing a run computes
+    res = run(exp, seed=0, results=results)
+    logs = res.path / runfolder.TENSORBOARD_DIR
+    assert list(logs.glob("events.out.tfevents.*"))
+    events = EventAccumulator(str(logs))
+    events.Reload()
+    evals = pd.read_csv(res.path / runfolder.EVALUATIONS)
+    logged = events.Scalars("eval/mean_reward")
+    assert [e.step for e in logged] == evals["timesteps"].tolist()
+    assert np.allclose([e.value for e in logged], evals["mean_return"])
+    if name == "cartpole_ppo":
+        assert "train/value_loss" in events.Tags()["scalars"]  # SB3's own training logs
+
+
+def test_tensorboard_needs_a_boolean():
+    from harness.common.errors import UserError
+
+    with pytest.raises(UserError, match="tensorboard must be true or false"):
+        build_experiment("cartpole_ppo", sets=["tensorboard=yes"])

@@ -50,6 +50,10 @@ class Agent:
         self.total_timesteps = 0
         self.logger = Logger(folder=None, output_formats=[])
 
+    def set_logger(self, logger: Logger) -> None:
+        """SB3's hook: where `self.logger.record(...)` goes (EvalCallback records evaluations there)."""
+        self.logger = logger
+
     # ---- to be written by subclasses ---------------------------------------------------------------------------
     def choose(self, obs) -> int:
         return self.greedy(obs)

@@ -52,6 +52,10 @@ class Experiment:
     """Deterministic episodes of the final evaluation of the last policy: the run's score."""
     description: str = ""
     """One line saying what the experiment is and where its values come from (not part of the config-id)."""
+    tensorboard: bool = False
+    """Also write TensorBoard event files (SB3's training logs and every evaluation) to the run folder's
+    `tensorboard/` (`tensorboard --logdir results/runs`). Needs `pip install -e .[tensorboard]`; changes nothing
+    a run computes, so it is not part of the config-id either."""
 
     # ---- identity -------------------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -67,7 +71,8 @@ class Experiment:
         """Short hash of everything that changes results (not the name or description): runs with different
         hyperparameters never share a folder, and the same configuration always lands in the same one."""
         d = self.to_dict()
-        d.pop("name"), d.pop("description")
+        for key in NOT_IN_CONFIG_ID:
+            d.pop(key)
         blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:10]
 
@@ -84,6 +89,8 @@ class Experiment:
         return resolve(self.algo_spec(), self.policy, self.hyperparams)
 
 
+NOT_IN_CONFIG_ID = ("name", "description", "tensorboard")
+"""Fields that change nothing a run computes: equal configurations share run folders whatever these say."""
 EXPERIMENT_FIELDS = [f.name for f in dataclasses.fields(Experiment) if f.name not in ("name", "hyperparams")]
 """Keys an `[experiment]` table may hold (and `--set` keys that set a field rather than a hyperparameter)."""
 REQUIRED_FIELDS = ("env_id", "algo", "total_timesteps")

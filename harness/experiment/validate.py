@@ -43,6 +43,13 @@ def validate(exp: Experiment) -> Experiment:
     exp.eval_freq = positive_int(exp.eval_freq, "eval_freq", minimum=0)
     exp.eval_episodes = positive_int(exp.eval_episodes, "eval_episodes")
     exp.final_eval_episodes = positive_int(exp.final_eval_episodes, "final_eval_episodes")
+    if not isinstance(exp.tensorboard, bool):
+        raise UserError(f"tensorboard must be true or false, got {exp.tensorboard!r}")
+    if exp.tensorboard:
+        import importlib.util
+
+        if importlib.util.find_spec("tensorboard") is None:
+            raise UserError("tensorboard = true needs the tensorboard package: pip install -e '.[tensorboard]'")
     if exp.vec_env not in VEC_ENV_KINDS:
         raise UserError(f"vec_env must be one of {', '.join(VEC_ENV_KINDS)}, got {exp.vec_env!r}")
     exp.hyperparams = hyperparams.normalise(spec, exp.policy, exp.hyperparams)

@@ -96,14 +96,16 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
     write_json(path / runfolder.META, meta)
 
     train_env = eval_env = final_env = None
+    logger: Logger | None = None
     wall_start = time.perf_counter()
     try:
         train_env = make_envs(exp.env_id, exp.env_kwargs, exp.n_envs, seed, exp.vec_env,
                               monitor_dir=str(path / runfolder.MONITOR_DIR))
         eval_env = make_envs(exp.env_id, exp.env_kwargs, 1, eval_seed(seed))
         model = build_model(exp.algo_spec(), exp.policy, train_env, seed, exp.sb3_hyperparams())
-        if hasattr(model, "set_logger"):  # SB3's default logger makes an empty $TMPDIR/SB3-<date> folder per run
-            model.set_logger(Logger(folder=None, output_formats=[]))
+        logger = _logger(exp, path)
+        if hasattr(model, "set_logger"):
+            model.set_logger(logger)
         recorder = RecordEvaluation(path / runfolder.EVALUATIONS, on_evaluation)
         evaluator = CurveEvalCallback(
             eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
@@ -147,8 +149,20 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
         for env in (train_env, eval_env, final_env):
             if env is not None:
                 env.close()
+        if logger is not None:
+            logger.close()
     return RunResult(path=path, seed=seed, skipped=False, final_mean=final["mean_return"],
                      final_std=final["std_return"], wall_seconds=meta["wall_seconds"], fps=meta["fps"])
+
+
+def _logger(exp: Experiment, path: Path) -> Logger:
+    """SB3's logger for the run: TensorBoard event files in the run folder when asked, else nothing at all (SB3's
+    default would make an empty $TMPDIR/SB3-<date> folder per run)."""
+    if not exp.tensorboard:
+        return Logger(folder=None, output_formats=[])
+    from stable_baselines3.common.logger import configure
+
+    return configure(str(path / runfolder.TENSORBOARD_DIR), ["tensorboard"])
 
 
 def _save_model(model: Any, path: Path) -> None:

@@ -35,6 +35,7 @@ EVALUATIONS = "evaluations.csv"
 FINAL = "final.json"
 MODEL = "model.zip"
 MONITOR_DIR = "monitor"
+TENSORBOARD_DIR = "tensorboard"  # only when the experiment says tensorboard = true
 EVAL_COLUMNS = ["timesteps", "updates", "mean_return", "std_return", "mean_length", "std_length", "returns"]
 
 

@@ -4,6 +4,7 @@ recorded while the others go on; the suite's record (machine, commit, wall time,
 <results>/benchmarks/SUITE.json, also when interrupted."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from datetime import UTC, datetime
@@ -20,6 +21,7 @@ from harness.common.errors import UserError
 from harness.common.fileio import write_json
 from harness.common.format import duration
 from harness.experiment import suites
+from harness.experiment.validate import validate
 from harness.training.pool import Outcome, run_many
 from harness.training.progress import Tracker, estimate, past_runs
 from harness.training.provenance import git_state, machine_description, package_versions
@@ -37,10 +39,14 @@ def _commit_of(run_path: Path) -> str | None:
 
 
 def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: int, force: bool = False,
-              command: str | None = None, console: Console | None = None) -> dict[str, Any]:
-    """Run every (experiment, seed) of `suite` into `results`; return (and write) the suite's record."""
+              command: str | None = None, console: Console | None = None,
+              tensorboard: bool = False) -> dict[str, Any]:
+    """Run every (experiment, seed) of `suite` into `results`; return (and write) the suite's record.
+    `tensorboard` adds TensorBoard logs to the runs it trains (it changes no run's config-id)."""
     console = console or Console()
     exps = suites.experiments(suite)  # every entry validated before anything starts
+    if tensorboard:
+        exps = [validate(dataclasses.replace(e, tensorboard=True)) for e in exps]
     past = past_runs(results)
     # longest expected first (unknown counts as long): the last minutes are not one long run on one busy core
     exps = sorted(exps, key=lambda e: -(estimate(e, past) or float("inf")))
