@@ -1,4 +1,4 @@
-"""Dynamic programming against every worked number in the seeds, brute force, and gymnasium's FrozenLake."""
+"""Dynamic programming against every worked number in lecture notes 000-004, brute force, and gymnasium's FrozenLake."""
 import itertools
 
 import gymnasium as gym
@@ -133,3 +133,28 @@ def test_solve_cli_json_labels_and_gymnasium_envs():
     assert bad.returncode == 2 and "no exact model" in bad.stderr and len(bad.stderr.splitlines()) == 1
     bad = run_cli("harness.solve", "course/GridWorld-v0", "--set", "layout=nowhere")
     assert bad.returncode == 2 and "unknown layout preset" in bad.stderr
+
+
+def test_solve_at_gamma_1_prints_a_policy_that_reaches_the_goal_in_time():
+    """At gamma = 1 every action that never falls in a hole ties at V* = 1, even walking into a wall forever; the
+    printed policy breaks the ties for the time limit, so it reaches the best possible where a tied policy can."""
+    from harness.course.solution import format_text
+    from harness.course.solution import solve as solve_env
+
+    env = gym.make("FrozenLake-v1", is_slippery=False)
+    model = dp.model_of(env)
+    _, Q, lowest_index = dp.value_iteration(model, 1.0)
+    assert dp.policy_return(model, lowest_index, 100) == 0.0  # "left" at the start: a wall, forever
+    result = solve_env(env, gamma=1.0)
+    assert result["policy_return"] == pytest.approx(1.0) == result["optimal_return"]
+    assert "none found reaches it" not in format_text(env, result)
+
+    slippery = gym.make("FrozenLake-v1", map_name="8x8")
+    result = solve_env(slippery, gamma=1.0)
+    model = dp.model_of(slippery)
+    names = list(next(iter(result["Q"].values())))
+    chosen = np.array([names.index(a) if a else 0 for a in result["policy"].values()])
+    _, Q, _ = dp.value_iteration(model, 1.0)
+    assert all(Q[s, chosen[s]] >= Q[s].max() - 1e-9 for s in range(model.n_states))  # still optimal at gamma 1
+    assert 0.5 < result["policy_return"] < result["optimal_return"] == pytest.approx(0.6407, abs=1e-4)
+    assert "none found reaches it" in format_text(slippery, result)  # said plainly, not left to the reader

@@ -8,6 +8,7 @@ from conftest import run_cli
 from harness.experiment import build_experiment
 from harness.reports import rows as board
 from harness.training.pool import run_many
+from harness.training.run import run
 
 
 @pytest.fixture(scope="module")
@@ -84,8 +85,9 @@ def test_no_runs_is_a_clear_error(tmp_path):
 def test_enjoy_plays_text_and_records_a_gif(course_results, tmp_path):
     proc = run_cli("harness.enjoy", "rooms_qlearning", "--episodes", "2", results=course_results)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.count("episode ") == 2 and "mean return 100.00 over 2 episodes" in proc.stdout
-    assert "in room" in proc.stdout
+    lines = proc.stdout.splitlines()
+    assert sum(line.startswith("episode ") for line in lines) == 2 and "mean return 100.00 over 2 episodes" in lines
+    assert "in room" in proc.stdout and "--- episode 2, step 0" in lines and "action: go to 5" in lines
     gif = tmp_path / "rooms.gif"
     rec = run_cli("harness.enjoy", "rooms_qlearning", "--record", str(gif), results=course_results)
     assert rec.returncode == 0, rec.stderr
@@ -94,7 +96,18 @@ def test_enjoy_plays_text_and_records_a_gif(course_results, tmp_path):
     frames = iio.imread(gif, index=None)
     assert frames.ndim == 4 and frames.shape[0] >= 3 and frames.std() > 0
     missing = run_cli("harness.enjoy", "rooms_dqn", results=course_results)
-    assert missing.returncode == 2 and "no complete runs of rooms_dqn" in missing.stderr
+    assert missing.returncode == 2 and "no complete run of rooms_dqn seed 0" in missing.stderr
+    assert "python -m harness.train rooms_dqn --seeds 0" in missing.stderr
+
+
+def test_enjoy_without_a_display_says_so_and_suggests_record(results, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    run(build_experiment("cartpole_ppo", timesteps=64, sets=["n_steps=32", "batch_size=32", "eval_freq=0",
+                                                             "final_eval_episodes=1"]), 0, results)
+    proc = run_cli("harness.enjoy", "cartpole_ppo", "--episodes", "1", results=results)
+    assert proc.returncode == 0, proc.stderr
+    assert "no window can open here (no display: $DISPLAY is not set)" in proc.stdout
+    assert "--record episodes.gif" in proc.stdout
 
 
 @pytest.fixture(scope="module")

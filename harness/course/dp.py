@@ -111,6 +111,58 @@ def greedy(Q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     return np.argmax(Q >= best - tol, axis=1)
 
 
+def finite_horizon_q(model: Model, horizon: int) -> np.ndarray:
+    """Q_H(s, a): the best expected undiscounted return of taking a in s with `horizon` steps left, then acting
+    optimally for the steps that remain (backward induction)."""
+    V = np.zeros(model.n_states)
+    for _ in range(horizon - 1):
+        V = (model.R + model.T @ V).max(axis=1)
+    return model.R + model.T @ V
+
+
+def tie_break(Q: np.ndarray, by: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Greedy actions of Q; among Q's ties the greedy ones of `by` (then the lowest index)."""
+    tied = Q >= Q.max(axis=1, keepdims=True) - tol
+    masked = np.where(tied, by, -np.inf)
+    return np.argmax(masked >= masked.max(axis=1, keepdims=True) - tol, axis=1)
+
+
+def best_tied_policy(Q: np.ndarray, model: Model, horizon: int, tol: float = 1e-9,
+                     max_work: float = 2e9) -> np.ndarray:
+    """Among the policies greedy for Q (every action within tol of the best), one with a high expected return
+    within `horizon` steps. At gamma = 1 many actions tie at V* = P(reach the goal eventually), while only some
+    reach it within the time limit. Ties are broken by the finite-horizon value, or by the value discounted at
+    1 - 1/horizon (sooner is better), whichever start does better; then one state's action at a time is switched
+    while that raises the return (coordinate ascent; skipped when it would cost more than `max_work`
+    multiply-adds). A local optimum over Q's greedy policies: `optimal_return` says what any policy can do."""
+    soon, _ = _discounted_q(model, 1.0 - 1.0 / horizon)
+    starts = [tie_break(Q, finite_horizon_q(model, horizon), tol), tie_break(Q, soon, tol)]
+    policy = max(starts, key=lambda p: policy_return(model, p, horizon))
+    tied = Q >= Q.max(axis=1, keepdims=True) - tol
+    choices = [(s, np.flatnonzero(tied[s])) for s in range(model.n_states) if tied[s].sum() > 1]
+    if not choices or sum(len(a) for _, a in choices) * horizon * model.n_states ** 2 > max_work:
+        return policy
+    best = policy_return(model, policy, horizon)
+    improved = True
+    while improved:
+        improved = False
+        for s, actions in choices:
+            for a in actions:
+                if a == policy[s]:
+                    continue
+                trial = policy.copy()
+                trial[s] = a
+                value = policy_return(model, trial, horizon)
+                if value > best + 1e-12:
+                    policy, best, improved = trial, value, True
+    return policy
+
+
+def _discounted_q(model: Model, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    _, Q, policy = value_iteration(model, gamma)
+    return Q, policy
+
+
 def policy_evaluation(model: Model, policy: np.ndarray, gamma: float) -> np.ndarray:
     """Exact V of a deterministic policy: solves (I - gamma T_pi) V = R_pi."""
     idx = np.arange(model.n_states)

@@ -79,6 +79,8 @@ def solve(env: gym.Env, gamma: float | None = None) -> dict[str, Any]:
     model = dp.model_of(env)
     V, Q, policy = dp.value_iteration(model, gamma)
     horizon = dp.time_limit(env)
+    if horizon is not None:
+        policy = dp.best_tied_policy(Q, model, horizon)
     labels, names = state_labels(env), action_names(env)
     terminal = dp.terminal_states(model)
     out = {
@@ -117,4 +119,8 @@ def format_text(env: gym.Env, result: dict[str, Any]) -> str:
         lines.append(f"expected return within {result['time_limit']} steps (undiscounted, from the start "
                      f"distribution): this policy {result['policy_return']:.4f}, best possible "
                      f"{result['optimal_return']:.4f}")
+        if result["policy_return"] < result["optimal_return"] - 1e-6:
+            lines.append(f"  the best possible needs a policy that changes with the steps left (backward induction "
+                         f"over the {result['time_limit']}-step limit); of the policies optimal at gamma "
+                         f"{result['gamma']:g} (ties broken for the time limit), none found reaches it.")
     return "\n".join(lines)

@@ -21,9 +21,13 @@ def find_run(results: Path, name: str, seed: int, config: str | None) -> Path:
     candidates = [p for p in base.glob(f"*/seed_{seed}") if runfolder.is_complete(p)
                   and (config is None or p.parent.name.startswith(config))]
     with_model = [p for p in candidates if (p / runfolder.MODEL).is_file()]
+    which = f"{name} seed {seed}{f' config {config}' if config else ''}"
+    if not candidates:
+        raise UserError(f"no complete run of {which} under {base}; train one: python -m harness.train {name} "
+                        f"--seeds {seed}")
     if not with_model:
-        what = "complete runs" if not candidates else "a saved model (model.zip is not in git; retrain with --force)"
-        raise UserError(f"no {what} of {name} seed {seed}{f' config {config}' if config else ''} under {base}")
+        raise UserError(f"the complete run of {which} under {base} has no model.zip (model files are not kept in "
+                        f"git); retrain it: python -m harness.train {name} --seeds {seed} --force")
     return max(with_model, key=lambda p: json.loads((p / runfolder.META).read_text()).get("ended_at", ""))
 
 
@@ -40,6 +44,15 @@ def render_mode(env_id: str, record: bool) -> str | None:
     return "ansi" if "ansi" in modes else None
 
 
+def _action_names(env: gym.Env) -> list[str]:
+    from harness.course.solution import action_names
+
+    try:
+        return action_names(env)
+    except AttributeError:  # a continuous action space: no names
+        return []
+
+
 def play(path: Path, episodes: int, record: Path | None, seed: int = 0) -> list[float]:
     """Play `episodes` episodes of the run's saved model (episode i seeded seed + i); print and return returns."""
     run = runfolder.load_run(path)
@@ -47,18 +60,26 @@ def play(path: Path, episodes: int, record: Path | None, seed: int = 0) -> list[
     model = get_algo(exp.algo).cls.load(path / runfolder.MODEL, device="cpu")
     mode = render_mode(exp.env_id, record is not None)
     env = gym.make(exp.env_id, render_mode=mode, **exp.env_kwargs)
+    if mode is None:
+        why = "no display: $DISPLAY is not set" if not os.environ.get("DISPLAY") else "the env cannot draw one"
+        print(f"no window can open here ({why}) and {exp.env_id} has no text rendering: showing returns only. "
+              "To see the episodes, record them: --record episodes.gif")
+    names = _action_names(env)
     frames, returns = [], []
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
-        total, done = 0.0, False
+        total, done, step = 0.0, False, 0
         while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            a = int(np.asarray(action).reshape(-1)[0])
             if mode == "ansi":
-                print(env.render(), end="")
+                print(f"--- episode {ep + 1}, step {step}")
+                print(env.render().rstrip("\n"))
+                print(f"action: {names[a] if a < len(names) else a}")
             elif mode == "rgb_array":
                 frames.append(env.render())
-            action, _ = model.predict(obs, deterministic=True)
-            obs, reward, term, trunc, _ = env.step(int(np.asarray(action).reshape(-1)[0]))
-            total, done = total + float(reward), term or trunc
+            obs, reward, term, trunc, _ = env.step(a)
+            total, done, step = total + float(reward), term or trunc, step + 1
         returns.append(total)
         print(f"episode {ep + 1}: return {total:.2f}")
     if record is not None:
