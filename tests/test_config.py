@@ -161,3 +161,18 @@ def test_parse_seeds(text, expected):
 def test_bad_seeds(text):
     with pytest.raises(UserError):
         parse_seeds(text)
+
+
+def test_python_api_takes_set_keys_as_python_values():
+    from harness import api
+
+    by_api = api.experiment("cartpole_ppo", timesteps=1000, sets={"policy_kwargs.net_arch": [64],
+                                                                  "learning_rate": {"linear": [1e-3, 0]},
+                                                                  "policy_kwargs.activation_fn": "tanh"})
+    by_flags = build_experiment("cartpole_ppo", timesteps=1000, sets=["policy_kwargs.net_arch=[64]",
+                                "learning_rate={linear = [1e-3, 0]}", "policy_kwargs.activation_fn=tanh"])
+    assert by_api.config_id() == by_flags.config_id()
+    with pytest.raises(UserError, match="unknown hyperparameter 'learning_rat'"):
+        api.experiment("cartpole_ppo", sets={"learning_rat": 1})
+    with pytest.raises(UserError, match="seeds is empty"):
+        api.train("cartpole_ppo", seeds=[])

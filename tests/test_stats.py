@@ -61,3 +61,29 @@ def test_slm_lab_metrics_by_hand():
     assert m.stability(returns, 10) == pytest.approx(1 - 10 / 30)
     curves = [[10, 30], [10, 50]]  # strengths [0, 20] and [0, 40]: std per checkpoint 0 and 10, means 0 and 30
     assert m.consistency(curves, 10) == pytest.approx(1 - 2 * 10 / 30)
+
+
+def _group(name, algo, scores):
+    from pathlib import Path
+
+    from harness.experiment.experiment import Experiment
+    from harness.reports.rows import Group
+    from harness.training.runfolder import Run
+
+    exp = Experiment(name=name, env_id="CartPole-v1", algo=algo, total_timesteps=1)
+    runs = [Run(path=Path(f"/x/{name}/seed_{i}"), experiment=exp, meta={"seed": i}, final={"mean_return": s},
+                complete=True) for i, s in enumerate(scores)]
+    return Group("CartPole-v1", name, "abc", algo, runs)
+
+
+def test_compare_headline_claims_an_order_only_when_its_ci_excludes_one_half():
+    from harness.reports.compare import headline
+
+    overlapping = headline(_group("a", "a2c", [500, 120, 480, 300, 90]), _group("p", "ppo", [410, 200, 460, 350, 150]),
+                           "CartPole-v1")
+    assert overlapping.startswith("no evidence of a difference between ")
+    apart = headline(_group("a", "a2c", [10, 12, 11, 9, 13]), _group("p", "ppo", [400, 410, 420, 430, 440]),
+                     "CartPole-v1")
+    assert apart.startswith("PPO > A2C on CartPole-v1: P(PPO > A2C) 1.00 [1.00, 1.00]")
+    flat = headline(_group("a", "a2c", [5, 5, 5]), _group("p", "ppo", [5, 5, 5]), "CartPole-v1")
+    assert "no evidence of a difference" in flat and "Welch p = n/a (no spread)" in flat

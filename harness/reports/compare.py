@@ -9,6 +9,7 @@ import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from harness.common.errors import UserError
@@ -74,14 +75,24 @@ def compare(results: Path, names: list[str], warn: Warn = print) -> Comparison:
     df = df[[(n, c) in chosen for n, c in zip(df["experiment"], df["config"])]]
     lines.append("")
     for a, b in itertools.combinations(groups, 2):
-        x, y = [score(r) for r in a.runs], [score(r) for r in b.runs]
-        p = probability_of_improvement(x, y)
-        lo, hi = probability_of_improvement_ci(x, y)
-        first, second, p_show, lo_show, hi_show = (a, b, p, lo, hi) if p >= 0.5 else (b, a, 1 - p, 1 - hi, 1 - lo)
-        lines.append(f"{_algo(first)} > {_algo(second)} on {envs[0]}: P(improvement) {p_show:.2f} "
-                     f"[{lo_show:.2f}, {hi_show:.2f}], Welch p = {welch_p(x, y):.3g}, "
-                     f"{len(first.runs)} vs {len(second.runs)} seeds ({_label(first)} vs {_label(second)})")
+        lines.append(headline(a, b, envs[0]))
     return Comparison(lines, df, groups, envs[0])
+
+
+def headline(a: Group, b: Group, env: str) -> str:
+    """One sentence on a pair: an order only where the 95% CI of P(improvement) excludes 0.5, else "no evidence of
+    a difference" (with the numbers either way)."""
+    x, y = [score(r) for r in a.runs], [score(r) for r in b.runs]
+    p = probability_of_improvement(x, y)
+    lo, hi = probability_of_improvement_ci(x, y)
+    first, second, p_show, lo_show, hi_show = (a, b, p, lo, hi) if p >= 0.5 else (b, a, 1 - p, 1 - hi, 1 - lo)
+    welch = welch_p(x, y)
+    numbers = (f"P({_algo(first)} > {_algo(second)}) {p_show:.2f} [{lo_show:.2f}, {hi_show:.2f}], "
+               f"Welch p = {'n/a (no spread)' if np.isnan(welch) else f'{welch:.3g}'}, "
+               f"{len(first.runs)} vs {len(second.runs)} seeds ({_label(first)} vs {_label(second)})")
+    if lo_show > 0.5:
+        return f"{_algo(first)} > {_algo(second)} on {env}: {numbers}"
+    return f"no evidence of a difference between {_algo(first)} and {_algo(second)} on {env}: {numbers}"
 
 
 def _label(g: Group) -> str:

@@ -1,0 +1,170 @@
+"""The harness from Python (a notebook, a script): the commands' work as functions that return tables.
+
+    from harness import api
+
+    api.experiments()                                    # every study file: name, env, algo, budget
+    api.train("rooms_qlearning", seeds=range(5))         # one row per seed: final return, wall time, run folder
+    api.train("cartpole_ppo", seeds=[0, 1], timesteps=20_000, sets={"learning_rate": 1e-3})
+    api.runs(name="rooms_qlearning")                     # every run folder: one row each, with its score
+    api.curves(name="rooms_qlearning")                   # every evaluation of every run (long format)
+    api.leaderboard()                                    # the leaderboard rows (IQM with 95% CI, ...)
+    api.compare("rooms_qlearning", "rooms_dqn")          # pairwise tests; .lines to print, .df the rows
+    api.solve("course/GridWorld-v0", layout="six_state") # V*, Q*, the optimal policy (harness.solve)
+
+Each function takes `results=` (a folder; default: $HARNESS_RESULTS or the project's results/) and does what the
+command of the same name does, with the same checks: a mistake raises `harness.common.errors.UserError` with the
+one-line message the command would print. Runs are the same run folders the commands make and read.
+"""
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pandas as pd
+
+from harness.common.errors import UserError
+from harness.common.paths import results_dir
+
+if TYPE_CHECKING:
+    from harness.experiment.experiment import Experiment
+    from harness.reports.compare import Comparison
+
+__all__ = ["experiment", "experiments", "train", "runs", "curves", "leaderboard", "compare", "solve"]
+
+
+def _root(results: str | Path | None) -> Path:
+    return results_dir(None if results is None else str(results))
+
+
+def experiment(name: str, *, timesteps: int | None = None, sets: Mapping[str, Any] | None = None,
+               params: str | Path | None = None, algo: str | None = None) -> Experiment:
+    """The resolved Experiment `harness.train NAME` would run: the study file, then `params` (a TOML file such as a
+    tuning study's best.toml), `timesteps`, and `sets` ({"learning_rate": 1e-3, "policy_kwargs.net_arch": [64]},
+    the `--set` keys as a dict of Python values). `algo` swaps the algorithm (a built-in name or
+    package.module:ClassName, e.g. your own `harness.course.Agent`)."""
+    from harness.experiment.overrides import build_experiment
+
+    as_flags = [f"{key}={json.dumps(value)}" for key, value in (sets or {}).items()]  # what --set would parse
+    return build_experiment(name, params_file=params, timesteps=timesteps, sets=as_flags, check_env=True, algo=algo)
+
+
+def experiments() -> pd.DataFrame:
+    """Every study file in studies/ (what `harness.list` prints): name, env_id, algo, total_timesteps, n_envs,
+    description."""
+    from harness.experiment.files import experiment_names, load_experiment_file
+
+    rows = []
+    for name in experiment_names():
+        exp, _ = load_experiment_file(name)
+        rows.append({"name": name, "env_id": exp.env_id, "algo": exp.algo, "total_timesteps": exp.total_timesteps,
+                     "n_envs": exp.n_envs, "description": exp.description})
+    return pd.DataFrame(rows)
+
+
+def train(name: str | Experiment, seeds: int | Iterable[int] = 0, *, timesteps: int | None = None,
+          sets: Mapping[str, Any] | None = None, params: str | Path | None = None,
+          algo: str | None = None, results: str | Path | None = None, workers: int = 1, force: bool = False,
+          tensorboard: bool = False) -> pd.DataFrame:
+    """Train an experiment (a name, as in `experiment`, or an Experiment) on `seeds`, as `harness.train` does:
+    each seed a run folder, complete ones skipped unless `force`. `workers` > 1 trains seeds in parallel processes.
+    Returns one row per seed: seed, final_return, final_std, wall_seconds, fps, skipped, path. A failed seed
+    raises RuntimeError after the others finish."""
+    from harness.experiment.experiment import Experiment
+    from harness.training.pool import run_many
+
+    if isinstance(name, Experiment):
+        exp = name
+    else:
+        exp = experiment(name, timesteps=timesteps, params=params, algo=algo,
+                         sets={**(sets or {}), **({"tensorboard": True} if tensorboard else {})})
+    seed_list = [seeds] if isinstance(seeds, int) else [int(s) for s in seeds]
+    if not seed_list:
+        raise UserError("seeds is empty: give a seed or several, e.g. seeds=range(5)")
+    if workers < 1:
+        raise UserError(f"workers must be >= 1, got {workers}")
+    root = _root(results)
+    outcomes = run_many([(exp, s) for s in seed_list], root, workers=workers, force=force,
+                        command=f"harness.api.train({exp.name!r}, seeds={seed_list})")
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        raise RuntimeError("; ".join(f"seed {o.seed}: {o.error}" for o in failed))
+    return pd.DataFrame([{"seed": o.seed, "final_return": o.result.final_mean, "final_std": o.result.final_std,
+                          "wall_seconds": o.result.wall_seconds, "fps": o.result.fps, "skipped": o.result.skipped,
+                          "path": o.result.path} for o in sorted(outcomes, key=lambda o: o.seed) if o.result])
+
+
+def runs(results: str | Path | None = None, name: str | None = None) -> pd.DataFrame:
+    """Every run folder under `results` (of experiment `name`, if given), one row each: experiment, config, env_id,
+    algo, seed, complete, score (the exact return of its policy where the env has a model, else the final mean
+    return), final_return, timesteps, wall_seconds, fps, commit, path."""
+    from harness.reports.rows import score
+    from harness.training import runfolder
+
+    rows = []
+    for path in runfolder.iter_run_dirs(_root(results)):
+        run = runfolder.load_run(path)
+        if name is not None and run.experiment.name != name:
+            continue
+        rows.append({
+            "experiment": run.experiment.name, "config": run.meta.get("config_id", path.parent.name),
+            "env_id": run.experiment.env_id, "algo": run.experiment.algo, "seed": run.seed,
+            "complete": run.complete, "score": score(run) if run.complete else None,
+            "final_return": run.final.get("mean_return"), "timesteps": run.meta.get("timesteps"),
+            "wall_seconds": run.meta.get("wall_seconds"), "fps": run.meta.get("fps"),
+            "commit": (run.meta.get("git") or {}).get("commit"), "path": path,
+        })
+    columns = ["experiment", "config", "env_id", "algo", "seed", "complete", "score", "final_return", "timesteps",
+               "wall_seconds", "fps", "commit", "path"]
+    return pd.DataFrame(rows, columns=columns).sort_values(["experiment", "config", "seed"], ignore_index=True)
+
+
+def curves(results: str | Path | None = None, name: str | None = None) -> pd.DataFrame:
+    """Every periodic evaluation of every complete run (of `name`, if given), long format: experiment, config,
+    seed, timesteps, mean_return, std_return (plot with seaborn/matplotlib, group by experiment and config)."""
+    from harness.training import runfolder
+
+    frames = []
+    for path in runfolder.iter_run_dirs(_root(results)):
+        run = runfolder.load_run(path)
+        if not run.complete or (name is not None and run.experiment.name != name):
+            continue
+        ev = run.evaluations()[["timesteps", "mean_return", "std_return"]]
+        frames.append(ev.assign(experiment=run.experiment.name, config=run.meta.get("config_id", path.parent.name),
+                                seed=run.seed))
+    columns = ["experiment", "config", "seed", "timesteps", "mean_return", "std_return"]
+    return pd.concat(frames, ignore_index=True)[columns] if frames else pd.DataFrame(columns=columns)
+
+
+def leaderboard(results: str | Path | None = None, env: str | None = None, min_seeds: int = 1) -> pd.DataFrame:
+    """The leaderboard rows `harness.leaderboard` writes (one per env, experiment and configuration: seeds, mean,
+    IQM with its 95% CI, normalised IQM, steps to the reference, SLM Lab's metrics, wall time, commits), without
+    writing any file."""
+    from harness.reports.rows import load_board
+
+    return load_board(_root(results), env, min_seeds, warn=lambda m: None).df
+
+
+def compare(*names: str, results: str | Path | None = None) -> Comparison:
+    """`harness.compare NAME NAME ...` (NAME or NAME@CONFIG, on one env): `.lines` are its sentences (who is
+    ahead, P(improvement) with its CI, Welch's p), `.df` the rows of the compared configurations."""
+    from harness.reports.compare import compare as compare_runs
+
+    if len(names) < 2:
+        raise UserError("give at least two experiment names to compare")
+    return compare_runs(_root(results), list(names), warn=lambda m: None)
+
+
+def solve(env_id: str, gamma: float | None = None, **env_kwargs: Any) -> dict[str, Any]:
+    """The exact solution `harness.solve` prints, as data: V, Q and the optimal policy by state, the discounted
+    value of the start distribution and, where the env has a time limit, this policy's and the best possible
+    expected return within it."""
+    import gymnasium as gym
+
+    from harness.course.solution import solve as solve_env
+    from harness.experiment.envs import check_env_id, check_env_kwargs
+
+    check_env_id(env_id)
+    check_env_kwargs(env_id, env_kwargs)
+    return solve_env(gym.make(env_id, **env_kwargs), gamma)
