@@ -19,7 +19,7 @@ run: setup
 	$(PY) -m harness.tune cartpole_dqn
 
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=10
 
 # the inner loop: everything but the tests marked slow (under two minutes on 2 cores)
 quick: setup
