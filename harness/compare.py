@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError("give at least two experiment names to compare")
     from harness.reports.compare import compare
     from harness.reports.plots import learning_curves
-    from harness.reports.rows import curves
+    from harness.reports.rows import curves, untrained
 
     results = results_dir(args.results)
     c = compare(results, args.names, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         print(line)
     slug = re.sub(r"[^A-Za-z0-9_]+", "_", "_vs_".join(args.names))[:120]
     ref = c.df["reference"].dropna().iloc[0] if c.df["reference"].notna().any() else None
-    path = learning_curves(curves(c.groups), f"{c.env}", results / "plots" / f"compare_{slug}.png", ref)
+    path = learning_curves(curves(c.groups), f"{c.env}", results / "plots" / f"compare_{slug}.png", ref,
+                           untrained(c.groups))
     print(f"learning curves: {path}")
     return 0
 

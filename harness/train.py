@@ -50,8 +50,13 @@ def main(argv: list[str] | None = None) -> int:
                            check_env=True, algo=args.algo, notes=notes)
     results = results_dir(args.results)
     console = make_console()
+    from harness.experiment.evaluations import too_few_evaluations
+
+    short = too_few_evaluations(exp)
+    if short:
+        notes.append(f"warning: {short}; the learning curve will barely show learning")
     for note in notes:
-        console.print(f"note: {note}")
+        console.print(note if note.startswith("warning:") else f"note: {note}")
     console.print(f"[bold]{exp.name}[/]: {exp.algo} on {exp.env_id}, {exp.total_timesteps:,} steps, "
                   f"config {exp.config_id()}, seeds {args.seeds}, {min(workers, len(seeds))} worker(s)")
     outcomes = train_seeds(exp, seeds, results, workers=workers, force=args.force,

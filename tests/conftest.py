@@ -43,3 +43,68 @@ def postgres():
         pytest.skip(f"no PostgreSQL server could be started: {exc}")
     yield server
     server.stop()
+
+
+def kill_one_of_two_tuning_workers(storage_url: str | None, results: Path, study: str, trials: int,
+                                   extra: list[str], env: dict | None = None) -> dict:
+    """`harness.tune --workers 2` on a tiny CartPole DQN study; once a trial has finished and another is running,
+    SIGKILL the worker process of a running trial (a power cut). Returns what happened, for the assertions:
+    the command's CompletedProcess-like output, the killed trial's number and the values finished before."""
+    import signal
+    import time
+
+    import optuna
+    from optuna.trial import TrialState
+
+    from harness.tuning.storage import make_storage
+
+    finished_states = (TrialState.COMPLETE, TrialState.PRUNED)
+    args = [sys.executable, "-m", "harness.tune", "cartpole_dqn", "--study-name", study, "--workers", "2",
+            "--trials", str(trials), *extra, *(["--storage", storage_url] if storage_url else [])]
+    run_env = {**os.environ, "HARNESS_RESULTS": str(results), **(env or {})}
+    proc = subprocess.Popen(args, cwd=ROOT, env=run_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+    def load():
+        storage = make_storage(results / "studies" / study, storage_url)
+        return optuna.load_study(study_name=study, storage=storage)
+
+    deadline, target = time.time() + 300, None
+    while time.time() < deadline and target is None and proc.poll() is None:
+        time.sleep(0.5)
+        try:
+            s = load()
+        except (KeyError, FileNotFoundError, OSError):
+            continue
+        running = [t for t in s.get_trials() if t.state == TrialState.RUNNING and "pid" in t.user_attrs]
+        if any(t.state in finished_states for t in s.get_trials()) and running:
+            target = running[0]
+    assert target is not None, "never saw a finished trial beside a running one"
+    before = {t.number: t.value for t in load().get_trials() if t.state in finished_states}
+    os.kill(target.user_attrs["pid"], signal.SIGKILL)
+    killed_at = time.time()
+    out, err = proc.communicate(timeout=900)
+    return {"returncode": proc.returncode, "stdout": out, "stderr": err, "killed": target.number,
+            "killed_params": target.params, "before": before, "study": load(),
+            "seconds_after_kill": time.time() - killed_at}
+
+
+def assert_survivor_finished_the_budget(outcome: dict, trials: int) -> None:
+    import optuna
+    from optuna.trial import TrialState
+
+    study = outcome["study"]
+    assert outcome["returncode"] == 0, outcome["stdout"] + outcome["stderr"]
+    states = {t.number: t.state for t in study.get_trials()}
+    finished = [t for t in study.get_trials() if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+    assert len(finished) == trials  # exactly the budget, with no second command
+    assert not [n for n, s in states.items() if s == TrialState.RUNNING]
+    assert len({t.number for t in study.get_trials()}) == len(study.get_trials())  # each number once
+    assert states[outcome["killed"]] == TrialState.FAIL
+    retried = [t for t in study.get_trials()
+               if t.user_attrs.get("retry_of") == outcome["killed"]
+               or optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(t) == outcome["killed"]]
+    assert retried and retried[0].params == outcome["killed_params"]
+    assert {t.number: t.value for t in finished if t.number in outcome["before"]} == outcome["before"]
+    assert f"waiting for trial {outcome['killed']}" in outcome["stdout"]
+    assert "Traceback" not in outcome["stdout"] + outcome["stderr"]

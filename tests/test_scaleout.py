@@ -13,7 +13,7 @@ from optuna.trial import TrialState
 
 pytestmark = pytest.mark.slow  # starts a server or a browser
 
-TINY = ["--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
+TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
         "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "0", "--pruner", "none"]
 
 
@@ -118,3 +118,18 @@ def test_password_from_pgpass_or_environment(postgres, results, tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert len(finished(load(postgres.url(), "envpw"))) == 1
     assert_no_password(postgres, proc, results)
+
+
+def test_one_of_two_workers_killed_the_survivor_finishes_the_budget(postgres, results):
+    """Default heartbeat settings (10 s beats, 120 s grace): the survivor waits for the dead worker's trial to go
+    stale, fails it, retries it and reaches --trials; no second command."""
+    from conftest import assert_survivor_finished_the_budget, kill_one_of_two_tuning_workers
+
+    assert "HARNESS_HEARTBEAT" not in os.environ
+    outcome = kill_one_of_two_tuning_workers(postgres.url(), results, "survive", 6,
+                                             [*TINY, "--timesteps", "2000", "--set", "eval_freq=500"])
+    assert_survivor_finished_the_budget(outcome, 6)
+    assert "if its heartbeat stops for 120 s" in outcome["stdout"]
+    assert outcome["seconds_after_kill"] > 120  # it did wait for the grace period, not guess
+    print("kill test (PostgreSQL, default heartbeat):",
+          {t.number: (t.state.name, t.value) for t in outcome["study"].get_trials()})

@@ -1,4 +1,5 @@
 """Tuning: search spaces, objectives, seeds, a real tiny study resumed, zombie recovery, bad input."""
+import json
 import os
 
 import optuna
@@ -15,7 +16,7 @@ from harness.tuning.objective import Objective, parse_objective
 from harness.tuning.space import check_space, parse_space
 from harness.tuning.study import TuneConfig, open_study, recover_zombies
 
-TINY = ["--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
+TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
         "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
         "--workers", "2", "--pruner", "none"]
 
@@ -58,7 +59,7 @@ def test_space_values_are_checked_against_the_algorithm(table, message):
 
 
 def test_objective_metrics():
-    curve = pd.DataFrame({"mean_return": [10.0, 20.0, 30.0, 60.0]})
+    curve = pd.DataFrame({"timesteps": [1000, 2000, 3000, 4000], "mean_return": [10.0, 20.0, 30.0, 60.0]})
     assert Objective("last_evals", 3).of_curve(curve) == pytest.approx(110 / 3)
     assert Objective("mean_evals").of_curve(curve) == pytest.approx(30)
     assert Objective("final").of_curve(curve, {"mean_return": 7.0}) == 7.0
@@ -108,14 +109,22 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     assert data["validation"]["seeds"] == [0, 1] and len(data["validation"]["ci95"]) == 2
     assert "policy_kwargs" in data["hyperparams"] and data["experiment"]["total_timesteps"] == 600
     report = (out / "report.md").read_text()
-    assert "Validated on fresh seeds" in report and "The claim of lecture notes 004" in report
+    assert report.splitlines()[2] == "## Did tuning help?" and "Validated on fresh seeds" in report
+    assert "Exploratory: the claim of lecture notes 004" in report and "not a test" in report
+    assert data["validation"]["winner"] in ("tuned", "baseline") and "verdict" in data["validation"]
+    baseline = study.trials[0]
+    assert baseline.user_attrs["baseline"] and baseline.params["exploration_fraction"] == 0.16  # the study file's
+    assert "Traceback" not in proc.stdout + proc.stderr
 
-    # best.toml feeds harness.train directly, and its validation runs are the ordinary run folders
+    # validation trains its own runs in the study's folder, never results/runs (where published runs live)
+    assert len(list((out / "validation" / "runs").glob("cartpole_dqn/*/seed_*/complete"))) >= 2 * 2
+    assert not (results / "runs").exists()
+    # best.toml feeds harness.train directly
     train = run_cli("harness.train", "cartpole_dqn", "--params", str(out / "best.toml"), "--seeds", "0-1",
                     "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
                     results=results)
     assert train.returncode == 0, train.stderr
-    assert train.stdout.count("already complete") == 2
+    assert "already complete" not in train.stdout
 
     report_only = run_cli("harness.tune", "cartpole_dqn", "--report", *TINY, results=results)
     assert report_only.returncode == 0 and "top trials" in report_only.stdout
@@ -144,6 +153,108 @@ def test_zombie_trials_are_failed_and_requeued(tmp_path):
     assert states[trial.number] == TrialState.FAIL and states[live.number] == TrialState.RUNNING
     waiting = study.get_trials(states=(TrialState.WAITING,))
     assert len(waiting) == 1 and waiting[0].system_attrs["fixed_params"] == trial.params  # queued again
+
+
+TINY_STUDY = """description = "a tiny DQN study with an ablation, for the tests"
+[experiment]
+env_id = "CartPole-v1"
+algo = "dqn"
+total_timesteps = 1200
+eval_freq = 200
+eval_episodes = 2
+final_eval_episodes = 2
+[hyperparams]
+learning_starts = 100
+learning_rate = 2.3e-3
+policy_kwargs.net_arch = [32]
+[search]
+learning_rate = {log_uniform = [1e-4, 1e-2]}
+[tune]
+trials = 3
+seeds_per_trial = 2
+top_k = 1
+validation_seeds = "0-1"
+timesteps = 600
+pruner = "none"
+[ablation]
+claim = "a wider hidden layer"
+seeds = "100-104"
+[ablation.factors]
+"policy_kwargs.net_arch" = {claim = [64], alternative = [16]}
+"""
+
+
+@pytest.mark.slow
+def test_study_with_baseline_verdict_full_budget_and_ablation(results, tmp_path):
+    study_file = tmp_path / "tiny_dqn.toml"
+    study_file.write_text(TINY_STUDY)
+    proc = run_cli("harness.tune", str(study_file), results=results, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+    out = results / "studies" / "tiny_dqn"
+    report = (out / "report.md").read_text()
+    lines = report.splitlines()
+    assert lines[2] == "## Did tuning help?" and lines[4].startswith("**") and "difference" in lines[4]
+    assert any(word in lines[4] for word in ("Tuning helped", "Tuning did not help", "No evidence that tuning"))
+    assert "At the study file's own budget (1,200 steps" in report
+    assert "| baseline (study file) | 0 |" in report  # the baseline is trial 0 and is validated
+    assert "## The claim, tested by ablation" in report
+    assert "| best | policy_kwargs.net_arch | [64] | [16] |" in report
+    assert "| best | the full claim |" in report
+    validation = json.loads((out / "validation.json").read_text())
+    assert [v["budget"] for v in validation["full_budget"]] == [1200, 1200]
+    assert sum(v["baseline"] for v in validation["validated"]) == 1
+    cells = json.loads((out / "ablation.json").read_text())["cells"]
+    assert {c["label"] for c in cells} >= {"as validated", "policy_kwargs.net_arch = [64]",
+                                          "policy_kwargs.net_arch = [16]", "the full claim"}
+    assert all(len(c["values"]) == 5 for c in cells)
+    ablation_runs = list((out / "ablation" / "runs").glob("tiny_dqn/*/seed_*/complete"))
+    assert {p.parent.name for p in ablation_runs} == {f"seed_{s}" for s in range(100, 105)}
+    assert not (results / "runs").exists()
+
+
+def test_a_study_whose_budget_leaves_no_trained_evaluation_is_refused(results):
+    proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", "--timesteps", "1500", results=results)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert ("1,500 steps with eval_freq 5,000 leave 0 evaluation(s) after training starts" in proc.stderr
+            and "--set eval_freq=" in proc.stderr)
+    assert not any(results.rglob("*"))
+
+
+def test_objective_never_counts_an_untrained_evaluation():
+    import pandas as pd
+
+    curve = pd.DataFrame({"timesteps": [0, 500, 1000, 1500, 2000], "mean_return": [300.0, 9.0, 20.0, 40.0, 60.0]})
+    assert Objective(metric="last_evals", last=3).of_curve(curve, trained_after=1000) == pytest.approx(50.0)
+    assert Objective(metric="mean_evals").of_curve(curve) == pytest.approx((9 + 20 + 40 + 60) / 4)  # step 0 dropped
+    with pytest.raises(ValueError, match="no evaluation after training started"):
+        Objective().of_curve(curve.iloc[:2], trained_after=1000)
+
+
+def test_the_baseline_must_be_a_point_of_the_space_or_the_study_says_why():
+    from harness.tuning.baseline import baseline_values, explain
+
+    base = build_experiment("cartpole_dqn")
+    values, problems = baseline_values(base, parse_space({"exploration_fraction": {"choice": [0.02, 0.16]},
+                                                          "policy_kwargs.activation_fn": {"choice": ["tanh", "relu"]},
+                                                          "learning_rate": {"log_uniform": [1e-4, 1e-2]}}))
+    assert values == {"exploration_fraction": 0.16, "policy_kwargs.activation_fn": "relu",  # SB3's default
+                      "learning_rate": 2.3e-3} and not problems
+    _, problems = baseline_values(base, parse_space({"exploration_fraction": {"choice": [0.02, 0.05]},
+                                                     "learning_rate": {"log_uniform": [1e-2, 5e-2]}}))
+    assert problems == ["exploration_fraction = 0.16 is not in the choices [0.02, 0.05]",
+                        "learning_rate = 0.0023 is not in log_uniform [0.01, 0.05]"]
+    assert "validation still retrains that configuration" in explain(problems)
+
+
+@pytest.mark.slow
+def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(results):
+    from conftest import assert_survivor_finished_the_budget, kill_one_of_two_tuning_workers
+
+    outcome = kill_one_of_two_tuning_workers(None, results, "survive", 6,
+                                             [*TINY, "--timesteps", "2000", "--set", "eval_freq=500"])
+    assert_survivor_finished_the_budget(outcome, 6)
+    print("kill test (journal file):", {t.number: (t.state.name, t.value) for t in outcome["study"].get_trials()})
 
 
 @pytest.mark.parametrize("args,message", [

@@ -24,7 +24,7 @@ from harness.common.errors import UserError, suggest
 from harness.common.paths import STUDIES_DIR
 from harness.experiment.experiment import EXPERIMENT_FIELDS, REQUIRED_FIELDS, Experiment
 
-OTHER_TABLES = ("search", "objective", "tune")
+OTHER_TABLES = ("search", "objective", "tune", "ablation")
 """Top-level tables a file may hold besides [experiment] and [hyperparams], read by the tuning room."""
 
 

@@ -9,7 +9,7 @@ import pandas as pd
 from harness.reports import course_plots
 from harness.reports.aggregate import Aggregates
 from harness.reports.plots import aggregate_intervals, interval_plot, learning_curves, performance_profile
-from harness.reports.rows import Group, curves
+from harness.reports.rows import Group, curves, untrained
 
 
 def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -> list[tuple[str, Path]]:
@@ -18,7 +18,7 @@ def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -
     slug = re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower()
     ref = rows["reference"].dropna()
     out = [(f"learning curves on {label}", learning_curves(curves(gs), label, plots / f"curves_{slug}.png",
-                                                          ref.iloc[0] if len(ref) else None)),
+                                                          ref.iloc[0] if len(ref) else None, untrained(gs))),
            (f"final scores on {label}", interval_plot(rows, label, plots / f"intervals_{slug}.png"))]
     exp = next(r.experiment for g in gs for r in g.runs)
     if course_plots.is_grid_world(exp.env_id, exp.env_kwargs):

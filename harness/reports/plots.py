@@ -1,6 +1,7 @@
 """Report pictures (matplotlib, Agg): made in the report step only, never while training."""
 from __future__ import annotations
 
+from collections.abc import Collection
 from pathlib import Path
 
 import matplotlib
@@ -15,8 +16,10 @@ from numpy.typing import ArrayLike  # noqa: E402
 from harness.reports.stats import bootstrap_ci, iqm  # noqa: E402
 
 
-def learning_curves(curves: dict[str, pd.DataFrame], title: str, path: Path, reference: float | None = None) -> Path:
-    """IQM across seeds at each evaluation with its 95% bootstrap band, one line per row, x = env steps."""
+def learning_curves(curves: dict[str, pd.DataFrame], title: str, path: Path, reference: float | None = None,
+                    untrained: Collection[str] = ()) -> Path:
+    """IQM across seeds at each evaluation with its 95% bootstrap band, one line per row, x = env steps. Rows in
+    `untrained` (planners, the random agent) are one level across the plot, labelled "no training"."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (label, frame) in enumerate(curves.items()):
@@ -25,9 +28,9 @@ def learning_curves(curves: dict[str, pd.DataFrame], title: str, path: Path, ref
             continue
         x = frame.index.to_numpy()
         mid = np.array([iqm(row) for row in frame.to_numpy()])
-        if len(x) == 1:  # planners and the random agent: one evaluation, drawn as a level across the plot
-            ax.axhline(mid[0], linestyle=":", linewidth=1.5, color=colour,
-                       label=f"{label} (n={frame.shape[1]}, no training)")
+        if len(x) == 1:  # one evaluation, drawn as a level across the plot
+            what = "no training" if label in untrained else f"evaluated only at step {int(x[0]):,}"
+            ax.axhline(mid[0], linestyle=":", linewidth=1.5, color=colour, label=f"{label} (n={frame.shape[1]}, {what})")
             continue
         band = np.array([bootstrap_ci(row, statistic=iqm, n_resamples=2000) for row in frame.to_numpy()])
         ax.plot(x, mid, color=colour, label=f"{label} (n={frame.shape[1]})")

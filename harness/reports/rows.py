@@ -213,11 +213,21 @@ def slm_lab_metrics(g: Group, random: float | None) -> dict[str, float | None]:
     return out
 
 
+def curve_label(g: Group) -> str:
+    return f"{g.name} [{g.config_id[:6]}]"
+
+
 def curves(groups: list[Group]) -> dict[str, pd.DataFrame]:
     """Per row: timesteps x seeds matrix of evaluation means (the evaluations the seeds share)."""
     out = {}
     for g in groups:
         frames = [r.evaluations().set_index("timesteps")["mean_return"].rename(r.seed) for r in g.runs]
         if frames:
-            out[f"{g.name} [{g.config_id[:6]}]"] = pd.concat(frames, axis=1).dropna()
+            out[curve_label(g)] = pd.concat(frames, axis=1).dropna()
     return out
+
+
+def untrained(groups: list[Group]) -> set[str]:
+    """Curve labels of rows that take no training steps (planners, the random agent): one evaluation is all
+    they have. A learner evaluated only at step 0 is not one of them."""
+    return {curve_label(g) for g in groups if g.runs and all(not r.meta.get("timesteps") for r in g.runs)}

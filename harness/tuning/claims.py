@@ -42,32 +42,38 @@ def notes004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
     def anneal_episodes(t: optuna.trial.FrozenTrial) -> float:
         return t.params["exploration_fraction"] * steps / ep_len
 
+    def anything(t: optuna.trial.FrozenTrial) -> bool:
+        return True
+
     parts = [
-        ("a single hidden layer of 64 units", lambda t: t.params["policy_kwargs.net_arch"] == "[64]"),
-        ("tanh activations", lambda t: t.params["policy_kwargs.activation_fn"] == "tanh"),
-        ("a learning rate near 0.02 (0.01-0.04)", lambda t: 0.01 <= t.params["learning_rate"] <= 0.04),
+        ("a single hidden layer of 64 units", lambda t: t.params["policy_kwargs.net_arch"] == "[64]", anything),
+        ("tanh activations", lambda t: t.params["policy_kwargs.activation_fn"] == "tanh", anything),
+        ("a learning rate near 0.02 (0.01-0.04)", lambda t: 0.01 <= t.params["learning_rate"] <= 0.04, anything),
+        # as the claim says: ~10 episodes against 50-100, not against everything else
         ("exploration annealed over about 10 episodes (<= 25) rather than 50-100",
-         lambda t: anneal_episodes(t) <= 25),
+         lambda t: anneal_episodes(t) <= 25, lambda t: anneal_episodes(t) <= 25 or 50 <= anneal_episodes(t) <= 100),
     ]
-    lines = ["## The claim of lecture notes 004", "",
-             "Lecture notes 004 report that SLM Lab's tuning of its CartPole DQN found one hidden layer of 64 tanh units, "
-             "a learning rate near 0.02 and exploration annealed over ~10 episodes beating 50 or 100. Each part is "
-             "tested on this study's complete trials: the mean objective of trials with the claimed setting minus "
-             "that of the others, with a 95% bootstrap CI (fixed seed). *supported*: CI above 0; *refuted*: CI "
-             "below 0; else *inconclusive*. Anneal length in episodes = exploration_fraction x "
+    lines = ["## Exploratory: the claim of lecture notes 004 in the tuning trials", "",
+             "**Caveat: not a test.** TPE samples adaptively, so these groups of trials are confounded (a setting "
+             "that did well early is sampled with the other settings it did well with); the verdicts of the claim "
+             "come from the designed ablation above, where one factor changes at a time. Lecture notes 004 report "
+             "that SLM Lab's tuning of its CartPole DQN found one hidden layer of 64 tanh units, a learning rate near "
+             "0.02 and exploration annealed over ~10 episodes beating 50 or 100. Here: the mean objective of trials "
+             "with the claimed setting minus that of the others (for the anneal, of those annealing over 50-100 "
+             "episodes), with a 95% bootstrap CI. Anneal length in episodes = exploration_fraction x "
              f"{steps:,} steps / {ep_len:.1f} steps per episode (the random policy's mean episode length, "
              "200 seeded episodes).", "",
-             "| claim | trials with / without | pruned with / without | mean with | mean without | difference [95% CI] | verdict |",
+             "| setting | trials with / without | pruned with / without | mean with | mean without | difference [95% CI] | pattern |",
              "|---|---|---|---|---|---|---|"]
-    for label, has in parts:
+    for label, has, compared in parts:
         a = [float(t.value or 0.0) for t in trials if has(t)]
-        b = [float(t.value or 0.0) for t in trials if not has(t)]
-        pa, pb = sum(has(t) for t in pruned), sum(not has(t) for t in pruned)
+        b = [float(t.value or 0.0) for t in trials if not has(t) and compared(t)]
+        pa, pb = sum(has(t) for t in pruned), sum(not has(t) and compared(t) for t in pruned)
         if len(a) < 2 or len(b) < 2:
-            lines.append(f"| {label} | {len(a)} / {len(b)} | {pa} / {pb} | | | too few trials | inconclusive |")
+            lines.append(f"| {label} | {len(a)} / {len(b)} | {pa} / {pb} | | | too few trials | |")
             continue
         d, lo, hi = mean_difference_ci(a, b)
-        verdict = "supported" if lo > 0 else "refuted" if hi < 0 else "inconclusive"
+        verdict = "higher with it" if lo > 0 else "lower with it" if hi < 0 else "no clear pattern"
         lines.append(f"| {label} | {len(a)} / {len(b)} | {pa} / {pb} | {np.mean(a):.1f} | {np.mean(b):.1f} | "
-                     f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | **{verdict}** |")
+                     f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {verdict} |")
     return lines + [""]

@@ -7,6 +7,7 @@
 
 Other metrics: "final" (the run's final evaluation, `final_eval_episodes` episodes of the last policy) and
 "mean_evals" (the mean over every periodic evaluation: area under the learning curve, rewarding speed).
+Evaluations of an untrained policy (step 0, and up to DQN's learning_starts) never count.
 A trial's value is the mean over its seeds; each seed's value is recorded in the trial's user attributes.
 """
 from __future__ import annotations
@@ -43,24 +44,27 @@ class Objective:
                 "mean_evals": "the mean of all evaluations (area under the learning curve)"}[self.metric]
         return f"{self.direction} the mean over seeds of {what}"
 
-    def of_curve(self, curve: pd.DataFrame, final: dict | None = None) -> float:
+    def of_curve(self, curve: pd.DataFrame, final: dict | None = None, trained_after: int = 0) -> float:
+        """The metric of one run. Periodic evaluations at or before `trained_after` (step 0, DQN's learning_starts)
+        judge an untrained policy and never count."""
         if self.metric == "final":
             if final is None:
                 raise ValueError("no final evaluation")
             return float(final["mean_return"])
+        curve = curve[curve["timesteps"] > max(trained_after, 0)]
         if curve.empty:
-            raise ValueError("no evaluations recorded")
+            raise ValueError(f"no evaluation after training started (step {trained_after:,})")
         values = curve["mean_return"].astype(float)
         if self.metric == "last_evals":
             values = values.iloc[-self.last:]
         return float(values.mean())
 
-    def of_run(self, path: Path) -> float:
+    def of_run(self, path: Path, trained_after: int = 0) -> float:
         path = Path(path)
         curve = pd.read_csv(path / runfolder.EVALUATIONS)
         final_path = path / runfolder.FINAL
         final = json.loads(final_path.read_text()) if final_path.is_file() else None
-        value = self.of_curve(curve, final)
+        value = self.of_curve(curve, final, trained_after)
         if not math.isfinite(value):
             raise ValueError(f"objective is {value}")
         return value

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import optuna
 
@@ -11,16 +12,35 @@ from harness.tuning.study import TuneConfig
 from harness.tuning.validation import Validated
 
 
-def write_best(path: Path, cfg: TuneConfig, best: Validated) -> None:
+def write_best(path: Path, cfg: TuneConfig, best: Validated, against: Validated | None = None,
+               answer: str = "") -> None:
+    """best.toml: the winner of validation, the tuned configuration or the study file's own (`best.baseline`),
+    with its validated score beside the other's and the verdict."""
+    hyperparams = cfg.base.hyperparams if best.baseline else nest({**flatten(cfg.base.hyperparams), **best.hyperparams})
+    validation: dict[str, Any] = {"study": cfg.study_name, "winner": "baseline" if best.baseline else "tuned",
+                  "objective": cfg.objective.describe(), "score": best.mean, "ci95": list(best.ci),
+                  "seeds": best.seeds, "per_seed": best.values, "config_id": best.config_id, "runs": best.run_dirs}
+    if best.trial is not None:
+        validation["trial"] = best.trial
+    if best.tuning_value is not None:
+        validation["tuning_value"] = best.tuning_value
+    if against is not None:
+        validation["other"] = {"what": "baseline" if against.baseline else f"tuned (trial {against.trial})",
+                               "score": against.mean, "ci95": list(against.ci), "per_seed": against.values}
+    if answer:
+        validation["verdict"] = answer
     data = {
         "experiment": {"total_timesteps": cfg.base.total_timesteps, "eval_freq": cfg.base.eval_freq,
                        "eval_episodes": cfg.base.eval_episodes},
-        "hyperparams": nest({**flatten(cfg.base.hyperparams), **best.hyperparams}),
-        "validation": {"study": cfg.study_name, "trial": best.trial, "objective": cfg.objective.describe(),
-                       "score": best.mean, "ci95": list(best.ci), "seeds": best.seeds, "per_seed": best.values,
-                       "tuning_value": best.tuning_value, "config_id": best.config_id, "runs": best.run_dirs},
+        "hyperparams": hyperparams,
+        "validation": validation,
     }
-    header = (f"# Tuned by `python -m harness.tune {cfg.study_name}`: the configuration with the best validated score.\n"
+    if best.baseline:
+        why = ("# The study file's own configuration validated higher than every tuned one on the same fresh seeds,\n"
+               "# so the tuned values were not adopted: these are the study file's hyperparameters.\n")
+    else:
+        why = "# The tuned configuration with the best validated score (beside the study file's own, in [validation]).\n"
+    header = (f"# Written by `python -m harness.tune {cfg.study_name}`.\n{why}"
               f"# Use it with: python -m harness.train {cfg.base.name} --params {_shown(path)}\n")
     write_toml(path, data, header=header)
 

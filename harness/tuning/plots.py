@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import Any
 
 import optuna
 from optuna.trial import TrialState
@@ -11,8 +12,77 @@ from optuna.trial import TrialState
 from harness.common.fileio import write_text
 
 
-def write_plots(study: optuna.Study, out_dir: Path) -> list[str]:
-    """PNG (matplotlib backend of optuna.visualization) and one offline HTML (plotly) per study."""
+def history(study: optuna.Study, validated_best: int | None) -> Any:
+    """Trial values by trial number, the running best of the tuning values, the baseline trial and the trial
+    whose configuration validated best (which need not be the tuning best: validation rejects lucky trials)."""
+    import matplotlib.pyplot as plt
+
+    from harness.tuning.baseline import is_baseline
+
+    fig, ax = plt.subplots()
+    done = [t for t in study.trials if t.state == TrialState.COMPLETE and t.value is not None]
+    pruned = [t for t in study.trials if t.state == TrialState.PRUNED and t.intermediate_values]
+    ax.scatter([t.number for t in done], [t.value for t in done], s=18, color="tab:blue", label="complete trial")
+    if pruned:
+        ax.scatter([t.number for t in pruned], [t.intermediate_values[max(t.intermediate_values)] for t in pruned],
+                   s=18, marker="x", color="grey", label="pruned (last reported value)")
+    if done:
+        maximize = study.direction == optuna.study.StudyDirection.MAXIMIZE
+        best, xs, ys = None, [], []
+        for t in sorted(done, key=lambda t: t.number):
+            v = float(t.value or 0.0)  # COMPLETE trials have values
+            best = v if best is None or (v > best if maximize else v < best) else best
+            xs.append(t.number)
+            ys.append(best)
+        ax.step(xs, ys, where="post", color="tab:blue", alpha=0.5, label="best tuning value so far")
+    for t in done:
+        if is_baseline(t):
+            ax.scatter([t.number], [t.value], s=90, marker="D", facecolors="none", edgecolors="black",
+                       label=f"baseline: the study file's own (trial {t.number})")
+        if validated_best is not None and t.number == validated_best:
+            ax.scatter([t.number], [t.value], s=200, marker="*", color="tab:orange", zorder=3,
+                       label=f"validated best (trial {t.number})")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("objective (tuning seeds)")
+    ax.set_title(f"{study.study_name}: optimisation history")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    return ax
+
+
+def intermediate(study: optuna.Study, top: int = 5) -> Any:
+    """Every trial's reported values by env step, thin and grey; the top complete trials and the baseline drawn
+    over them with a legend of at most `top` + 1 entries, however many trials there are."""
+    import matplotlib.pyplot as plt
+
+    from harness.tuning.baseline import is_baseline
+    from harness.tuning.study import complete_trials
+
+    fig, ax = plt.subplots()
+    for t in study.trials:
+        if t.intermediate_values:
+            steps = sorted(t.intermediate_values)
+            ax.plot(steps, [t.intermediate_values[s] for s in steps], color="grey", alpha=0.25, linewidth=0.8)
+    for t in complete_trials(study)[:top]:
+        steps = sorted(t.intermediate_values)
+        ax.plot(steps, [t.intermediate_values[s] for s in steps], linewidth=1.8, label=f"trial {t.number}: {t.value:.1f}")
+    for t in study.trials:
+        if is_baseline(t) and t.intermediate_values:
+            steps = sorted(t.intermediate_values)
+            ax.plot(steps, [t.intermediate_values[s] for s in steps], color="black", linestyle="--", linewidth=1.5,
+                    label=f"baseline (trial {t.number})")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("mean evaluation return over the trial's seeds")
+    ax.set_title(f"{study.study_name}: intermediate values (grey: all {len(study.trials)} trials)")
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, loc="lower right")
+    return ax
+
+
+def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None = None) -> list[str]:
+    """PNG (ours: history and intermediate values; optuna.visualization's matplotlib backend: importances) and one
+    offline HTML (plotly) per study."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -25,8 +95,8 @@ def write_plots(study: optuna.Study, out_dir: Path) -> list[str]:
     out_dir.mkdir(parents=True, exist_ok=True)
     made = []
     complete = [t for t in study.trials if t.state == TrialState.COMPLETE]
-    plots = [("optimization_history", vmpl.plot_optimization_history, vis.plot_optimization_history),
-             ("intermediate_values", vmpl.plot_intermediate_values, vis.plot_intermediate_values)]
+    plots = [("optimization_history", lambda st: history(st, validated_best), vis.plot_optimization_history),
+             ("intermediate_values", intermediate, vis.plot_intermediate_values)]
     if len(complete) >= 2 and len(study.best_trial.params) >= 1:
         plots.append(("param_importances", vmpl.plot_param_importances, vis.plot_param_importances))
     html_parts = []

@@ -10,14 +10,86 @@ from optuna.trial import TrialState
 
 from harness.common.fileio import write_text
 from harness.experiment.seeds import TUNING_SEED_BASE
+from harness.tuning.ablation import AblationResult
 from harness.tuning.claims import notes004_verdicts
 from harness.tuning.study import TuneConfig, complete_trials
 from harness.tuning.trial import BUDGET_REASON
-from harness.tuning.validation import Validated
+from harness.tuning.validation import Validated, best_tuned, the_baseline, verdict
+
+
+def scale(cfg: TuneConfig) -> str:
+    """What the numbers mean on this env: its maximum where gymnasium knows a reward threshold."""
+    import gymnasium as gym
+
+    try:
+        spec = gym.spec(cfg.base.env_id)
+    except Exception:  # noqa: BLE001 - an env id gymnasium does not know has no scale to show
+        return ""
+    parts = []
+    if spec.max_episode_steps and cfg.base.env_id.startswith("CartPole"):
+        parts.append(f"the most a CartPole-v1 episode can score is {spec.max_episode_steps}")
+    if spec.reward_threshold is not None:
+        parts.append(f"gymnasium counts {spec.reward_threshold:g} as solved")
+    return ("Scale: " + "; ".join(parts) + ".") if parts else ""
+
+
+def answer(cfg: TuneConfig, validated: list[Validated], full: list[Validated] | None) -> list[str]:
+    """## Did tuning help? — tuned against the study file's own configuration, same budget, same fresh seeds."""
+    tuned, base = best_tuned(validated), the_baseline(validated)
+    if tuned is None or base is None:
+        return ["## Did tuning help?", "", "Not answered: validation did not run both the baseline and a tuned "
+                "configuration (see --top-k).", ""]
+    metric = cfg.objective.describe().replace("maximize the mean over seeds of ", "").replace(
+        "minimize the mean over seeds of ", "")
+    lines = ["## Did tuning help?", "", "**" + verdict(tuned, base).sentence(metric) + "**", ""]
+    winner = validated[0]
+    if winner.baseline:
+        lines.append("best.toml holds the study file's own configuration: it validated higher than every tuned "
+                     "one, so the tuned values were not adopted.")
+    else:
+        lines.append(f"best.toml holds trial {tuned.trial}'s configuration (the best validated).")
+    if full and len(full) == 2:
+        ft, fb = full
+        lines += ["", f"At the study file's own budget ({ft.budget:,} steps, what `harness.train` runs), on the same "
+                  f"seeds: {verdict(ft, fb).sentence(metric)}"]
+    shown = scale(cfg)
+    if shown:
+        lines += ["", shown]
+    return lines + [""]
+
+
+def ablation_lines(result: AblationResult, cfg: TuneConfig) -> list[str]:
+    """The designed experiment: one factor at a time from each start point, with verdicts."""
+    from harness.tuning.claims import random_episode_length
+
+    plan = result.plan
+    lines = ["## The claim, tested by ablation", "",
+             (f"Claim: {plan.claim}. " if plan.claim else "") +
+             f"From each start point, one factor at a time set to the claim's value and to its alternative, "
+             f"everything else held; each configuration trained on seeds {list(plan.seeds)} (disjoint from tuning and "
+             f"validation seeds) at {cfg.base.total_timesteps:,} steps. Difference = mean score with the claim's "
+             "value minus with the alternative, 95% bootstrap CI: *supported* above 0, *refuted* below, else "
+             "*inconclusive*.", ""]
+    if any(f.name == "exploration_fraction" for f in plan.factors):
+        ep = random_episode_length(cfg.base.env_id)
+        lines += [f"Anneal lengths: exploration_fraction x {cfg.base.total_timesteps:,} steps / {ep:.1f} steps per "
+                  "early episode (the random policy's mean length) = " + ", ".join(
+                      f"{v:g} -> {v * cfg.base.total_timesteps / ep:.0f} episodes"
+                      for f in plan.factors if f.name == "exploration_fraction" for v in (f.claim, f.alternative)), ""]
+    lines += ["| start | factor | claim | alternative | score with claim [95% CI] | with alternative [95% CI] | "
+              "difference [95% CI] | verdict |", "|---|---|---|---|---|---|---|---|"]
+    for v in result.factors + result.full:
+        d, lo, hi = v.difference
+        a, b = v.with_claim, v.with_alternative
+        lines.append(f"| {v.start} | {v.factor.name} | {json.dumps(v.factor.claim)} | {json.dumps(v.factor.alternative)}"
+                     f" | {a.mean:.1f} [{a.ci[0]:.1f}, {a.ci[1]:.1f}] | {b.mean:.1f} [{b.ci[0]:.1f}, {b.ci[1]:.1f}] | "
+                     f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | **{v.verdict}** |")
+    return lines + ["", "Every cell (configuration, per-seed scores) is in ablation.json.", ""]
 
 
 def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: list[Validated],
-                 plots: list[str]) -> None:
+                 plots: list[str], full: list[Validated] | None = None,
+                 ablation: AblationResult | None = None) -> None:
     trials = study.trials
     skipped = [t for t in trials if t.user_attrs.get("fail_reason") == BUDGET_REASON]
     ran = [t for t in trials if t.datetime_start and t.datetime_complete and t not in skipped]
@@ -33,16 +105,28 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
              f"`{'journal.log (in this folder)' if cfg.storage_url is None else cfg.describe_storage()}`.", "",
              "Trials: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
              (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else "."), ""]
+    lines[2:2] = answer(cfg, validated, full)  # the answer first, then what the study did
+    if cfg.baseline_note:
+        lines += [f"Note: {cfg.baseline_note}.", ""]
     if validated:
         best = validated[0]
         lines += ["## Validated on fresh seeds", "",
-                  f"The top {len(validated)} configurations retrained on seeds {best.seeds}; best.toml holds the best.", "",
-                  "| trial | tuning value | validated mean [95% CI] | per seed | hyperparameters |", "|---|---|---|---|---|"]
+                  f"The study file's own configuration (the baseline) and the top tuned configurations, retrained on "
+                  f"seeds {best.seeds} at {best.budget:,} steps. *Score*: {cfg.objective.describe()} "
+                  "(the objective; evaluations of an untrained policy never count); *final*: the final evaluation "
+                  "of the last policy (what the leaderboard ranks by), beside it.", "",
+                  "| configuration | trial | tuning value | score [95% CI] | per seed | final (mean) | hyperparameters |",
+                  "|---|---|---|---|---|---|---|"]
         for v in validated:
             hp = ", ".join(f"{k}={json.dumps(val)}" for k, val in sorted(v.hyperparams.items()))
-            lines.append(f"| {v.trial} | {v.tuning_value:.2f} | {v.mean:.2f} [{v.ci[0]:.2f}, {v.ci[1]:.2f}] | "
-                         f"{', '.join(f'{x:.1f}' for x in v.values)} | {hp} |")
+            final = f"{sum(v.final) / len(v.final):.1f}" if v.final else ""
+            tv = "" if v.tuning_value is None else f"{v.tuning_value:.2f}"
+            lines.append(f"| {'baseline (study file)' if v.baseline else 'tuned'} | {'' if v.trial is None else v.trial} "
+                         f"| {tv} | {v.mean:.2f} [{v.ci[0]:.2f}, {v.ci[1]:.2f}] | "
+                         f"{', '.join(f'{x:.1f}' for x in v.values)} | {final} | {hp} |")
         lines.append("")
+    if ablation is not None:
+        lines += ablation_lines(ablation, cfg)
     lines += ["## Top trials", "", "| trial | value | per seed | hyperparameters |", "|---|---|---|---|"]
     for t in complete[:10]:
         hp = ", ".join(f"{k}={v}" for k, v in sorted(t.params.items()))

@@ -42,6 +42,11 @@ class TuneSettings:
     """Env steps per run for trials and validation alike (None: the experiment's total_timesteps)."""
     sampler_seed: int = 0
     """Seed of the sampler; worker i of this command uses sampler_seed + i."""
+    full_budget: bool = True
+    """When `timesteps` is below the study file's own total_timesteps, also train the baseline and the best tuned
+    configuration there on the validation seeds (what a user runs next)."""
+    ablation: bool = True
+    """Run the study file's [ablation] design (if it has one) after validation."""
 
     @property
     def validation_seed_list(self) -> list[int]:
@@ -64,6 +69,9 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
         raise UserError(f"[tune]: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(FIELDS)}")
     values = {**table, **{k: v for k, v in flags.items() if k in FIELDS and v is not None}}
     s = TuneSettings(**values)
+    for key in ("full_budget", "ablation"):
+        if not isinstance(getattr(s, key), bool):
+            raise UserError(f"[tune] {key} must be true or false, got {getattr(s, key)!r}")
     for key, low in (("trials", 1), ("seeds_per_trial", 1), ("top_k", 0)):
         value = getattr(s, key)
         if not isinstance(value, int) or isinstance(value, bool) or value < low:

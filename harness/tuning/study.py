@@ -7,9 +7,12 @@ says otherwise refuses to join.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import socket
+import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,6 +59,13 @@ class TuneConfig:
     timeout: float | None = None
     search_table: dict[str, Any] = field(default_factory=dict)
     """The [search] table as written: part of what the study is."""
+    baseline: dict[str, Any] = field(default_factory=dict)
+    """The study file's own value of every searched parameter (harness.tuning.baseline): trial 0."""
+    full_budget: int | None = None
+    """The study file's own total_timesteps when tuning used fewer: the baseline and the best tuned configuration
+    are also validated there."""
+    baseline_note: str = ""
+    """Why there is no baseline trial, when the space cannot hold the study file's own configuration."""
 
     def attributes(self) -> dict[str, str]:
         """What a study is: joining it with anything else is refused."""
@@ -121,6 +131,10 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
     for k, v in cfg.attributes().items():
         study.set_user_attr(k, v)
     study.set_user_attr("sampler", f"{cfg.sampler} (seed {cfg.sampler_seed} + worker index)")
+    if cfg.baseline and not study.trials:  # trial 0: the study file's own configuration, tuned like any other
+        from harness.tuning.baseline import optuna_params
+
+        study.enqueue_trial(optuna_params(cfg.params, cfg.baseline), user_attrs={"baseline": True})
     return study
 
 
@@ -206,19 +220,95 @@ class StopAfterFailures:
         self.limit = limit
 
     def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:
-        if len(study.get_trials(deepcopy=False, states=(TrialState.FAIL,))) >= self.limit:
+        if real_failures(study) >= self.limit:
             study.stop()
 
 
-def worker(cfg: TuneConfig, index: int = 0) -> None:
+def real_failures(study: optuna.Study) -> int:
+    """FAIL trials that ran and failed (not those that did not run because the budget was taken)."""
+    from harness.tuning.trial import BUDGET_REASON
+
+    return sum(t.user_attrs.get("fail_reason") != BUDGET_REASON
+               for t in study.get_trials(deepcopy=False, states=(TrialState.FAIL,)))
+
+
+class _NotRunFilter(logging.Filter):
+    """Optuna logs every FAIL with its traceback; a trial that did not run because the budget was taken is not a
+    failure, and a successful study ends without a stack."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        from harness.tuning.trial import BUDGET_REASON
+
+        return BUDGET_REASON not in record.getMessage()
+
+
+def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) -> None:
     """One tuning process: trials until the study has `n_trials` finished (all workers together) or the timeout.
-    Each trial's seeds train in their own processes (harness.training.pool), so this one does not train."""
+    Each trial's seeds train in their own processes (harness.training.pool), so this one does not train.
+
+    When the budget looks taken only because other workers' trials are RUNNING, this worker waits for them: a
+    trial whose worker died (a stale heartbeat on an RDB storage, a dead PID on this host for the journal file) is
+    failed and queued again, and this worker runs it, so the survivors reach `n_trials` with no second command."""
     from harness.tuning.trial import TrialFailed, make_objective
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    optuna.logging.get_logger("optuna").addFilter(_NotRunFilter())
     study = open_study(cfg, worker=index)
-    if finished_count(study) >= cfg.n_trials:
+    deadline = None if cfg.timeout is None else time.monotonic() + cfg.timeout
+    waited_for: set[int] = set()
+    while finished_count(study) < cfg.n_trials:
+        left = None if deadline is None else deadline - time.monotonic()
+        if left is not None and left <= 0:
+            return
+        study.optimize(make_objective(cfg), timeout=left, catch=(TrialFailed,), gc_after_trial=True,
+                       callbacks=[optuna.study.MaxTrialsCallback(cfg.n_trials, states=FINISHED),
+                                  StopAfterFailures(max(10, cfg.n_trials))])
+        if finished_count(study) >= cfg.n_trials or _too_many_failures(study, cfg):
+            return
+        running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+        if not running and not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
+            return  # the budget is short for another reason (e.g. the timeout): nothing to wait for
+        for t in running:
+            if t.number not in waited_for:
+                waited_for.add(t.number)
+                say(f"worker {index}: {finished_count(study)}/{cfg.n_trials} trials finished; waiting for trial "
+                    f"{t.number} (worker {t.user_attrs.get('host', '?')}:{t.user_attrs.get('pid', '?')}): "
+                    f"{_stale_rule(cfg)}")
+        time.sleep(_poll_seconds(cfg))
+        _fail_dead(study, cfg, say)
+
+
+def _too_many_failures(study: optuna.Study, cfg: TuneConfig) -> bool:
+    return real_failures(study) >= max(10, cfg.n_trials)
+
+
+def _stale_rule(cfg: TuneConfig) -> str:
+    if cfg.storage_url is None:
+        return "if its worker process is gone, the trial is failed and run again"
+    from harness.tuning.storage import heartbeat_settings
+
+    _, grace = heartbeat_settings()
+    return f"if its heartbeat stops for {grace} s, the trial is failed and run again"
+
+
+def _poll_seconds(cfg: TuneConfig) -> float:
+    if cfg.storage_url is None:
+        return 2.0
+    from harness.tuning.storage import heartbeat_settings
+
+    return float(heartbeat_settings()[0])
+
+
+def _fail_dead(study: optuna.Study, cfg: TuneConfig, say: Callable[[str], None]) -> None:
+    """Fail (and queue again) the RUNNING trials whose worker is gone: Optuna's stale-heartbeat check on RDB
+    storages (its RetryHeartbeatStaleTrialCallback queues the retry), the PID check on the journal file."""
+    if cfg.storage_url is None:
+        for n in recover_zombies(study):
+            say(f"trial {n} was left running by a dead worker: failed, its parameters queued again")
         return
-    study.optimize(make_objective(cfg), timeout=cfg.timeout, catch=(TrialFailed,), gc_after_trial=True,
-                   callbacks=[optuna.study.MaxTrialsCallback(cfg.n_trials, states=FINISHED),
-                              StopAfterFailures(max(10, cfg.n_trials))])
+    before = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
+    optuna.storages.fail_stale_trials(study)
+    after = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
+    for n in sorted(before - after):
+        if study.get_trials(deepcopy=False)[n].state == TrialState.FAIL:
+            say(f"trial {n}: no heartbeat for the grace period, its worker is gone: failed, queued again")

@@ -17,6 +17,7 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
+from harness.experiment.evaluations import learning_starts
 from harness.experiment.experiment import Experiment
 from harness.experiment.seeds import trial_seeds
 from harness.tuning.objective import Objective
@@ -73,7 +74,7 @@ def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir:
     values = []
     for o in sorted(outcomes, key=lambda o: seeds.index(o.seed)):
         try:
-            values.append(objective.of_run(o.result.path))  # type: ignore[union-attr]
+            values.append(objective.of_run(o.result.path, learning_starts(exp)))  # type: ignore[union-attr]
         except (ValueError, OSError) as exc:
             raise TrialFailed(f"seed {o.seed}: {exc}") from None
     return values

@@ -8,14 +8,18 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import optuna
 from rich.console import Console
 from rich.table import Table
 
+from harness.common.errors import UserError
+from harness.experiment.evaluations import too_few_evaluations
 from harness.experiment.files import load_experiment_file
 from harness.experiment.overrides import build_experiment
-from harness.tuning import outputs, plots, report, validation
+from harness.tuning import ablation, outputs, plots, report, validation
+from harness.tuning.baseline import baseline_values, explain
 from harness.tuning.objective import parse_objective
 from harness.tuning.settings import TuneSettings, resolve_settings
 from harness.tuning.space import check_space, parse_space
@@ -38,6 +42,8 @@ class Plan:
 
     cfg: TuneConfig
     settings: TuneSettings
+    ablation: ablation.AblationPlan | None = None
+    """The study file's [ablation] design, run after validation."""
 
 
 def plan(name: str, results: Path, flags: dict[str, object], *, sets: Sequence[str] = (),
@@ -47,15 +53,23 @@ def plan(name: str, results: Path, flags: dict[str, object], *, sets: Sequence[s
     _, others = load_experiment_file(name)
     s = resolve_settings(others.get("tune", {}), flags)
     base = build_experiment(name, timesteps=s.timesteps, sets=list(sets), check_env=True)
+    short = too_few_evaluations(base)
+    if short:  # every trial's value would be an untrained policy's score
+        raise UserError(f"cannot tune {base.name}: {short}")
     params = parse_space(others.get("search", {}))
     check_space(base, params)
+    own, outside = baseline_values(base, params)  # trial 0 is the study file's own configuration, where it can be
     objective = parse_objective(others.get("objective"))
     study_name = study_name or base.name
     cfg = TuneConfig(study_name=study_name, base=base, params=params, objective=objective, command=command,
                      study_dir=results / "studies" / study_name, storage_url=storage_url, sampler=s.sampler,
                      sampler_seed=s.sampler_seed, pruner=s.pruner, n_trials=s.trials,
-                     seeds_per_trial=s.seeds_per_trial, timeout=s.timeout, search_table=others.get("search", {}))
-    return Plan(cfg, s)
+                     seeds_per_trial=s.seeds_per_trial, timeout=s.timeout, search_table=others.get("search", {}),
+                     baseline={} if outside else own, baseline_note=explain(outside) if outside else "")
+    full = build_experiment(name, sets=list(sets)).total_timesteps  # the study file's own budget
+    cfg.full_budget = full if s.full_budget and full > base.total_timesteps else None
+    design = ablation.parse_ablation(others.get("ablation"), base, s.validation_seed_list) if s.ablation else None
+    return Plan(cfg, s, design)
 
 
 def redacted_command(argv: Sequence[str], storage_url: str | None) -> list[str]:
@@ -100,7 +114,8 @@ def summarise(p: Plan, console: Console) -> None:
     """`--report`: the outputs of an existing study, no new trials."""
     study = open_study(p.cfg, create=False)
     console.print(top_table(study))
-    write_outputs(p.cfg, study, validation.load_validated(p.cfg.study_dir / "validation.json"), console)
+    validated, full = validation.load_validated(p.cfg.study_dir / "validation.json")
+    write_outputs(p.cfg, study, validated, console, full=full)
 
 
 def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool = False) -> None:
@@ -136,22 +151,41 @@ def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool 
     console.print(top_table(study))
     validated = validation.validate_top(cfg, study, s.top_k, s.validation_seed_list, workers, results,
                                         report=console.print) if s.top_k else []
-    write_outputs(cfg, study, validated, console)
+    full = validation.at_full_budget(cfg, validated, cfg.full_budget, workers, results, report=console.print)
+    found = None
+    if p.ablation is not None and validated:
+        starts: dict[str, dict[str, Any]] = {"baseline": {}}
+        tuned = validation.best_tuned(validated)
+        if tuned is not None:
+            starts["best"] = tuned.hyperparams
+        found = ablation.run_ablation(cfg, p.ablation, starts, workers, report=console.print)
+        ablation.save(cfg.study_dir / "ablation.json", found)
+    write_outputs(cfg, study, validated, console, full=full, ablation_result=found)
     console.print(f"wall time of this command: {wall / 60:.1f} min (tuning), "
-                  f"{(time.perf_counter() - start) / 60:.1f} min (with validation and reports)")
+                  f"{(time.perf_counter() - start) / 60:.1f} min (with validation, ablation and reports)")
 
 
 def write_outputs(cfg: TuneConfig, study: optuna.Study, validated: list[validation.Validated],
-                  console: Console) -> None:
+                  console: Console, full: list[validation.Validated] | None = None,
+                  ablation_result: ablation.AblationResult | None = None) -> None:
     out = cfg.study_dir
+    tuned, base = validation.best_tuned(validated), validation.the_baseline(validated)
+    said = ""
+    if tuned is not None and base is not None:
+        said = validation.verdict(tuned, base).sentence(cfg.objective.describe())
     if validated:
-        outputs.write_best(out / "best.toml", cfg, validated[0])
-        validation.save_validated(out / "validation.json", validated)
+        winner = validated[0]
+        other = base if not winner.baseline else tuned
+        outputs.write_best(out / "best.toml", cfg, winner, other, said)
+        validation.save_validated(out / "validation.json", validated, full)
     outputs.write_trials_csv(study, out / "trials.csv")
-    made = plots.write_plots(study, out)
-    report.write_report(out / "report.md", study, cfg, validated, made)
+    best_number = next((v.trial for v in validated), None)
+    made = plots.write_plots(study, out, validated_best=best_number)
+    report.write_report(out / "report.md", study, cfg, validated, made, full=full, ablation=ablation_result)
+    if said:
+        console.print(f"[bold]{said}[/]")
     if validated:
         b = validated[0]
-        console.print(f"best: trial {b.trial}, validated {b.mean:.2f} [{b.ci[0]:.2f}, {b.ci[1]:.2f}] on seeds "
-                      f"{b.seeds} -> {out / 'best.toml'}")
+        console.print(f"best.toml: {'the study file' + chr(39) + 's own configuration' if b.baseline else f'trial {b.trial}'}, "
+                      f"validated {b.mean:.2f} [{b.ci[0]:.2f}, {b.ci[1]:.2f}] on seeds {b.seeds} -> {out / 'best.toml'}")
     console.print(f"report: {out / 'report.md'}")
