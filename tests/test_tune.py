@@ -199,8 +199,8 @@ def test_study_with_baseline_verdict_full_budget_and_ablation(results, tmp_path)
     assert "At the study file's own budget (1,200 steps" in report
     assert "| baseline (study file) | 0 |" in report  # the baseline is trial 0 and is validated
     assert "## The claim, tested by ablation" in report
-    assert "| best | policy_kwargs.net_arch | [64] | [16] |" in report
-    assert "| best | the full claim |" in report
+    assert "| best tuned | policy_kwargs.net_arch | [64] | [16] |" in report
+    assert "| best tuned | the full claim | all claimed values | as validated |" in report
     validation = json.loads((out / "validation.json").read_text())
     assert [v["budget"] for v in validation["full_budget"]] == [1200, 1200]
     assert sum(v["baseline"] for v in validation["validated"]) == 1

@@ -33,14 +33,19 @@ def scale(cfg: TuneConfig) -> str:
     return ("Scale: " + "; ".join(parts) + ".") if parts else ""
 
 
+def metric_words(cfg: TuneConfig) -> str:
+    """The objective as a noun phrase: "the mean of the last 3 evaluations"."""
+    return cfg.objective.describe().replace("maximize the mean over seeds of ", "").replace(
+        "minimize the mean over seeds of ", "")
+
+
 def answer(cfg: TuneConfig, validated: list[Validated], full: list[Validated] | None) -> list[str]:
     """## Did tuning help? — tuned against the study file's own configuration, same budget, same fresh seeds."""
     tuned, base = best_tuned(validated), the_baseline(validated)
     if tuned is None or base is None:
         return ["## Did tuning help?", "", "Not answered: validation did not run both the baseline and a tuned "
                 "configuration (see --top-k).", ""]
-    metric = cfg.objective.describe().replace("maximize the mean over seeds of ", "").replace(
-        "minimize the mean over seeds of ", "")
+    metric = metric_words(cfg)
     lines = ["## Did tuning help?", "", "**" + verdict(tuned, base).sentence(metric) + "**", ""]
     winner = validated[0]
     if winner.baseline:
@@ -81,7 +86,10 @@ def ablation_lines(result: AblationResult, cfg: TuneConfig) -> list[str]:
     for v in result.factors + result.full:
         d, lo, hi = v.difference
         a, b = v.with_claim, v.with_alternative
-        lines.append(f"| {v.start} | {v.factor.name} | {json.dumps(v.factor.claim)} | {json.dumps(v.factor.alternative)}"
+        claim, alt = ((v.factor.claim, v.factor.alternative) if v.factor.name == "the full claim"
+                      else (json.dumps(v.factor.claim), json.dumps(v.factor.alternative)))
+        start = "best tuned" if v.start == "best" else "baseline"
+        lines.append(f"| {start} | {v.factor.name} | {claim} | {alt}"
                      f" | {a.mean:.1f} [{a.ci[0]:.1f}, {a.ci[1]:.1f}] | {b.mean:.1f} [{b.ci[0]:.1f}, {b.ci[1]:.1f}] | "
                      f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | **{v.verdict}** |")
     return lines + ["", "Every cell (configuration, per-seed scores) is in ablation.json.", ""]

@@ -252,22 +252,22 @@ def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) 
     from harness.tuning.trial import TrialFailed, make_objective
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    optuna.logging.get_logger("optuna").addFilter(_NotRunFilter())
+    logging.getLogger("optuna.study._optimize").addFilter(_NotRunFilter())  # where Optuna logs failed trials
     study = open_study(cfg, worker=index)
     deadline = None if cfg.timeout is None else time.monotonic() + cfg.timeout
     waited_for: set[int] = set()
-    while finished_count(study) < cfg.n_trials:
+    while finished_count(study) < cfg.n_trials and not _too_many_failures(study, cfg):
         left = None if deadline is None else deadline - time.monotonic()
         if left is not None and left <= 0:
             return
-        study.optimize(make_objective(cfg), timeout=left, catch=(TrialFailed,), gc_after_trial=True,
-                       callbacks=[optuna.study.MaxTrialsCallback(cfg.n_trials, states=FINISHED),
-                                  StopAfterFailures(max(10, cfg.n_trials))])
-        if finished_count(study) >= cfg.n_trials or _too_many_failures(study, cfg):
-            return
         running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-        if not running and not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
-            return  # the budget is short for another reason (e.g. the timeout): nothing to wait for
+        queued = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+        if queued or finished_count(study) + len(running) < cfg.n_trials:  # room for a trial: run trials
+            study.optimize(make_objective(cfg), timeout=left, catch=(TrialFailed,), gc_after_trial=True,
+                           callbacks=[optuna.study.MaxTrialsCallback(cfg.n_trials, states=FINISHED),
+                                      StopAfterFailures(max(10, cfg.n_trials))])
+            continue
+        # the budget is taken only by trials still RUNNING elsewhere: wait for them, fail the dead ones
         for t in running:
             if t.number not in waited_for:
                 waited_for.add(t.number)

@@ -172,7 +172,7 @@ def write_outputs(cfg: TuneConfig, study: optuna.Study, validated: list[validati
     tuned, base = validation.best_tuned(validated), validation.the_baseline(validated)
     said = ""
     if tuned is not None and base is not None:
-        said = validation.verdict(tuned, base).sentence(cfg.objective.describe())
+        said = validation.verdict(tuned, base).sentence(report.metric_words(cfg))
     if validated:
         winner = validated[0]
         other = base if not winner.baseline else tuned
