@@ -100,13 +100,18 @@ def _child(job: Job, results: Path, force: bool, command: str | None, conn: Conn
         conn.send(("done",))
     except KeyboardInterrupt:
         raise SystemExit(130) from None
+    except (BrokenPipeError, EOFError, ConnectionResetError):  # the parent is gone (killed): nobody to tell
+        raise SystemExit(1) from None
     except Exception as exc:  # noqa: BLE001 - reported to the parent; the traceback goes into the run folder
         message = f"{type(exc).__name__}: {exc}"
         path = job.folder(results)
         if not isinstance(exc, UserError) and path.is_dir():  # a UserError may be about a folder not ours
             write_text(path / TRACEBACK, traceback.format_exc())
             message += f" (traceback: {path / TRACEBACK})"
-        conn.send(("error", message))
+        try:
+            conn.send(("error", message))
+        except (BrokenPipeError, EOFError, ConnectionResetError):
+            pass
         raise SystemExit(1) from None
     finally:
         conn.close()

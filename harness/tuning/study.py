@@ -163,13 +163,18 @@ def delete_study(cfg: TuneConfig) -> None:
 
 
 def pid_alive(pid: int) -> bool:
+    """Whether process `pid` on this host is running (a zombie, dead but not yet reaped by its parent, is not)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
 
 
 def recover_zombies(study: optuna.Study) -> list[int]:
@@ -184,7 +189,8 @@ def recover_zombies(study: optuna.Study) -> list[int]:
             continue
         study._storage.set_trial_user_attr(t._trial_id, "fail_reason", f"worker {host}:{pid} died mid-trial")
         study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
-        study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
+        kept = {k: v for k, v in t.user_attrs.items() if k not in ("host", "pid", "fail_reason")}  # e.g. baseline
+        study.enqueue_trial(t.params, user_attrs={**kept, "retry_of": t.number}, skip_if_exists=False)
         recovered.append(t.number)
     return recovered
 
@@ -237,9 +243,10 @@ class _NotRunFilter(logging.Filter):
     failure, and a successful study ends without a stack."""
 
     def filter(self, record: logging.LogRecord) -> bool:
-        from harness.tuning.trial import BUDGET_REASON
+        from harness.tuning.trial import BUDGET_REASON, NOT_RUN
 
-        return BUDGET_REASON not in record.getMessage()
+        text = record.getMessage()
+        return BUDGET_REASON not in text and not any(text.startswith(f"Trial {n} failed") for n in NOT_RUN)
 
 
 def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) -> None:

@@ -34,6 +34,8 @@ class BudgetReached(TrialFailed):
 
 
 BUDGET_REASON = "not run: the study's trial budget was already taken by earlier trials"
+NOT_RUN: set[int] = set()
+"""Numbers of the trials this process did not run because the budget was taken (their log lines are dropped)."""
 
 
 class PruneInStep:
@@ -89,6 +91,7 @@ def make_objective(cfg: TuneConfig) -> Callable[[optuna.Trial], float]:
         earlier = [t for t in trial.study.get_trials(deepcopy=False, states=(*FINISHED, TrialState.RUNNING))
                    if t.number < trial.number]
         if len(earlier) >= cfg.n_trials:
+            NOT_RUN.add(trial.number)
             trial.set_user_attr("fail_reason", BUDGET_REASON)
             trial.study.stop()
             raise BudgetReached(BUDGET_REASON)

@@ -139,7 +139,8 @@ def validate_top(cfg: TuneConfig, study: optuna.Study, k: int, seeds: list[int],
     """Retrain the baseline and the top k distinct tuned configurations on `seeds`; best validated first."""
     assert all(s < TUNING_SEED_BASE for s in seeds), "validation seeds must differ from tuning seeds"
     trials = study.get_trials(deepcopy=False)
-    own = next((t for t in trials if is_baseline(t)), None)
+    own = next((t for t in trials if is_baseline(t) and t.state == optuna.trial.TrialState.COMPLETE),
+               next((t for t in trials if is_baseline(t)), None))  # a retried baseline: the run that finished
     report(f"validating the study file's own configuration (the baseline{f', trial {own.number}' if own else ''}) "
            f"on seeds {seeds[0]}-{seeds[-1]}")
     out = []

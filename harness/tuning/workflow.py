@@ -95,7 +95,7 @@ def watch(cfg: TuneConfig, procs: Sequence[multiprocessing.process.BaseProcess],
     bar = tqdm(total=cfg.n_trials, initial=min(finished_count(study), cfg.n_trials), desc="trials",
                disable=not sys.stderr.isatty())
     while True:
-        alive = any(p.is_alive() for p in procs)
+        alive = any([p.is_alive() for p in procs])  # every one polled: a dead worker is reaped, not a zombie
         for t in study.get_trials(deepcopy=False):
             if t.state.is_finished() and t.number not in seen:
                 seen.add(t.number)
