@@ -17,6 +17,9 @@ solve:    wall-clock seconds from the start of run() to the end of the first eva
           (evaluations included) for --solve-study (default cartpole_ppo, the fastest configuration shipped),
           seeds 0-4, each in a fresh process with one torch thread and nothing else running; median and range,
           and whether every later evaluation and the final one stayed >= 475.
+study:    what a finished study cost and found (default results/studies/cartpole_dqn, e.g. after `make run`; or
+          --study-dir): env steps by stage (trials, validation, ablation), wall time, and the baseline against the
+          best tuned configuration on the validation seeds and at the study file's budget. Measures nothing itself.
 parallel: `harness.benchmark smoke` into a scratch folder with --workers 1 and --workers 2 (--repeats times each,
           alternating): median wall seconds, the speed-up and the parallel efficiency (speed-up / workers).
 
@@ -28,13 +31,14 @@ from __future__ import annotations
 import json
 import platform
 from datetime import UTC, datetime
+from pathlib import Path
 
 from harness.common.cli import ArgumentParser, cli
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.paths import results_dir
 
-SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel")
+SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "study")
 
 
 def make_parser() -> ArgumentParser:
@@ -48,6 +52,8 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--tune-timesteps", type=int, default=10_000, help="steps per tuning run (default 10,000)")
     p.add_argument("--solve-study", default="cartpole_ppo",
                    help="the configuration timed by the solve section (default cartpole_ppo)")
+    p.add_argument("--study-dir", default=None, metavar="DIR",
+                   help="the finished study the study section reads (default results/studies/cartpole_dqn)")
     p.add_argument("--results", default=None, metavar="DIR", help="where bench.md goes (default results/)")
     return p
 
@@ -98,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(line)
 
         measure(name, emit, repeats=args.repeats, pg_url=args.pg_url, tune_trials=args.tune_trials,
-                tune_timesteps=args.tune_timesteps, solve_study=args.solve_study)
+                tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
+                study_dir=Path(args.study_dir) if args.study_dir else None)
         emit("")
     out = results_dir(args.results) / "bench.md"
     old = out.read_text() if out.is_file() else ""

@@ -140,7 +140,8 @@ def storage_section(pg_url: str | None, emit: Emit) -> None:
 
 def tuning(trials: int, timesteps: int, emit: Emit) -> None:
     # an evaluation every 2,000 steps, so the pruner has steps after the warm-up (learning_starts + one evaluation)
-    common = ["--trials", str(trials), "--timesteps", str(timesteps), "--top-k", "1", "--set", "eval_freq=2000"]
+    common = ["--trials", str(trials), "--timesteps", str(timesteps), "--top-k", "1", "--set", "eval_freq=2000",
+              "--no-full-budget", "--no-ablation"]
     for line in ["## Tuning (harness.tune cartpole_dqn, "
                  f"{trials} trials of {timesteps:,} steps x 3 seeds, an evaluation every 2,000 steps, TPE seed 0)", "",
                  "| setting | finished trials (pruned) | env steps spent | wall s | trials/hour | validated best [95% CI], seeds 0-4 |",
@@ -153,6 +154,39 @@ def tuning(trials: int, timesteps: int, emit: Emit) -> None:
             r = _tune(tmp, *common, *extra)
         emit(f"| {label} | {r['trials']} ({r['pruned']}) | {r['steps']:,} | {r['wall']:.0f} | "
              f"{r['trials_per_hour']:.0f} | {r['best']:.1f} [{r['ci'][0]:.1f}, {r['ci'][1]:.1f}] |")
+
+
+def study_section(study_dir: Path, emit: Emit) -> None:
+    """What a finished study (e.g. `make run`'s) cost and found: env steps by stage, wall time, the baseline
+    against the best tuned configuration on the validation seeds (and at the study file's budget)."""
+    from harness.tuning.validation import best_tuned, load_validated, the_baseline, verdict
+    from harness.tuning.workflow import env_steps
+
+    if not (study_dir / "validation.json").is_file():
+        emit(f"## A finished study: none in {study_dir} (no validation.json; run python -m harness.tune first)")
+        return
+    steps = env_steps(study_dir)
+    cost_file = study_dir / "cost.json"
+    cost = json.loads(cost_file.read_text()) if cost_file.is_file() else {}
+    validated, full = load_validated(study_dir / "validation.json")
+    emit(f"## A finished study: {study_dir.name} ({study_dir})")
+    emit("")
+    emit("| trials | validation | ablation | all stages | wall: tuning | wall: all | workers |")
+    emit("|---|---|---|---|---|---|---|")
+
+    def wall(key: str) -> str:
+        return f"{cost[key] / 60:.1f} min" if key in cost else "not recorded"
+
+    emit(f"| {steps['trials']:,} | {steps['validation']:,} | {steps['ablation']:,} | {sum(steps.values()):,} env steps "
+         f"| {wall('tuning_seconds')} | {wall('total_seconds')} | {cost.get('workers', '')} |")
+    emit("")
+    for rows in (validated, full):
+        tuned, base = best_tuned(rows), the_baseline(rows)
+        if tuned is not None and base is not None:
+            emit(f"- {verdict(tuned, base).sentence('the objective')}")
+            emit(f"  baseline {base.mean:.1f} [{base.ci[0]:.1f}, {base.ci[1]:.1f}]; tuned (trial {tuned.trial}) "
+                 f"{tuned.mean:.1f} [{tuned.ci[0]:.1f}, {tuned.ci[1]:.1f}]; final evaluations: baseline "
+                 f"{sum(base.final) / max(len(base.final), 1):.1f}, tuned {sum(tuned.final) / max(len(tuned.final), 1):.1f}")
 
 
 SOLVED = 475.0
@@ -228,7 +262,7 @@ def overhead(algo: str, repeats: int, seed: int = 0) -> dict[str, Any]:
 
 
 def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_trials: int, tune_timesteps: int,
-            solve_study: str) -> None:
+            solve_study: str, study_dir: Path | None = None) -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
@@ -249,6 +283,8 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         storage_section(pg_url, emit)
     elif name == "tuning":
         tuning(tune_trials, tune_timesteps, emit)
+    elif name == "study":
+        study_section(study_dir or PROJECT_ROOT / "results" / "studies" / "cartpole_dqn", emit)
     elif name == "solve":
         solve_section(solve_study, emit)
     elif name == "parallel":

@@ -15,6 +15,7 @@ from rich.console import Console
 from rich.table import Table
 
 from harness.common.errors import UserError
+from harness.common.fileio import write_json
 from harness.experiment.evaluations import too_few_evaluations
 from harness.experiment.files import load_experiment_file
 from harness.experiment.overrides import build_experiment
@@ -161,8 +162,22 @@ def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool 
         found = ablation.run_ablation(cfg, p.ablation, starts, workers, report=console.print)
         ablation.save(cfg.study_dir / "ablation.json", found)
     write_outputs(cfg, study, validated, console, full=full, ablation_result=found)
+    total = time.perf_counter() - start
+    write_json(cfg.study_dir / "cost.json", {"workers": workers, "tuning_seconds": round(wall, 1),
+                                            "total_seconds": round(total, 1), "env_steps": env_steps(cfg.study_dir)})
     console.print(f"wall time of this command: {wall / 60:.1f} min (tuning), "
-                  f"{(time.perf_counter() - start) / 60:.1f} min (with validation, ablation and reports)")
+                  f"{total / 60:.1f} min (with validation, ablation and reports)")
+
+
+def env_steps(study_dir: Path) -> dict[str, int]:
+    """Env steps the study spent, by stage: its trials, validation and ablation run folders (meta.json)."""
+    import json
+
+    out = {}
+    for stage in ("trials", "validation", "ablation"):
+        out[stage] = sum(int(json.loads(p.read_text()).get("timesteps") or 0)
+                         for p in (study_dir / stage).rglob("meta.json"))
+    return out
 
 
 def write_outputs(cfg: TuneConfig, study: optuna.Study, validated: list[validation.Validated],
