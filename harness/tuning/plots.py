@@ -42,11 +42,14 @@ def history(study: optuna.Study, validated_best: int | None) -> Any:
         if validated_best is not None and t.number == validated_best:
             ax.scatter([t.number], [t.value], s=200, marker="*", color="tab:orange", zorder=3,
                        label=f"validated best (trial {t.number})")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("trial")
     ax.set_ylabel("objective (tuning seeds)")
     ax.set_title(f"{study.study_name}: optimisation history")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="best")
     return ax
 
 
@@ -76,7 +79,7 @@ def intermediate(study: optuna.Study, top: int = 5) -> Any:
     ax.set_title(f"{study.study_name}: intermediate values (grey: all {len(study.trials)} trials)")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8, loc="lower right")
+        ax.legend(fontsize=8, loc="best")
     return ax
 
 
