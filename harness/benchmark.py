@@ -36,8 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     from harness.experiment import suites
     from harness.experiment.seeds import parse_seeds
+    from harness.reports.summary import best_rows
     from harness.training.provenance import describe_machine
-    from harness.training.suite_runner import best_rows, list_table, run_suite
+    from harness.training.suite_runner import list_table, run_suite
 
     console = make_console()
     if args.list:

@@ -1,7 +1,8 @@
 """python -m harness.leaderboard [--env ENV] [--min-seeds N]: results/leaderboard.{md,csv,html} + results/plots/*.png
 
 One row per (env, experiment, configuration), sorted within each env by IQM; statistics as harness.reports.rows
-describes; pictures per env and across envs. Reads run folders only.
+describes; pictures per env and across envs. Reads run folders only. Prints the best configuration per env and
+where the full tables are.
 """
 from __future__ import annotations
 
@@ -40,8 +41,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.readme:
         readme_block.update_readme(Path(args.readme), board.df, results)
         out["readme"] = Path(args.readme)
-    print(out["md"].read_text())
-    print(f"written: {', '.join(str(p) for p in out.values())}")
+    from harness.common.cli import console
+    from harness.reports.summary import best_rows
+
+    shown = console()
+    shown.print(best_rows(board.df))
+    shown.print(f"{len(board.df)} rows over {board.df['env'].nunique()} envs, from the run folders under "
+                f"{results / 'runs'}")
+    shown.print(f"written: {', '.join(str(p) for p in out.values())}")
     return 0
 
 

@@ -87,3 +87,21 @@ def test_compare_headline_claims_an_order_only_when_its_ci_excludes_one_half():
     assert apart.startswith("PPO > A2C on CartPole-v1: P(PPO > A2C) 1.00 [1.00, 1.00]")
     flat = headline(_group("a", "a2c", [5, 5, 5]), _group("p", "ppo", [5, 5, 5]), "CartPole-v1")
     assert "no evidence of a difference" in flat and "Welch p = n/a (no spread)" in flat
+
+
+def test_slm_lab_metrics_are_blank_where_undefined():
+    """An agent worse than random (LunarLander A2C's published curves gave sample efficiency -489, stability -2.39,
+    consistency 7.68): efficiency, stability and consistency are undefined, not numbers outside their range."""
+    import math
+
+    from harness.reports import slm_metrics as m
+
+    worse = [-300.0, -250.0, -280.0, -200.0]
+    ts = [0, 1000, 2000, 3000]
+    assert m.strength(worse, -180.0) < 0
+    assert math.isnan(m.efficiency(worse, ts, -180.0))
+    assert math.isnan(m.stability(worse, -180.0))
+    assert math.isnan(m.consistency([worse, [-310.0, -260.0, -240.0, -220.0]], -180.0))
+    better = [0.0, 50.0, 40.0, 100.0]
+    assert m.efficiency(better, ts, -180.0) > 0 and m.stability(better, -180.0) <= 1
+    assert m.consistency([better, [10.0, 60.0, 50.0, 90.0]], -180.0) <= 1

@@ -101,6 +101,17 @@ def steps_to(curve: pd.DataFrame, threshold: float | None) -> float | None:
     return float(hit.iloc[0]) if len(hit) else None
 
 
+def steps_to_reference(run: Run, threshold: float | None) -> float | None:
+    """Env steps to the first evaluation at or above `threshold`. Where the env has a model, the run's exact score
+    decides too: a policy whose exact return reaches the threshold got there by the end of training (a planner,
+    which trains 0 steps, at step 0), even if the sampled evaluations scatter below it."""
+    steps = steps_to(run.evaluations(), threshold)
+    exact = run.final.get("exact")
+    if steps is None and exact and threshold is not None and exact["policy_return"] >= threshold:
+        return float(run.final.get("timesteps") or run.meta.get("timesteps") or 0)
+    return steps
+
+
 def score(run: Run) -> float:
     """A run's score: the exact expected return of its policy where the env has a model, else its final mean return."""
     ex = run.final.get("exact")
@@ -161,7 +172,7 @@ def compute_rows(groups: dict[tuple[str, str, str], Group], env: str | None = No
             # 99% of the way from random to the reference: sampled evaluations of an optimal policy scatter
             # around the optimum, so demanding the optimum itself would call half of the optimal runs failures
             thr = reference if random is None or reference is None else reference - 0.01 * abs(reference - random)
-            steps = [steps_to(r.evaluations(), thr) for r in g.runs]
+            steps = [steps_to_reference(r, thr) for r in g.runs]
             reached = [s for s in steps if s is not None]
             slm = slm_lab_metrics(g, random)
             rows.append({
@@ -181,13 +192,27 @@ def compute_rows(groups: dict[tuple[str, str, str], Group], env: str | None = No
                 "wall_s": float(np.median([r.meta["wall_seconds"] for r in g.runs])),
                 "fps": float(np.median([r.meta["fps"] for r in g.runs])),
                 "timesteps": int(g.runs[0].experiment.total_timesteps),
-                "commits": " ".join(sorted({str((r.meta.get("git") or {}).get("commit") or "?")[:10] for r in g.runs})),
+                "commits": commits(g.runs),
                 **slm,
             })
     if not rows:
         raise UserError(f"no experiment has {min_seeds} complete seed(s)" + (f" on {env}" if env else ""))
     df = pd.DataFrame(rows)
     return df.sort_values(["env", "iqm"], ascending=[True, False]).reset_index(drop=True)
+
+
+def commits(runs: list[Run]) -> str:
+    """The commits a row's runs were made at; `+dirty` marks one whose tree had uncommitted changes (the code that
+    ran is then not exactly that commit), with how many of the runs."""
+    by_commit: dict[str, list[bool]] = {}
+    for r in runs:
+        git = r.meta.get("git") or {}
+        by_commit.setdefault(str(git.get("commit") or "?")[:10], []).append(bool(git.get("dirty")))
+    out = []
+    for commit, dirty in sorted(by_commit.items()):
+        n = sum(dirty)
+        out.append(commit if not n else f"{commit}+dirty" + (f" ({n} of {len(dirty)} runs)" if n < len(dirty) else ""))
+    return " ".join(out)
 
 
 def slm_lab_metrics(g: Group, random: float | None) -> dict[str, float | None]:

@@ -11,7 +11,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
 from rich.console import Console, Group
 from rich.live import Live
 from rich.table import Table
@@ -104,16 +103,4 @@ def list_table() -> Table:
             table.add_row(name, str(len(s.entries)), s.seeds, s.description)
         except UserError as exc:
             table.add_row(name, "[red]invalid[/]", "", str(exc))
-    return table
-
-
-def best_rows(df: pd.DataFrame) -> Table:
-    table = Table(title="best per env (full tables in the leaderboard)", show_edge=False)
-    for col in ("env", "best", "IQM [95% CI]", "normalised", "seeds"):
-        table.add_column(col)
-    for env, rows in df.groupby("env", sort=True):
-        r = rows.iloc[0]
-        norm = "" if r["normalised_iqm"] is None or r["normalised_iqm"] != r["normalised_iqm"] else f"{r['normalised_iqm']:.3f}"
-        table.add_row(env, r["experiment"], f"{r['iqm']:.2f} [{r['iqm_low']:.2f}, {r['iqm_high']:.2f}]", norm,
-                      str(r["seeds"]))
     return table
