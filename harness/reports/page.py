@@ -12,7 +12,7 @@ import pandas as pd
 from harness.common.fileio import write_text
 from harness.reports.aggregate import Aggregates, aggregates
 from harness.reports.pictures import env_pictures, overall_pictures
-from harness.reports.rows import Board
+from harness.reports.rows import Board, shipped
 
 OVERALL = ""
 """The pictures key of the across-envs section."""
@@ -86,10 +86,11 @@ def aggregate_sections(agg: Aggregates) -> list[tuple[str, pd.DataFrame]]:
     by_algo, pairs = agg.by_algo, agg.pairs
     out = []
     if not by_algo.empty:
-        out.append(("Across envs: normalised IQM per algorithm (stratified bootstrap 95% CI)", by_algo.round(3)))
+        out.append(("Across envs: normalised IQM per algorithm (stratified bootstrap 95% CI; shipped "
+                    "configurations only)", by_algo.round(3)))
     if not pairs.empty:
-        out.append(("Value-based against policy-gradient, per env (probability of improvement, 95% CI)",
-                    pairs.round(3)))
+        out.append(("Value-based against policy-gradient, per env (probability of improvement, 95% CI; shipped "
+                    "configurations only)", pairs.round(3)))
     return out
 
 
@@ -154,7 +155,7 @@ def html_page(df: pd.DataFrame, agg: Aggregates, pictures: dict[str, list[tuple[
 
 def write_leaderboard(board: Board, results: Path) -> dict[str, Path]:
     """leaderboard.{md,csv,html} and every picture, from one Board; the aggregates computed once."""
-    agg = aggregates(board.df)
+    agg = aggregates(shipped(board.df))  # shipped configurations only: tuned ones are rows, never pooled
     plots = results / "plots"
     pictures: dict[str, list[tuple[str, Path]]] = {}
     for label, rows in board.df.groupby("env", sort=True):

@@ -16,7 +16,7 @@ import pandas as pd
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.format import duration
-from harness.experiment.files import own_config_id
+from harness.reports.rows import shipped
 from harness.training.provenance import describe_machine
 
 START, END = "<!-- published:start -->", "<!-- published:end -->"
@@ -25,11 +25,6 @@ FAMILY_ORDER = ["value-based", "policy-gradient", "tabular", "planner", "random"
 # RL Zoo's published one-seed scores at the same budgets (the issue's figures, from the rl-baselines3-zoo
 # benchmark table, LunarLander listed there as v2): what our five-seed IQMs are set beside, never a result of ours.
 RL_ZOO = {"lunarlander_dqn": (154.0, 100_000), "lunarlander_a2c": (156.0, 200_000), "lunarlander_ppo": (242.0, 1_000_000)}
-
-
-def shipped(df: pd.DataFrame) -> pd.DataFrame:
-    """The rows whose configuration is the study file's own (not a tuned or overridden one)."""
-    return df[[own_config_id(n) == c for n, c in zip(df["experiment"], df["config"])]]
 
 
 def summary_table(df: pd.DataFrame) -> str:

@@ -238,6 +238,14 @@ def slm_lab_metrics(g: Group, random: float | None) -> dict[str, float | None]:
     return out
 
 
+def shipped(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows whose configuration is the study file's own (not a tuned or overridden one): what aggregates and
+    headline tables pool, so that they never mix unlike configurations."""
+    from harness.experiment.files import own_config_id
+
+    return df[[own_config_id(n) == c for n, c in zip(df["experiment"], df["config"])]]
+
+
 def curve_label(g: Group) -> str:
     return f"{g.name} [{g.config_id[:6]}]"
 
