@@ -33,7 +33,7 @@ import platform
 from datetime import UTC, datetime
 from pathlib import Path
 
-from harness.common.cli import ArgumentParser, cli
+from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.paths import results_dir
@@ -54,7 +54,7 @@ def make_parser() -> ArgumentParser:
                    help="the configuration timed by the solve section (default cartpole_ppo)")
     p.add_argument("--study-dir", default=None, metavar="DIR",
                    help="the finished study the study section reads (default results/studies/cartpole_dqn)")
-    p.add_argument("--results", default=None, metavar="DIR", help="where bench.md goes (default results/)")
+    add_results_flags(p, "where bench.md goes")
     return p
 
 
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None)
         emit("")
-    out = results_dir(args.results) / "bench.md"
+    out = results_dir(args.results, args.published) / "bench.md"
     old = out.read_text() if out.is_file() else ""
     write_text(out, merge_sections(old, header, new))
     print(f"written to {out}")

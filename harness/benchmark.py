@@ -7,11 +7,11 @@ goes to <results>/benchmarks/SUITE.json.
 """
 from __future__ import annotations
 
-from harness.common.cli import ArgumentParser, cli, command_line, default_workers
+from harness.common.cli import ArgumentParser, add_results_flags, cli, command_line, default_workers
 from harness.common.cli import console as make_console
 from harness.common.errors import UserError
 from harness.common.format import duration
-from harness.common.paths import RESULTS_ENV_VAR, results_dir
+from harness.common.paths import results_dir
 
 
 def make_parser() -> ArgumentParser:
@@ -22,8 +22,7 @@ def make_parser() -> ArgumentParser:
                    help="seeds for every experiment (default: the suite's own, else 0-4), e.g. 0-4 or 0,3,7")
     p.add_argument("--workers", type=int, default=None,
                    help=f"runs at a time, one process each (default: the number of cores, {default_workers()})")
-    p.add_argument("--results", default=None, metavar="DIR",
-                   help=f"results root (default: ${RESULTS_ENV_VAR} or results/); a suite may name a sub-folder")
+    add_results_flags(p, "where the runs go")
     p.add_argument("--force", action="store_true", help="retrain runs that are already complete")
     p.add_argument("--tensorboard", action="store_true",
                    help="also write TensorBoard logs into each run folder (tensorboard --logdir results/runs)")
@@ -51,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
-    results = results_dir(args.results)
+    results = results_dir(args.results, args.published)
     if suite.results:
         results = results / suite.results
     console.print(f"machine: {describe_machine()}")

@@ -8,9 +8,9 @@ from __future__ import annotations
 import re
 import sys
 
-from harness.common.cli import ArgumentParser, cli
+from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
-from harness.common.paths import RESULTS_ENV_VAR, results_dir
+from harness.common.paths import describe, results_dir
 
 
 def make_parser() -> ArgumentParser:
@@ -18,7 +18,7 @@ def make_parser() -> ArgumentParser:
     p.add_argument("names", nargs="+", metavar="NAME[@CONFIG]",
                    help="experiments (two or more) with runs on the same env: NAME is the study file's own "
                         "configuration, NAME@CONFIG another one (e.g. a tuned configuration's config-id)")
-    p.add_argument("--results", metavar="DIR", help=f"results root (default: ${RESULTS_ENV_VAR} or results/)")
+    add_results_flags(p, "the run folders compared")
     return p
 
 
@@ -31,7 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     from harness.reports.plots import learning_curves
     from harness.reports.rows import curves, untrained
 
-    results = results_dir(args.results)
+    results = results_dir(args.results, args.published)
+    print(f"comparing runs of {describe(results)}")
     c = compare(results, args.names, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
     cols = ["experiment", "config", "algo", "family", "seeds", "mean", "std", "iqm", "iqm_low", "iqm_high",
             "normalised_iqm", "steps_to_reference", "never_reached", "wall_s", "fps"]
@@ -40,8 +41,8 @@ def main(argv: list[str] | None = None) -> int:
         print(line)
     slug = re.sub(r"[^A-Za-z0-9_]+", "_", "_vs_".join(args.names))[:120]
     ref = c.df["reference"].dropna().iloc[0] if c.df["reference"].notna().any() else None
-    path = learning_curves(curves(c.groups), f"{c.env}", results / "plots" / f"compare_{slug}.png", ref,
-                           untrained(c.groups))
+    out = results_dir(args.results) / "plots"  # your workspace even with --published: the published set is read-only
+    path = learning_curves(curves(c.groups), f"{c.env}", out / f"compare_{slug}.png", ref, untrained(c.groups))
     print(f"learning curves: {path}")
     return 0
 

@@ -8,9 +8,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from harness.common.cli import ArgumentParser, cli
+from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
-from harness.common.paths import RESULTS_ENV_VAR, results_dir
+from harness.common.paths import results_dir
 
 
 def make_parser() -> ArgumentParser:
@@ -20,7 +20,7 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--config", help="config-id (prefix) when the experiment has several; default the newest")
     p.add_argument("--episodes", type=int, default=3)
     p.add_argument("--record", type=Path, help="write the episodes to this GIF instead of showing them")
-    p.add_argument("--results", metavar="DIR", help=f"results root (default: ${RESULTS_ENV_VAR} or results/)")
+    add_results_flags(p, "where the run is")
     return p
 
 
@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")
     if args.record is not None and args.record.suffix.lower() != ".gif":
         raise UserError(f"--record writes GIF files; got {args.record}")
-    path = find_run(results_dir(args.results), args.name, args.seed, args.config)
+    path = find_run(results_dir(args.results, args.published), args.name, args.seed, args.config)
     print(f"playing {path}", file=sys.stderr)
     returns = play(path, args.episodes, args.record)
     print(f"mean return {sum(returns) / len(returns):.2f} over {len(returns)} episodes")

@@ -9,16 +9,16 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from harness.common.cli import ArgumentParser, cli
+from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
-from harness.common.paths import RESULTS_ENV_VAR, results_dir
+from harness.common.paths import describe, results_dir
 
 
 def make_parser() -> ArgumentParser:
     p = ArgumentParser(prog="python -m harness.leaderboard", description=__doc__.split("\n\n")[0])
     p.add_argument("--env", help="only this env (an env id, or its label with kwargs)")
     p.add_argument("--min-seeds", type=int, default=1, help="leave out rows with fewer complete seeds")
-    p.add_argument("--results", metavar="DIR", help=f"results root (default: ${RESULTS_ENV_VAR} or results/)")
+    add_results_flags(p, "the run folders read and where the leaderboard goes")
     p.add_argument("--readme", metavar="FILE", help="also fill FILE's <!-- published:start/end --> block with the "
                                                    "summary table, the benchmark targets and the suite's record")
     return p
@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     from harness.reports.page import write_leaderboard
     from harness.reports.rows import load_board
 
-    results = results_dir(args.results)
+    results = results_dir(args.results, args.published)
     if args.readme:
         readme_block.check_readme(Path(args.readme))  # before anything is written
     board = load_board(results, args.env, args.min_seeds, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
@@ -46,8 +46,8 @@ def main(argv: list[str] | None = None) -> int:
 
     shown = console()
     shown.print(best_rows(board.df))
-    shown.print(f"{len(board.df)} rows over {board.df['env'].nunique()} envs, from the run folders under "
-                f"{results / 'runs'}")
+    shown.print(f"{len(board.df)} rows over {board.df['env'].nunique()} envs, from the run folders of "
+                f"{describe(results)}")
     shown.print(f"written: {', '.join(str(p) for p in out.values())}")
     return 0
 

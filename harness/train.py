@@ -5,10 +5,10 @@ results/runs/NAME/<config-id>/seed_<k>/. Complete seeds are skipped (--force ret
 """
 from __future__ import annotations
 
-from harness.common.cli import ArgumentParser, cli, command_line, default_workers
+from harness.common.cli import ArgumentParser, add_results_flags, cli, command_line, default_workers
 from harness.common.cli import console as make_console
 from harness.common.errors import UserError
-from harness.common.paths import RESULTS_ENV_VAR, results_dir
+from harness.common.paths import results_dir
 
 
 def make_parser() -> ArgumentParser:
@@ -22,8 +22,7 @@ def make_parser() -> ArgumentParser:
                    help="override a hyperparameter (or an [experiment] field); TOML/JSON literal values, repeatable")
     p.add_argument("--params", default=None, metavar="FILE",
                    help="hyperparameters from a TOML file, e.g. results/studies/NAME/best.toml")
-    p.add_argument("--results", default=None, metavar="DIR",
-                   help=f"where outputs go (default: ${RESULTS_ENV_VAR} or results/ at the project root)")
+    add_results_flags(p, "where the runs go")
     p.add_argument("--algo", default=None, metavar="NAME",
                    help="train the study's env and budget with another algorithm: a built-in name or "
                         "package.module:ClassName (your own agent); runs go under <name>__<algo>")
@@ -48,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     exp = build_experiment(args.name, params_file=args.params, timesteps=args.timesteps,
                            sets=[*args.sets, *(["tensorboard=true"] if args.tensorboard else [])],
                            check_env=True, algo=args.algo, notes=notes)
-    results = results_dir(args.results)
+    results = results_dir(args.results, args.published)
     console = make_console()
     from harness.experiment.evaluations import too_few_evaluations
 

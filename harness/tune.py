@@ -10,10 +10,10 @@ from __future__ import annotations
 import shlex
 import sys
 
-from harness.common.cli import ArgumentParser, cli, default_workers
+from harness.common.cli import ArgumentParser, add_results_flags, cli, default_workers
 from harness.common.cli import console as make_console
 from harness.common.errors import UserError
-from harness.common.paths import RESULTS_ENV_VAR, results_dir
+from harness.common.paths import results_dir
 from harness.tuning.settings import PRUNERS, SAMPLERS
 
 
@@ -42,7 +42,7 @@ def make_parser() -> ArgumentParser:
                    help="override the base experiment, as in harness.train")
     p.add_argument("--tensorboard", action="store_true",
                    help="also write TensorBoard logs into each trial's and validation run's folder (tensorboard --logdir results/runs)")
-    p.add_argument("--results", metavar="DIR", help=f"where outputs go (default: ${RESULTS_ENV_VAR} or results/)")
+    add_results_flags(p, "where the study goes")
     return p
 
 
@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
-    results = results_dir(args.results)
+    results = results_dir(args.results, args.published)
     shown = workflow.redacted_command(sys.argv[1:] if argv is None else argv, args.storage)
     plan = workflow.plan(args.name, results, vars(args), sets=[*args.sets, *(["tensorboard=true"] if args.tensorboard else [])], storage_url=args.storage,
                          study_name=args.study_name, command=shlex.join(["python", "-m", "harness.tune", *shown]))

@@ -13,7 +13,7 @@ from harness.common.errors import UserError
 from harness.reports import readme_block
 from harness.reports.rows import load_board
 
-PUBLISHED = Path(__file__).resolve().parent.parent / "results" / "runs"
+PUBLISHED = Path(__file__).resolve().parent.parent / "results" / "published" / "runs"
 PICK = ["cartpole_dqn", "cartpole_a2c", "cartpole_random", "lunarlander_dqn", "lunarlander_a2c", "lunarlander_ppo",
         "gridworld_a2c", "gridworld_qlearning", "gridworld_random", "gridworld_value_iteration"]
 

@@ -80,6 +80,15 @@ def console(**kwargs: object) -> Console:
     return _Console(**kwargs)  # type: ignore[arg-type]
 
 
+def add_results_flags(p: argparse.ArgumentParser, what: str = "where outputs go") -> None:
+    """--results DIR and --published: the results root a command reads and writes (see harness.common.paths)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--results", default=None, metavar="DIR",
+                   help=f"{what} (default: $HARNESS_RESULTS, else your workspace results/, which git ignores)")
+    g.add_argument("--published", action="store_true",
+                   help="the published benchmark, results/published/ (committed) instead of your workspace")
+
+
 def default_workers() -> int:
     """The cores this process may use: the default number of worker processes (`--workers`)."""
     import os

@@ -1,4 +1,10 @@
-"""Where things live: the project's studies/ and results/, and the --results / HARNESS_RESULTS override."""
+"""Where things live: the project's studies/, your workspace results/, and the published benchmark.
+
+`results/` is your workspace: every command trains and reports there by default, and git ignores it, so a fresh
+clone's `harness.train NAME` trains and no command leaves the tree dirty. `results/published/` is the published
+benchmark (its run folders, leaderboard, study and performance figures), committed; commands read or write it
+only when given `--published`.
+"""
 from __future__ import annotations
 
 import os
@@ -7,13 +13,28 @@ from pathlib import Path
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 STUDIES_DIR = PROJECT_ROOT / "studies"
 RESULTS_ENV_VAR = "HARNESS_RESULTS"
+WORKSPACE_DIR = PROJECT_ROOT / "results"
+PUBLISHED_DIR = WORKSPACE_DIR / "published"
 
 
-def results_dir(override: str | os.PathLike | None = None) -> Path:
-    """The results root: `--results DIR` if given, else $HARNESS_RESULTS, else `results/` at the project root."""
+def results_dir(override: str | os.PathLike | None = None, published: bool = False) -> Path:
+    """The results root: `--results DIR` if given, else the published benchmark with `--published`, else
+    $HARNESS_RESULTS, else your workspace `results/` at the project root."""
     if override:
         return Path(override).expanduser().resolve()
+    if published:
+        return PUBLISHED_DIR
     env = os.environ.get(RESULTS_ENV_VAR)
     if env:
         return Path(env).expanduser().resolve()
-    return PROJECT_ROOT / "results"
+    return WORKSPACE_DIR
+
+
+def describe(results: Path) -> str:
+    """Which set of results a report read: the published benchmark, your workspace, or a folder."""
+    results = Path(results).resolve()
+    if results == PUBLISHED_DIR.resolve():
+        return f"the published benchmark ({results})"
+    if results == WORKSPACE_DIR.resolve():
+        return f"your workspace ({results}; the published benchmark is read with --published)"
+    return str(results)

@@ -20,7 +20,7 @@ from harness.reports.stats import probability_of_improvement, probability_of_imp
 MIN_SEEDS = 5
 
 
-def select(groups: list[Group], spec: str, results: Path) -> Group:
+def select(groups: list[Group], spec: str, results: Path, notes: list[str] | None = None) -> Group:
     """NAME -> the runs of the study file's own configuration (else the only configuration there is);
     NAME@CONFIG -> that configuration (a prefix of its config-id is enough)."""
     name, _, config = spec.partition("@")
@@ -41,6 +41,10 @@ def select(groups: list[Group], spec: str, results: Path) -> Group:
     if not chosen:
         raise UserError(f"{name} has runs of several configurations and none is the study file's own; "
                         f"name one: {ids}")
+    if notes is not None:
+        others = ", ".join(f"{name}@{g.config_id}" for g in mine if g is not chosen[0])
+        notes.append(f"note: {name} is the study file's own configuration {chosen[0].config_id}; its runs of other "
+                     f"configurations are not compared ({others}; name one as NAME@CONFIG)")
     return chosen[0]
 
 
@@ -59,13 +63,14 @@ class Comparison:
 def compare(results: Path, names: list[str], warn: Warn = print) -> Comparison:
     """Experiments (NAME or NAME@CONFIG) with runs on one env, pairwise, on their per-seed final scores."""
     collected = collect(results, warn=warn)
-    groups = [select(list(collected.values()), spec, results) for spec in names]
+    notes: list[str] = []
+    groups = [select(list(collected.values()), spec, results, notes) for spec in names]
     if len({(g.name, g.config_id) for g in groups}) < len(groups):
         raise UserError("the same configuration is named twice")
     envs = sorted({g.env for g in groups})
     if len(envs) > 1:
         raise UserError(f"refusing to compare different envs: {'; '.join(envs)}")
-    lines = []
+    lines = list(notes)
     for g in groups:
         if len(g.runs) < MIN_SEEDS:
             lines.append(f"warning: {g.name} [{g.config_id}] has only {len(g.runs)} seed(s); "

@@ -100,15 +100,23 @@ def suite_line(results: Path, suite: str = "full") -> str:
             + (f"; runs made at commits {', '.join(c[:10] for c in commits)}" if commits else "") + ".")
 
 
-def block(df: pd.DataFrame, results: Path) -> str:
+def block(df: pd.DataFrame, results: Path, readme_dir: Path | None = None) -> str:
     lines = [START, "",
              "Shipped configurations only (each study file as it is; tuned ones are rows of the full leaderboard). "
              "Cell: IQM over 5 seeds (n= where fewer) of the final score [95% bootstrap CI] (normalised: random 0, "
              "reference 1; reference = DP optimum on the course worlds, else the env's reward threshold; on the "
              "course worlds the score is the policy's exact expected return).", "",
-             summary_table(df), "", "![CartPole-v1 learning curves](results/plots/curves_cartpole_v1.png)", "",
+             summary_table(df), "", f"![CartPole-v1 learning curves]({_link(results, readme_dir)})", "",
              "Targets:", "", *targets(df), "", suite_line(results), "", END]
     return "\n".join(lines)
+
+
+def _link(results: Path, readme_dir: Path | None) -> str:
+    """The learning-curve picture's path as the README links it (relative to the README's folder)."""
+    import os
+
+    picture = Path(results) / "plots" / "curves_cartpole_v1.png"
+    return Path(os.path.relpath(picture, readme_dir)).as_posix() if readme_dir is not None else picture.as_posix()
 
 
 PATTERN = re.compile(re.escape(START) + ".*?" + re.escape(END), re.S)
@@ -125,4 +133,5 @@ def check_readme(readme: Path) -> None:
 
 def update_readme(readme: Path, df: pd.DataFrame, results: Path) -> None:
     check_readme(readme)
-    write_text(readme, PATTERN.sub(lambda m: block(df, results), Path(readme).read_text()))
+    readme_dir = Path(readme).resolve().parent
+    write_text(readme, PATTERN.sub(lambda m: block(df, results, readme_dir), Path(readme).read_text()))
