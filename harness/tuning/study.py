@@ -270,8 +270,11 @@ def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) 
         running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
         queued = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
         if queued or finished_count(study) + len(running) < cfg.n_trials:  # room for a trial: run trials
+            # stop once finished + running trials fill the budget: no worker starts a trial it cannot count, and
+            # a trial that fails while running elsewhere brings this worker back through the loop above
             study.optimize(make_objective(cfg), timeout=left, catch=(TrialFailed,), gc_after_trial=True,
-                           callbacks=[optuna.study.MaxTrialsCallback(cfg.n_trials, states=FINISHED),
+                           callbacks=[optuna.study.MaxTrialsCallback(cfg.n_trials,
+                                                                     states=(*FINISHED, TrialState.RUNNING)),
                                       StopAfterFailures(max(10, cfg.n_trials))])
             continue
         # the budget is taken only by trials still RUNNING elsewhere: wait for them, fail the dead ones
