@@ -7,6 +7,7 @@ Re-running continues the study; --fresh starts it over.
 """
 from __future__ import annotations
 
+import argparse
 import shlex
 import sys
 
@@ -29,10 +30,11 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--seeds-per-trial", type=int, help="seeds each trial trains (default 3)")
     p.add_argument("--top-k", type=int, help="configurations to validate on fresh seeds (default 3; 0 = none)")
     p.add_argument("--validation-seeds", help="seeds for validation (default 0-4)")
-    p.add_argument("--no-full-budget", dest="full_budget", action="store_false", default=None,
-                   help="do not retrain the baseline and the best at the study file's own budget")
-    p.add_argument("--no-ablation", dest="ablation", action="store_false", default=None,
-                   help="do not run the study file's [ablation] design")
+    p.add_argument("--full-budget", action=argparse.BooleanOptionalAction, default=None,
+                   help="also retrain the baseline and the best tuned configuration at the study file's own budget "
+                        "when tuning used fewer steps (default: [tune] full_budget, else on)")
+    p.add_argument("--ablation", action=argparse.BooleanOptionalAction, default=None,
+                   help="run the study file's [ablation] design after validation (default: [tune] ablation, else on)")
     p.add_argument("--storage", help="an Optuna storage URL (default: the embedded journal file)")
     p.add_argument("--study-name", help="study name in the storage (default: NAME)")
     p.add_argument("--report", action="store_true", help="summarise an existing study; run no trials")
