@@ -70,3 +70,23 @@ def test_readme_block_is_replaced_and_the_rest_kept(df, tmp_path):
     readme.write_text("# no block\n")
     with pytest.raises(UserError, match="no <!-- published:start --> ... <!-- published:end --> block"):
         readme_block.check_readme(readme)
+
+
+def test_slm_metrics_are_blank_for_a_row_no_better_than_random(tmp_path):
+    for name in ("lunarlander_a2c", "lunarlander_random"):
+        shutil.copytree(PUBLISHED / name, tmp_path / "runs" / name)
+    board = load_board(tmp_path, warn=pytest.fail).df
+    a2c = board[board["experiment"] == "lunarlander_a2c"].iloc[0]
+    assert a2c["strength"] < 0  # LunarLander A2C: -55.7, worse than the random policy on average over its curve
+    for metric in ("sample_efficiency", "training_efficiency", "stability", "consistency"):
+        assert a2c[metric] is None or a2c[metric] != a2c[metric], metric  # blank, not -489 / -2.39 / 7.68
+
+
+def test_aggregates_pool_the_shipped_configurations_only(df):
+    from harness.reports.aggregate import aggregates
+    from harness.reports.rows import shipped
+
+    agg = aggregates(shipped(df))
+    dqn = agg.by_algo[agg.by_algo["algo"] == "dqn"].iloc[0]
+    assert dqn["runs"] == 5  # cartpole_dqn's shipped configuration; its three tuned ones (15 runs) are not pooled
+    assert aggregates(df).by_algo.set_index("algo").loc["dqn", "runs"] == 20  # what pooling everything gave

@@ -38,9 +38,10 @@ str_i; *sample efficiency* = sum_i (str_i / t_i) / sum_i (1 / t_i) with t = env 
 divides by sum_i str_i instead, which is undefined for agents no better than random, so we follow the docstring);
 *training efficiency* the same with t = gradient updates; *stability* = 1 - |sum_i min(str_{i+1} - str_i, 0) /
 sum_i str_i|; *consistency* = 1 - 2 sum_i std_seeds(str_i) / sum_i mean_seeds(str_i). Means over the seeds where
-each is defined, and blank where it is not: the efficiencies need a mean strength above 0 (no learning to be
-efficient at otherwise), stability and consistency a positive sum of strength (their denominators; a negative one
-flips their sign and breaks their range).
+each is defined, and blank where it is not: none but strength for a row whose strength is not above 0 (no better
+than random on average: no learning to be efficient at or stable in), and per seed the efficiencies need a mean
+strength above 0, stability and consistency a positive sum of strength (their denominators; a negative one flips
+their sign and breaks their range).
 """
 
 

@@ -235,6 +235,10 @@ def slm_lab_metrics(g: Group, random: float | None) -> dict[str, float | None]:
     shared = next(iter(curves([g]).values()), None)
     out["consistency"] = (slm_metrics.consistency(shared.to_numpy().T, random)
                           if shared is not None and shared.shape[1] > 1 and shared.shape[0] > 1 else None)
+    if out["consistency"] is not None and np.isnan(out["consistency"]):
+        out["consistency"] = None
+    if out["strength"] is None or out["strength"] <= 0:  # no better than random on average: nothing else defined
+        out.update(sample_efficiency=None, training_efficiency=None, stability=None, consistency=None)
     return out
 
 
