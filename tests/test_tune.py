@@ -111,6 +111,7 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     report = (out / "report.md").read_text()
     assert report.splitlines()[2] == "## Did tuning help?" and "Validated on fresh seeds" in report
     assert "Exploratory: the claim of lecture notes 004" in report and "not a test" in report
+    assert "Not measured at the study file's own budget (50,000 steps" in report  # --no-full-budget, said so
     assert data["validation"]["winner"] in ("tuned", "baseline") and "verdict" in data["validation"]
     baseline = study.trials[0]
     assert baseline.user_attrs["baseline"] and baseline.params["exploration_fraction"] == 0.16  # the study file's

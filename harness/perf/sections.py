@@ -165,9 +165,9 @@ def study_section(study_dir: Path, emit: Emit) -> None:
     if not (study_dir / "validation.json").is_file():
         emit(f"## A finished study: none in {study_dir} (no validation.json; run python -m harness.tune first)")
         return
-    steps = env_steps(study_dir)
     cost_file = study_dir / "cost.json"
     cost = json.loads(cost_file.read_text()) if cost_file.is_file() else {}
+    steps = cost.get("env_steps") or env_steps(study_dir)  # cost.json: counted when the run folders were there
     validated, full = load_validated(study_dir / "validation.json")
     emit(f"## A finished study: {study_dir.name} ({study_dir})")
     emit("")

@@ -57,6 +57,10 @@ def answer(cfg: TuneConfig, validated: list[Validated], full: list[Validated] | 
         ft, fb = full
         lines += ["", f"At the study file's own budget ({ft.budget:,} steps, what `harness.train` runs), on the same "
                   f"seeds: {verdict(ft, fb).sentence(metric)}"]
+    elif cfg.file_budget and cfg.file_budget > cfg.base.total_timesteps:
+        lines += ["", f"Not measured at the study file's own budget ({cfg.file_budget:,} steps, what `harness.train` "
+                  f"runs; tuning used {cfg.base.total_timesteps:,}): `--full-budget` trains both there on the same "
+                  "seeds."]
     shown = scale(cfg)
     if shown:
         lines += ["", shown]

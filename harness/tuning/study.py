@@ -61,6 +61,8 @@ class TuneConfig:
     """The [search] table as written: part of what the study is."""
     baseline: dict[str, Any] = field(default_factory=dict)
     """The study file's own value of every searched parameter (harness.tuning.baseline): trial 0."""
+    file_budget: int | None = None
+    """The study file's own total_timesteps (what `harness.train NAME` runs)."""
     full_budget: int | None = None
     """The study file's own total_timesteps when tuning used fewer: the baseline and the best tuned configuration
     are also validated there."""

@@ -68,6 +68,7 @@ def plan(name: str, results: Path, flags: dict[str, object], *, sets: Sequence[s
                      seeds_per_trial=s.seeds_per_trial, timeout=s.timeout, search_table=others.get("search", {}),
                      baseline={} if outside else own, baseline_note=explain(outside) if outside else "")
     full = build_experiment(name, sets=list(sets)).total_timesteps  # the study file's own budget
+    cfg.file_budget = full
     cfg.full_budget = full if s.full_budget and full > base.total_timesteps else None
     design = ablation.parse_ablation(others.get("ablation"), base, s.validation_seed_list) if s.ablation else None
     return Plan(cfg, s, design)
