@@ -90,3 +90,18 @@ def test_aggregates_pool_the_shipped_configurations_only(df):
     dqn = agg.by_algo[agg.by_algo["algo"] == "dqn"].iloc[0]
     assert dqn["runs"] == 5  # cartpole_dqn's shipped configuration; its three tuned ones (15 runs) are not pooled
     assert aggregates(df).by_algo.set_index("algo").loc["dqn", "runs"] == 20  # what pooling everything gave
+
+
+def test_rows_say_what_their_configuration_is(df):
+    dqn = df[df["experiment"] == "cartpole_dqn"].set_index("config")["configuration"]
+    assert dqn["555db8c46e"] == "shipped"
+    tuned = [v for k, v in dqn.items() if k != "555db8c46e"]
+    assert len(tuned) == 3 and all(v.startswith("tuned by harness.tune cartpole_dqn; 20,000 steps (study file "
+                                                "50,000); ") for v in tuned)
+
+
+def test_a_finite_horizon_reference_no_stationary_policy_reaches_says_its_cap(tmp_path):
+    shutil.copytree(PUBLISHED / "recycling_qlearning", tmp_path / "runs" / "recycling_qlearning")
+    row = load_board(tmp_path, warn=pytest.fail).df.iloc[0]
+    assert row["reference"] == pytest.approx(154.43, abs=0.01)
+    assert "the best stationary policy gets 154.2" in row["reference_kind"] and "stop at 0.9967" in row["reference_kind"]

@@ -76,7 +76,7 @@ def targets(df: pd.DataFrame) -> list[str]:
                    f"IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} seeds | "
                    f"{verdict} |")
     learners = rows[rows["family"].isin(["value-based", "policy-gradient", "tabular"])
-                    & (rows["reference_kind"] == "DP optimum")]
+                    & (rows["reference_kind"].fillna("").str.startswith("DP optimum"))]
     for env, g in learners.groupby("env", sort=True):
         best = g.sort_values("iqm", ascending=False).iloc[0]
         frac = best["iqm"] / best["reference"] if best["reference"] else float("nan")

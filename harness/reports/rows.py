@@ -12,11 +12,13 @@ env's `random` runs.
 """
 from __future__ import annotations
 
+import functools
 import statistics
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -84,7 +86,13 @@ def _reference(env_id: str, groups: list[Group]) -> tuple[float | None, float | 
         for r in g.runs:
             ex = r.final.get("exact")
             if ex:
-                return ex["optimal_return"], ex["random_return"], "DP optimum"
+                kind = "DP optimum within the time limit"
+                best = best_stationary_return(r.experiment.env_id, tuple(sorted(r.experiment.env_kwargs.items())))
+                if best is not None and best < ex["optimal_return"] - 1e-9:
+                    kind += (f"; it changes with the steps left: the best stationary policy gets {best:.4g}, so "
+                             f"normalised scores of stationary policies stop at "
+                             f"{(best - ex['random_return']) / (ex['optimal_return'] - ex['random_return']):.4f}")
+                return ex["optimal_return"], ex["random_return"], kind
     random_scores = [r.final["mean_return"] for g in groups if g.algo == "random" for r in g.runs]
     random = statistics.fmean(random_scores) if random_scores else None
     try:
@@ -92,6 +100,30 @@ def _reference(env_id: str, groups: list[Group]) -> tuple[float | None, float | 
     except Exception:  # noqa: BLE001 - unregistered ids have no threshold
         threshold = None
     return threshold, random, "reward threshold"
+
+
+@functools.cache
+def best_stationary_return(env_id: str, env_kwargs_items: Any) -> float | None:
+    """The best expected return within the time limit of any deterministic stationary policy, by enumeration
+    where that is small (at most 5,000 policies: the bandit, the recycling robot); else None."""
+    import envs  # noqa: F401  (the course envs)
+    from harness.course import dp
+
+    kwargs = dict(env_kwargs_items) if not isinstance(env_kwargs_items, dict) else env_kwargs_items
+    try:
+        env = gym.make(env_id, **kwargs)
+    except Exception:  # noqa: BLE001 - an env that cannot be made here has no answer
+        return None
+    if not dp.has_model(env) or dp.time_limit(env) is None:
+        return None
+    model, horizon = dp.model_of(env), dp.time_limit(env)
+    assert horizon is not None
+    if model.n_actions ** model.n_states > 5000:
+        return None
+    import itertools
+
+    return max(dp.policy_return(model, np.array(p), horizon)
+               for p in itertools.product(range(model.n_actions), repeat=model.n_states))
 
 
 def steps_to(curve: pd.DataFrame, threshold: float | None) -> float | None:
@@ -176,7 +208,8 @@ def compute_rows(groups: dict[tuple[str, str, str], Group], env: str | None = No
             reached = [s for s in steps if s is not None]
             slm = slm_lab_metrics(g, random)
             rows.append({
-                "env": label, "experiment": g.name, "config": g.config_id, "algo": g.algo, "family": family(g.algo),
+                "env": label, "experiment": g.name, "config": g.config_id, "configuration": what_differs(g),
+                "algo": g.algo, "family": family(g.algo),
                 "seeds": len(g.runs), "incomplete": g.incomplete,
                 "mean": float(sampled.mean()), "std": float(sampled.std(ddof=1)) if len(sampled) > 1 else 0.0,
                 "iqm": iqm(scores), "iqm_low": lo, "iqm_high": hi,
@@ -248,6 +281,44 @@ def shipped(df: pd.DataFrame) -> pd.DataFrame:
     from harness.experiment.files import own_config_id
 
     return df[[own_config_id(n) == c for n, c in zip(df["experiment"], df["config"])]]
+
+
+def what_differs(g: Group) -> str:
+    """A row's configuration in words: "shipped" (the study file's own), else what made it (tuning) and what
+    differs from the study file (budget, fields, hyperparameters), so a tuned row is not only a hash."""
+    from harness.common.dotted import flatten
+    from harness.experiment.files import load_experiment_file
+
+    if not g.runs:
+        return ""
+    run = g.runs[0]
+    exp = run.experiment
+    try:
+        own, _ = load_experiment_file(g.name)
+    except UserError:
+        return "no study file of this name"
+    if own.config_id() == g.config_id:
+        return "shipped"
+    parts = []
+    import re
+
+    tuned = re.search(r"harness[./]tune(?:\.py)?\s+(\S+)", str(run.meta.get("command") or ""))
+    if tuned:
+        parts.append(f"tuned by harness.tune {tuned.group(1)}")
+    if exp.total_timesteps != own.total_timesteps:
+        parts.append(f"{exp.total_timesteps:,} steps (study file {own.total_timesteps:,})")
+    for field_name in ("n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "env_kwargs", "policy"):
+        if getattr(exp, field_name) != getattr(own, field_name):
+            parts.append(f"{field_name} {getattr(exp, field_name)}")
+    mine, theirs = flatten(exp.hyperparams), flatten(own.hyperparams)
+    changed = [k for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k)]
+    if changed:
+        def short(v: Any) -> str:
+            return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+        shown = ", ".join(f"{k.split('.')[-1]}={short(mine.get(k, '(default)'))}" for k in changed[:4])
+        parts.append(shown + (f" (+{len(changed) - 4} more)" if len(changed) > 4 else ""))
+    return "; ".join(parts) or "differs from the study file"
 
 
 def curve_label(g: Group) -> str:
