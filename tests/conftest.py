@@ -76,8 +76,9 @@ def kill_one_of_two_tuning_workers(storage_url: str | None, results: Path, study
             s = load()
         except (KeyError, FileNotFoundError, OSError):
             continue
-        running = [t for t in s.get_trials() if t.state == TrialState.RUNNING and "pid" in t.user_attrs]
-        if any(t.state in finished_states for t in s.get_trials()) and running:
+        trials = s.get_trials()  # one snapshot: a trial that ends between two reads must not be the target
+        running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs]
+        if any(t.state in finished_states for t in trials) and running:
             target = running[0]
     assert target is not None, "never saw a finished trial beside a running one"
     before = {t.number: t.value for t in load().get_trials() if t.state in finished_states}

@@ -55,11 +55,13 @@ def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results):
     assert "## course/Rooms-v0" in (course_results / "leaderboard.md").read_text()
     assert len(pd.read_csv(course_results / "leaderboard.csv")) == 4
     page = (course_results / "leaderboard.html").read_text()
-    # per env: learning curves + final-score intervals; across envs: normalised IQM intervals + performance profile
-    assert page.count("data:image/png;base64,") == 2 * 2 + 2 and "<table" in page
+    # per env: learning curves + final-score intervals; no across-env pictures: these runs' configurations are
+    # short-budget overrides, not the shipped ones, and aggregates pool shipped configurations only (and say so)
+    assert page.count("data:image/png;base64,") == 2 * 2 and "<table" in page
+    assert "they pool the shipped configuration of each experiment only" in page
     assert sorted(p.name for p in (course_results / "plots").glob("*.png")) == [
-        "aggregate_intervals.png", "curves_course_knapsack_v0.png", "curves_course_rooms_v0.png",
-        "intervals_course_knapsack_v0.png", "intervals_course_rooms_v0.png", "performance_profile.png"]
+        "curves_course_knapsack_v0.png", "curves_course_rooms_v0.png",
+        "intervals_course_knapsack_v0.png", "intervals_course_rooms_v0.png"]
     only = run_cli("harness.leaderboard", "--env", "course/Knapsack-v0", "--min-seeds", "3", results=course_results)
     assert only.returncode == 0 and "Rooms" not in only.stdout.split("written:")[0]
 

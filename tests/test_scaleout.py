@@ -63,8 +63,9 @@ def test_a_killed_worker_is_failed_by_heartbeat_and_its_trial_retried(postgres, 
             study = load(url, "kill")
         except KeyError:
             continue
-        running = [t for t in study.get_trials() if t.state == TrialState.RUNNING and "pid" in t.user_attrs]
-        if finished(study) and running:
+        trials = study.get_trials()  # one snapshot: a trial that ends between two reads must not be the target
+        running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs]
+        if any(t.state in (TrialState.COMPLETE, TrialState.PRUNED) for t in trials) and running:
             target = running[0]
     assert target is not None, "never saw a finished trial and a running one"
     before = {t.number: t.value for t in finished(load(url, "kill"))}

@@ -79,10 +79,17 @@ def markdown(df: pd.DataFrame, agg: Aggregates, pictures: dict[str, list[tuple[s
         lines += [f"## {env}", "", f"{refs}; random {rnd.iloc[0]:.4g}" if len(rnd) else refs, ""]
         lines += [display(rows).to_markdown(index=False), ""]
         lines += [f"![{caption}]({src})" for caption, src in pictures.get(env, [])] + [""]
-    for title, table in aggregate_sections(agg):
+    sections = aggregate_sections(agg)
+    for title, table in sections:
         lines += [f"## {title}", "", table.to_markdown(index=False), ""]
+    if not sections:
+        lines += ["## Across envs", "", NO_AGGREGATES, ""]
     lines += [f"![{caption}]({src})" for caption, src in pictures.get(OVERALL, [])]
     return "\n".join(lines) + "\n"
+
+
+NO_AGGREGATES = ("No across-env tables: they pool the shipped configuration of each experiment only (the study "
+                 "file as it is), and none of these runs has one; tuned and overridden configurations are rows above.")
 
 
 def aggregate_sections(agg: Aggregates) -> list[tuple[str, pd.DataFrame]]:
@@ -151,6 +158,8 @@ def html_page(df: pd.DataFrame, agg: Aggregates, pictures: dict[str, list[tuple[
     for i, (title, table) in enumerate(sections):
         parts += [f"<h2{' id=across-envs' if i == 0 else ''}>{html.escape(title)}</h2>",
                   table.to_html(index=False, escape=True, classes="board")]
+    if not sections:
+        parts += ["<h2>Across envs</h2>", f"<p>{html.escape(NO_AGGREGATES)}</p>"]
     parts += [_img(caption, path) for caption, path in pictures.get(OVERALL, [])]
     parts += [f"<script>{SORT_SCRIPT}</script>", "</body></html>"]
     return "\n".join(parts)
