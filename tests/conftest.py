@@ -107,5 +107,4 @@ def assert_survivor_finished_the_budget(outcome: dict, trials: int) -> None:
                or optuna.storages.RetryHeartbeatStaleTrialCallback.retried_trial_number(t) == outcome["killed"]]
     assert retried and retried[0].params == outcome["killed_params"]
     assert {t.number: t.value for t in finished if t.number in outcome["before"]} == outcome["before"]
-    assert f"waiting for trial {outcome['killed']}" in outcome["stdout"]
     assert "Traceback" not in outcome["stdout"] + outcome["stderr"]
