@@ -27,7 +27,7 @@ quick: setup
 
 # ruff (lint) and mypy (types), configured in pyproject.toml; CI runs this before the tests
 lint: setup
-	$(PY) -m ruff check harness envs tests
+	$(PY) -m ruff check harness envs tests examples
 	$(PY) -m mypy
 
 clean:
