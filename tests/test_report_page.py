@@ -49,10 +49,9 @@ def _drawn(pixels: np.ndarray) -> float:
 @pytest.fixture(scope="module")
 def page(tmp_path_factory):
     results = tmp_path_factory.mktemp("page")
-    jobs = [(build_experiment(n, timesteps=t, sets=["final_eval_episodes=3"]), s)
-            for n, t in (("sixstate_qlearning", 2_000), ("sixstate_value_iteration", None),
-                         ("bandit_epsilon_greedy", 400), ("bandit_random", None))
-            for s in range(2)]
+    # the shipped configurations as they are (all fast): the across-env sections pool shipped configurations only
+    jobs = [(build_experiment(n), s) for n in ("sixstate_qlearning", "sixstate_value_iteration",
+                                               "bandit_epsilon_greedy", "bandit_random") for s in range(2)]
     assert all(o.ok for o in run_many(jobs, results, workers=1))
     return write_leaderboard(load_board(results, warn=pytest.fail), results)["html"]
 
