@@ -39,7 +39,7 @@ def test_table_rows_statistics_and_baselines(course_results):
     assert list(rooms["iqm"]) == pytest.approx([100, 100, 64.3996], abs=1e-4)  # the optimum twice, then random
     q = rooms.loc["rooms_qlearning"]
     assert q["seeds"] == 3 and q["incomplete"] == 1                    # seed_9 counted apart, not as a result
-    assert q["reference"] == pytest.approx(100) and q["reference_kind"] == "DP optimum"
+    assert q["reference"] == pytest.approx(100) and q["reference_kind"] == "DP optimum within the time limit"
     assert q["normalised_iqm"] == pytest.approx(1.0)
     assert rooms.loc["rooms_random"]["normalised_iqm"] == pytest.approx(0.0)
     assert q["family"] == "tabular" and rooms.loc["rooms_value_iteration"]["family"] == "planner"
