@@ -47,8 +47,10 @@ class BanditEnv(TabularEnv):
     def step(self, action):
         obs, reward, terminated, truncated, info = super().step(action)
         self.episode_regret += max(self.means) - self.means[int(action)]
-        # the episode's pseudo-regret so far (expected, not sampled): SB3's Monitor logs it per episode
-        return obs, reward, terminated, truncated, {**info, "regret": self.episode_regret}
+        # the episode's pseudo-regret so far (expected, not sampled): SB3's Monitor logs it per episode; and whether
+        # this pull was of a best arm (the testbed's "% optimal action")
+        return obs, reward, terminated, truncated, {**info, "regret": self.episode_regret,
+                                                     "optimal": bool(self.means[int(action)] == max(self.means))}
 
     def _sample_reward(self, s, a, s_next, expected):
         if self.arms == "bernoulli":

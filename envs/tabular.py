@@ -56,7 +56,7 @@ class TabularEnv(gym.Env):
         prob, s_next, reward, terminated = transitions[i]
         reward = self._sample_reward(self.s, action, s_next, reward)
         self.s, self.lastaction = int(s_next), action
-        return self.s, float(reward), bool(terminated), False, {"prob": prob}
+        return self.s, float(reward), bool(terminated), False, {"prob": float(prob)}  # plain floats: SB3 deep-copies infos
 
     def render(self):
         if self.render_mode == "ansi":

@@ -14,14 +14,20 @@ tuning:   `harness.tune cartpole_dqn` on a fixed budget of trials (--tune-trials
           the real command into a scratch folder: median pruner against no pruner (env steps spent, wall time,
           validated best with its CI), and trials per hour with --workers 1 against --workers 2 (no pruner).
 solve:    wall-clock seconds from the start of run() to the end of the first evaluation >= 475 on CartPole-v1
-          (evaluations included) for --solve-study (default cartpole_ppo, the fastest configuration shipped),
-          seeds 0-4, each in a fresh process with one torch thread and nothing else running; median and range,
-          and whether every later evaluation and the final one stayed >= 475.
+          (evaluations included) for each of --solve-study (default cartpole_ppo,cartpole_ppo_fast: RL Zoo's and
+          the one tuned for time), seeds 0-4, alternating, each in a fresh process with one torch thread and
+          nothing else running; median and range, env steps to solve, whether every later evaluation and the
+          final one stayed >= 475, and where the rest of the process's time went (start-up, setup, evaluating,
+          final evaluation, model save).
 study:    what a finished study cost and found (default results/studies/cartpole_dqn, e.g. after `make run`; or
           --study-dir): env steps by stage (trials, validation, ablation), wall time, and the baseline against the
           best tuned configuration on the validation seeds and at the study file's budget. Measures nothing itself.
 parallel: `harness.benchmark smoke` into a scratch folder with --workers 1 and --workers 2 (--repeats times each,
           alternating): median wall seconds, the speed-up and the parallel efficiency (speed-up / workers).
+cluster:  `harness.benchmark smoke` on this machine's pool (--workers 2) against a 2-worker Dask cluster on
+          loopback (scheduler and workers as separate processes, 127.0.0.1 only), --repeats times each,
+          alternating: wall seconds, overhead per run (2 x wall - the runs' own wall seconds, over the runs:
+          process start-up for the pool, scheduling and shipping for the cluster) and bytes shipped home per run.
 
 Sections are kept between runs: `python -m harness.bench solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
@@ -38,7 +44,7 @@ from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.paths import results_dir
 
-SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "study")
+SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "cluster", "study")
 
 
 def make_parser() -> ArgumentParser:
@@ -50,8 +56,9 @@ def make_parser() -> ArgumentParser:
                                                  "local cluster)")
     p.add_argument("--tune-trials", type=int, default=12, help="trials per tuning measurement (default 12)")
     p.add_argument("--tune-timesteps", type=int, default=10_000, help="steps per tuning run (default 10,000)")
-    p.add_argument("--solve-study", default="cartpole_ppo",
-                   help="the configuration timed by the solve section (default cartpole_ppo)")
+    p.add_argument("--solve-study", default="cartpole_ppo,cartpole_ppo_fast",
+                   help="the configurations the solve section times, comma-separated, the first the reference "
+                        "(default cartpole_ppo,cartpole_ppo_fast)")
     p.add_argument("--study-dir", default=None, metavar="DIR",
                    help="the finished study the study section reads (default results/studies/cartpole_dqn)")
     add_results_flags(p, "where bench.md goes")

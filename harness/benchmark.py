@@ -1,9 +1,10 @@
-"""python -m harness.benchmark SUITE [--seeds 0-4] [--workers N] | --list
+"""python -m harness.benchmark SUITE [--seeds 0-4] [--workers N | --cluster tcp://HOST:8786] | --list
 
-Run a suite (studies/suites/SUITE.toml): every (experiment, seed) as its own process, --workers at a time,
-complete runs skipped (an interrupted benchmark resumes where it stopped), a failed run recorded with its error
-while the others go on; then build the leaderboard. The suite's record (machine, commit, wall time, every job)
-goes to <results>/benchmarks/SUITE.json.
+Run a suite (studies/suites/SUITE.toml): every (experiment, seed) as its own process, --workers at a time (or as
+one task each on a Dask cluster, the run folders brought home), complete runs skipped (an interrupted benchmark
+resumes where it stopped), a failed run recorded with its error while the others go on; then build the
+leaderboard. The suite's record (machine, commit, wall time, every job and who ran it) goes to
+<results>/benchmarks/SUITE.json.
 """
 from __future__ import annotations
 
@@ -27,6 +28,12 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--tensorboard", action="store_true",
                    help="also write TensorBoard logs into each run folder (tensorboard --logdir results/runs)")
     p.add_argument("--no-leaderboard", action="store_true", help="do not build the leaderboard at the end")
+    p.add_argument("--cluster", default=None, metavar="ADDRESS",
+                   help="run on the Dask scheduler at ADDRESS (tcp://HOST:8786; default $HARNESS_DASK_SCHEDULER, "
+                        "else this machine's pool); needs pip install -e '.[cluster]'")
+    p.add_argument("--cluster-security", default=None, metavar="FILE",
+                   help="TOML file of TLS settings for a tls:// scheduler (default $HARNESS_DASK_SECURITY; see "
+                        "README, Scaling out: suites)")
     return p
 
 
@@ -53,9 +60,29 @@ def main(argv: list[str] | None = None) -> int:
     results = results_dir(args.results, args.published)
     if suite.results:
         results = results / suite.results
-    console.print(f"machine: {describe_machine()}")
-    record = run_suite(suite, seeds, results, workers=workers, force=args.force, tensorboard=args.tensorboard,
-                       command=command_line("harness.benchmark", argv), console=console)
+    from harness.cluster.connect import scheduler_address
+
+    address = scheduler_address(args.cluster)
+    client = None
+    if address is not None:
+        from harness.cluster.connect import connect, describe_cluster, load_security, need_distributed
+
+        if args.workers is not None:
+            raise UserError("--workers is for this machine's pool; a cluster's size is its workers' (dask worker "
+                            "--nworkers N on each machine)")
+        need_distributed()
+        client = connect(address, load_security(args.cluster_security))
+        workers, said = describe_cluster(client)
+        console.print(f"cluster: {address}: {said}")
+    else:
+        console.print(f"machine: {describe_machine()}")
+    try:
+        record = run_suite(suite, seeds, results, workers=workers, force=args.force, tensorboard=args.tensorboard,
+                           command=command_line("harness.benchmark", argv), console=console, cluster=client,
+                           address=address)
+    finally:
+        if client is not None:
+            client.close(timeout=2)
     console.print(f"suite {suite.name}: {record['trained']} trained, {record['already_complete']} already complete, "
                   f"{record['failed']} failed in {duration(record['wall_seconds'])}; record: "
                   f"{results / 'benchmarks' / (suite.name + '.json')}")

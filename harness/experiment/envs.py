@@ -13,12 +13,23 @@ from harness.common.errors import UserError, suggest
 
 MONITOR_INFO: dict[str, tuple[str, ...]] = {"course/Bandit-v0": ("regret",)}
 """Episode-end info keys the Monitor files record beside reward/length/time, per env."""
+STEP_FLAGS: dict[str, tuple[str, ...]] = {"course/Bandit-v0": ("optimal",)}
+"""Per-step info flags a run records for every training step (runfolder.STEPS), per env."""
 
 
 def check_env_id(env_id: str) -> None:
     if env_id not in gym.registry:
         raise UserError(f"unknown env id {env_id!r}{suggest(env_id, gym.registry.keys())}; "
                         "see gymnasium.pprint_registry() for the registered ones")
+
+
+RUN_SEEDED = ("instance_seed",)
+"""Env kwargs that may say "run": each run then draws its own instance (bandit arms, knapsack items) from its seed."""
+
+
+def resolve_env_kwargs(env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
+    """The env kwargs of one run: `instance_seed = "run"` becomes the run's seed."""
+    return {k: (seed if k in RUN_SEEDED and v == "run" else v) for k, v in env_kwargs.items()}
 
 
 def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
@@ -28,8 +39,12 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
         if accepted is not None and key not in accepted:
             raise UserError(f"unknown env kwarg {key!r} for {env_id}{suggest(key, accepted)}; "
                             f"valid: {', '.join(sorted(accepted)) or 'none'}")
+    for key in RUN_SEEDED:
+        value = env_kwargs.get(key)
+        if isinstance(value, str) and value != "run":
+            raise UserError(f"env kwarg {key} must be an integer or \"run\" (each run's own seed), got {value!r}")
     try:
-        env = gym.make(env_id, **env_kwargs)
+        env = gym.make(env_id, **resolve_env_kwargs(env_kwargs, 0))
     except (TypeError, ValueError) as exc:
         raise UserError(f"cannot make {env_id} with env_kwargs {env_kwargs}: {exc}") from None
     env.close()

@@ -50,6 +50,12 @@ class Experiment:
     """Deterministic episodes per periodic evaluation, on a separate evaluation env."""
     final_eval_episodes: int = 20
     """Deterministic episodes of the final evaluation of the last policy: the run's score."""
+    eval_envs: int = 1
+    """Evaluation envs stepped together (a DummyVecEnv, one policy call per step for all of them; SB3's
+    evaluate_policy splits the episodes evenly between them, RL Zoo's `--n-eval-envs`). Env i is seeded
+    eval seed + i. 1 (the default, and how every run before it was made) plays the episodes one after another on
+    one env; more gives the same number of episodes from different start states, much faster for a neural policy.
+    Capped at the number of episodes."""
     description: str = ""
     """One line saying what the experiment is and where its values come from (not part of the config-id)."""
     tensorboard: bool = False
@@ -73,6 +79,9 @@ class Experiment:
         d = self.to_dict()
         for key in NOT_IN_CONFIG_ID:
             d.pop(key)
+        for key, old in ADDED_FIELDS.items():  # a field added later enters only when it changes something
+            if d.get(key) == old:
+                d.pop(key)
         blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:10]
 
@@ -91,8 +100,12 @@ class Experiment:
 
 NOT_IN_CONFIG_ID = ("name", "description", "tensorboard")
 """Fields that change nothing a run computes: equal configurations share run folders whatever these say."""
+ADDED_FIELDS: dict[str, Any] = {"eval_envs": 1}
+"""Fields added after runs were published, with the value that reproduces those runs: at that value a field is
+left out of the config-id, so every configuration made before it keeps its id and its run folders."""
 EXPERIMENT_FIELDS = [f.name for f in dataclasses.fields(Experiment) if f.name not in ("name", "hyperparams")]
 """Keys an `[experiment]` table may hold (and `--set` keys that set a field rather than a hyperparameter)."""
 REQUIRED_FIELDS = ("env_id", "algo", "total_timesteps")
-PARAMS_EXPERIMENT_FIELDS = ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes")
+PARAMS_EXPERIMENT_FIELDS = ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes",
+                            "eval_envs")
 """Fields a `--params` file's `[experiment]` table may set: the budget and evaluation schedule it was tuned with."""

@@ -43,6 +43,7 @@ def validate(exp: Experiment) -> Experiment:
     exp.eval_freq = positive_int(exp.eval_freq, "eval_freq", minimum=0)
     exp.eval_episodes = positive_int(exp.eval_episodes, "eval_episodes")
     exp.final_eval_episodes = positive_int(exp.final_eval_episodes, "final_eval_episodes")
+    exp.eval_envs = positive_int(exp.eval_envs, "eval_envs")
     if not isinstance(exp.tensorboard, bool):
         raise UserError(f"tensorboard must be true or false, got {exp.tensorboard!r}")
     if exp.tensorboard:

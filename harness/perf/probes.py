@@ -3,7 +3,8 @@ harness.bench as `python -m harness.perf.probes PROBE ARGS...`; each prints one 
 
     fps NAME SEED DIR     train NAME through the harness with evaluation off; prints "fps <training FPS>"
     solve NAME SEED DIR   train NAME; prints "solve <json>" with every evaluation's (steps, return, seconds since
-                          the start of run()), the final return and the whole run's wall seconds
+                          the start of run()), the final return, the whole run's wall seconds, when run() started
+                          and ended (epoch seconds), and the run's own timing (setup, learn, eval, final, save)
 """
 from __future__ import annotations
 
@@ -31,15 +32,20 @@ def solve_trace(name: str, seed: int, results: Path) -> dict[str, Any]:
 
     exp = build_experiment(name)
     evals: list[tuple[int, float, float]] = []
+    started_at = time.time()  # the parent subtracts its launch time: process start-up (interpreter, imports)
     t0 = time.perf_counter()
 
     def hook(steps: int, mean: float) -> bool:
         evals.append((steps, mean, time.perf_counter() - t0))
         return True
 
-    res = run(exp, seed, results=results, save_model=False, on_evaluation=hook)
+    res = run(exp, seed, results=results, on_evaluation=hook)  # the model saved, as harness.train does
     final = json.loads((res.path / "final.json").read_text())["mean_return"]
-    return {"evals": evals, "final": final, "wall": time.perf_counter() - t0}
+    meta = json.loads((res.path / "meta.json").read_text())
+    parts = {k: meta[k] for k in ("setup_seconds", "learn_seconds", "eval_seconds", "final_eval_seconds",
+                                  "save_seconds")}
+    return {"evals": evals, "final": final, "wall": time.perf_counter() - t0, "started_at": started_at,
+            "ended_at": time.time(), **parts}
 
 
 def main(argv: list[str]) -> int:

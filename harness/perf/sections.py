@@ -9,6 +9,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ ENV_IDS = ["FrozenLake-v1", "course/Rooms-v0", "course/GridWorld-v0", "course/Ba
 
 
 def env_steps_per_second(env_id: str, steps: int = 20_000, seed: int = 0) -> float:
-    import time
+
 
     import gymnasium as gym
 
@@ -47,7 +48,7 @@ def env_steps_per_second(env_id: str, steps: int = 20_000, seed: int = 0) -> flo
 
 
 def _tune(results: str, *extra: str, study: str = "cartpole_dqn", storage: Any = None) -> dict[str, Any]:
-    import time
+
     import tomllib
 
     import optuna
@@ -77,7 +78,7 @@ def _tune(results: str, *extra: str, study: str = "cartpole_dqn", storage: Any =
 def storage_overhead_ms(storage: Any, n_trials: int = 100) -> float:
     """Milliseconds per trial spent in the storage: a study whose objective only samples the cartpole_dqn space
     and reports 5 intermediate values."""
-    import time
+
 
     import optuna
 
@@ -193,36 +194,73 @@ SOLVED = 475.0
 
 
 def time_to_solve(study: str, seed: int) -> dict[str, Any]:
-    """One fresh process: seconds to the first evaluation >= 475, and whether the run stayed solved."""
+    """One fresh process: seconds to the first evaluation >= 475, whether the run stayed solved, and where the rest
+    of the process's time went (start-up before run(), setup, learning, evaluations, final evaluation, save)."""
+    launched = time.time()
     with tempfile.TemporaryDirectory() as tmp:
         out = subprocess.run([sys.executable, "-m", "harness.perf.probes", "solve", study, str(seed), tmp],
                              cwd=PROJECT_ROOT,
                              capture_output=True, text=True, check=True).stdout
+    process = time.time() - launched
     r = json.loads(next(line for line in out.splitlines() if line.startswith("solve"))[len("solve"):])
     hit = next((i for i, (_, ret, _) in enumerate(r["evals"]) if ret >= SOLVED), None)
-    return {"seed": seed, "seconds": r["evals"][hit][2] if hit is not None else None,
+    return {"study": study, "seed": seed, "seconds": r["evals"][hit][2] if hit is not None else None,
             "steps": r["evals"][hit][0] if hit is not None else None, "wall": r["wall"], "final": r["final"],
-            "stayed": hit is not None and all(ret >= SOLVED for _, ret, _ in r["evals"][hit:]) and r["final"] >= SOLVED}
+            "stayed": hit is not None and all(ret >= SOLVED for _, ret, _ in r["evals"][hit:]) and r["final"] >= SOLVED,
+            "startup": r["started_at"] - launched, "process": process, "exit": launched + process - r["ended_at"],
+            **{k: r[k] for k in ("setup_seconds", "learn_seconds", "eval_seconds", "final_eval_seconds",
+                                 "save_seconds")}}
 
 
-def solve_section(study: str, emit: Emit) -> None:
-    runs = [time_to_solve(study, seed) for seed in range(5)]
-    solved = [r for r in runs if r["seconds"] is not None]
-    emit(f"## Seconds to solve CartPole-v1 ({study}, first evaluation >= {SOLVED:g}, evaluations included)")
+def solve_section(studies: list[str], emit: Emit, seeds: range = range(5)) -> None:
+    """Every study on seeds 0-4, alternating (study A seed 0, study B seed 0, ...) so drift hits both alike."""
+    runs = {s: [] for s in studies}  # type: dict[str, list[dict[str, Any]]]
+    for seed in seeds:
+        for study in studies:
+            runs[study].append(time_to_solve(study, seed))
+    emit(f"## Seconds to solve CartPole-v1 (first evaluation >= {SOLVED:g}, evaluations included)")
     emit("")
-    emit("| seed | seconds to solve | env steps then | stayed solved (later evaluations and final) | "
-         "final return | whole run, s |")
-    emit("|---|---|---|---|---|---|")
-    for r in runs:
-        secs = f"{r['seconds']:.1f}" if r["seconds"] is not None else "never"
-        steps = f"{r['steps']:,}" if r["steps"] is not None else "-"
-        emit(f"| {r['seed']} | {secs} | {steps} | {'yes' if r['stayed'] else 'no'} | {r['final']:.1f} | "
-             f"{r['wall']:.1f} |")
-    if solved:
-        times = [float(r["seconds"]) for r in solved]
+    emit("Each run is a fresh process with one torch thread and nothing else running; seconds count from the start "
+         "of run() (the process's start-up before it is its own column). *Stayed*: every later evaluation and the "
+         "final one >= 475, to the end of the budget.")
+    emit("")
+    emit("| study | seed | seconds to solve | env steps then | stayed | final return | start-up s | setup s | "
+         "learn s (of it evaluating) | final eval s | save s | whole process s |")
+    emit("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for study in studies:
+        for r in runs[study]:
+            secs = f"{r['seconds']:.1f}" if r["seconds"] is not None else "never"
+            steps = f"{r['steps']:,}" if r["steps"] is not None else "-"
+            emit(f"| {study} | {r['seed']} | {secs} | {steps} | {'yes' if r['stayed'] else 'no'} | {r['final']:.1f} | "
+                 f"{r['startup']:.1f} | {r['setup_seconds']:.1f} | {r['learn_seconds']:.1f} "
+                 f"({r['eval_seconds']:.1f}) | {r['final_eval_seconds']:.2f} | {r['save_seconds']:.3f} | "
+                 f"{r['process']:.1f} |")
+    emit("")
+    emit("| study | solved | stayed solved | median s to solve (range) | median env steps to solve | "
+         "evaluating / learning | start-up s (median) |")
+    emit("|---|---|---|---|---|---|---|")
+    medians = {}
+    for study in studies:
+        rs = runs[study]
+        solved = [r for r in rs if r["seconds"] is not None]
+        ratio = statistics.median(r["eval_seconds"] / r["learn_seconds"] for r in rs)
+        startup = statistics.median(r["startup"] for r in rs)
+        if solved:
+            times = [float(r["seconds"]) for r in solved]
+            medians[study] = statistics.median(times)
+            when = f"{medians[study]:.1f} ({min(times):.1f}-{max(times):.1f})"
+            steps = f"{statistics.median(r['steps'] for r in solved):,.0f}"
+        else:
+            when, steps = "never", "-"
+        emit(f"| {study} | {len(solved)} of {len(rs)} | {sum(r['stayed'] for r in rs)} of {len(rs)} | {when} | {steps} "
+             f"| {ratio:.2f} | {startup:.1f} |")
+    if len(studies) >= 2 and studies[0] in medians:
         emit("")
-        emit(f"Median {statistics.median(times):.1f} s (range {min(times):.1f}-{max(times):.1f}) over the {len(solved)} "
-             f"of 5 seeds that solved it; {sum(r['stayed'] for r in runs)} of 5 stayed solved. Goal: <= 10 s.")
+        base = studies[0]
+        for study in studies[1:]:
+            if study in medians:
+                emit(f"{study}'s median is {medians[study] / medians[base]:.2f} of {base}'s "
+                     f"({medians[study]:.1f} s vs {medians[base]:.1f} s; goal <= 0.5).")
 
 
 def smoke_wall(workers: int) -> float:
@@ -247,6 +285,45 @@ def parallel_section(repeats: int, emit: Emit) -> None:
         emit(f"| {w} | {statistics.median(xs):.1f} | {', '.join(f'{x:.1f}' for x in xs)} |")
     emit("")
     emit(f"Speed-up with 2 workers {one / two:.2f}x, parallel efficiency {one / two / 2:.2f}.")
+
+
+def smoke_record(*extra: str) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([sys.executable, "-m", "harness.benchmark", "smoke", "--results", tmp, "--no-leaderboard",
+                        *extra], cwd=PROJECT_ROOT, capture_output=True, text=True, check=True)
+        (record,) = Path(tmp).glob("**/benchmarks/smoke.json")
+        return json.loads(record.read_text())
+
+
+def cluster_section(repeats: int, emit: Emit) -> None:
+    from harness.perf import dasktemp
+
+    rows: dict[str, list[dict[str, float]]] = {"local pool, 2 workers": [], "Dask, 2 workers on loopback": []}
+    cluster = dasktemp.start(2)
+    try:
+        for _ in range(repeats):
+            for label, extra in (("local pool, 2 workers", ["--workers", "2"]),
+                                 ("Dask, 2 workers on loopback", ["--cluster", cluster.address])):
+                r = smoke_record(*extra)
+                jobs = [j for j in r["jobs"] if j["status"] == "trained"]
+                own = sum(j["wall_seconds"] for j in jobs)
+                rows[label].append({"wall": r["wall_seconds"], "runs": len(jobs),
+                                    "overhead": (2 * r["wall_seconds"] - own) / max(len(jobs), 1),
+                                    "bytes": sum(j.get("bytes_shipped", 0) for j in jobs) / max(len(jobs), 1)})
+    finally:
+        cluster.stop()
+    emit("## Suites on Dask (harness.benchmark smoke: local pool against a 2-worker loopback cluster)")
+    emit("")
+    emit("| pool | wall s (median) | runs | overhead per run, s (median) | bytes shipped per run | walls |")
+    emit("|---|---|---|---|---|---|")
+    for label, rs in rows.items():
+        emit(f"| {label} | {statistics.median(r['wall'] for r in rs):.1f} | {rs[0]['runs']} | "
+             f"{statistics.median(r['overhead'] for r in rs):.2f} | "
+             f"{statistics.median(r['bytes'] for r in rs):,.0f} | {', '.join(format(r['wall'], '.1f') for r in rs)} |")
+    emit("")
+    emit("Overhead per run: (2 x wall - the sum of the runs' own wall seconds) / runs: a fresh process per run "
+         "(interpreter, torch, SB3) for the pool; scheduling, pickling and writing the files home for Dask, whose "
+         "workers start once. The cluster here shares this machine's 2 cores with the client.")
 
 
 def overhead(algo: str, repeats: int, seed: int = 0) -> dict[str, Any]:
@@ -286,8 +363,10 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
     elif name == "study":
         study_section(study_dir or PROJECT_ROOT / "results" / "studies" / "cartpole_dqn", emit)
     elif name == "solve":
-        solve_section(solve_study, emit)
+        solve_section([s.strip() for s in solve_study.split(",") if s.strip()], emit)
     elif name == "parallel":
         parallel_section(repeats, emit)
+    elif name == "cluster":
+        cluster_section(repeats, emit)
     else:
         raise ValueError(f"unknown section {name!r}")

@@ -16,6 +16,7 @@ import pandas as pd
 
 import envs  # noqa: F401  (registers the course envs)
 from harness.course import dp
+from harness.experiment.envs import resolve_env_kwargs
 from harness.reports.plots import _save, plt
 from harness.reports.stats import bootstrap_ci, iqm
 
@@ -27,7 +28,7 @@ ARROWS = {"left": "←", "down": "↓", "right": "→", "up": "↑"}
 
 
 def is_grid_world(env_id: str, env_kwargs: dict) -> bool:
-    env = gym.make(env_id, **env_kwargs)
+    env = gym.make(env_id, **resolve_env_kwargs(env_kwargs, 0))
     try:
         return all(hasattr(env.unwrapped, a) for a in ("cells", "grid", "nrow", "ncol", "action_names"))
     finally:

@@ -307,7 +307,8 @@ def what_differs(g: Group) -> str:
         parts.append(f"tuned by harness.tune {tuned.group(1)}")
     if exp.total_timesteps != own.total_timesteps:
         parts.append(f"{exp.total_timesteps:,} steps (study file {own.total_timesteps:,})")
-    for field_name in ("n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "env_kwargs", "policy"):
+    for field_name in ("n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "eval_envs", "env_kwargs",
+                       "policy"):
         if getattr(exp, field_name) != getattr(own, field_name):
             parts.append(f"{field_name} {getattr(exp, field_name)}")
     mine, theirs = flatten(exp.hyperparams), flatten(own.hyperparams)

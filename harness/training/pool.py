@@ -31,6 +31,7 @@ from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.experiment.experiment import Experiment
 from harness.training import runfolder
+from harness.training.callbacks import StopWhen
 from harness.training.run import RunResult, read_result, run
 
 TRACEBACK = "traceback.txt"
@@ -46,6 +47,8 @@ class Job:
     """Run folder; default `<results>/runs/<name>/<config-id>/seed_<seed>` (tuning trials keep theirs apart)."""
     save_model: bool = True
     """Write model.zip (tuning trials do not: thousands of models nobody loads)."""
+    stop_when: StopWhen | None = None
+    """End this run early when an evaluation meets the rule (tuning for time: a solved seed stops alone)."""
 
     def folder(self, results: Path) -> Path:
         return Path(self.path) if self.path is not None else runfolder.run_dir(results, self.exp, self.seed)
@@ -59,6 +62,10 @@ class Outcome:
     seed: int
     result: RunResult | None = None
     error: str | None = None
+    worker: str | None = None
+    """Which Dask worker made the run (suites on a cluster); None for this machine's pool."""
+    shipped: int = 0
+    """Bytes of run-folder files a cluster worker sent home (0 for this machine's pool)."""
 
     @property
     def ok(self) -> bool:
@@ -96,7 +103,7 @@ def _child(job: Job, results: Path, force: bool, command: str | None, conn: Conn
 
     try:
         run(job.exp, job.seed, results, force=force, command=command, path=job.path, save_model=job.save_model,
-            on_evaluation=hook if lockstep else None)
+            on_evaluation=hook if lockstep else None, stop_when=job.stop_when)
         conn.send(("done",))
     except KeyboardInterrupt:
         raise SystemExit(130) from None
@@ -173,7 +180,7 @@ def _in_process(job: Job, results: Path, force: bool, command: str | None, progr
     hook = (lambda t, m: lockstep(t, [m])) if lockstep is not None else None
     try:
         result = run(job.exp, job.seed, results, force=force, command=command, progress_bar=progress_bar,
-                     path=job.path, save_model=job.save_model, on_evaluation=hook)
+                     path=job.path, save_model=job.save_model, on_evaluation=hook, stop_when=job.stop_when)
     except Exception as exc:  # noqa: BLE001 - recorded and reported; the other seeds go on
         if lockstep is not None:
             raise

@@ -12,6 +12,7 @@ import numpy as np
 import envs  # noqa: F401  (course envs)
 from harness.common.errors import UserError
 from harness.experiment.algorithms import get_algo
+from harness.experiment.envs import resolve_env_kwargs
 from harness.training import runfolder
 
 
@@ -59,7 +60,7 @@ def play(path: Path, episodes: int, record: Path | None, seed: int = 0) -> list[
     exp = run.experiment
     model = get_algo(exp.algo).cls.load(path / runfolder.MODEL, device="cpu")
     mode = render_mode(exp.env_id, record is not None)
-    env = gym.make(exp.env_id, render_mode=mode, **exp.env_kwargs)
+    env = gym.make(exp.env_id, render_mode=mode, **resolve_env_kwargs(exp.env_kwargs, run.seed))
     if mode is None:
         why = "no display: $DISPLAY is not set" if not os.environ.get("DISPLAY") else "the env cannot draw one"
         print(f"no window can open here ({why}) and {exp.env_id} has no text rendering: showing returns only. "

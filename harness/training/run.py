@@ -21,11 +21,11 @@ from stable_baselines3.common.logger import Logger
 
 from harness.common.fileio import write_json, write_text, write_toml
 from harness.experiment.algorithms import build_model
-from harness.experiment.envs import make_envs
+from harness.experiment.envs import STEP_FLAGS, make_envs, resolve_env_kwargs
 from harness.experiment.experiment import Experiment
 from harness.experiment.seeds import eval_seed, final_eval_seed
 from harness.training import runfolder
-from harness.training.callbacks import CurveEvalCallback, EvaluationHook, RecordEvaluation
+from harness.training.callbacks import CurveEvalCallback, EvaluationHook, RecordEvaluation, RecordSteps, StopWhen
 from harness.training.exact import exact_scores
 from harness.training.provenance import git_state, machine, package_versions
 
@@ -63,12 +63,14 @@ def run(
     on_evaluation: EvaluationHook | None = None,
     path: Path | None = None,
     save_model: bool = True,
+    stop_when: StopWhen | None = None,
 ) -> RunResult:
     """Train `exp` with `seed` into its run folder (or `path`), evaluate the final policy, mark it complete.
 
     A complete folder is reused unless `force`; anything else there is wiped and retrained. On an exception or
     Ctrl-C the folder is left without its `complete` marker and meta.json says why. `on_evaluation` is called
-    after every evaluation with (timesteps, mean return); returning False ends training early (tuning prunes so).
+    after every evaluation with (timesteps, mean return); returning False ends training early (tuning prunes so);
+    `stop_when` ends it at an evaluation that meets its rule (tuning for time stops a solved seed so).
     """
     path = Path(path) if path is not None else runfolder.run_dir(results, exp, seed)
     if runfolder.is_complete(path) and not force:
@@ -77,11 +79,11 @@ def run(
         if runfolder.is_complete(path) and not force:  # another process finished it since the check above
             return read_result(path)
         return _train(exp, seed, path, force=force, progress_bar=progress_bar, command=command,
-                      on_evaluation=on_evaluation, save_model=save_model)
+                      on_evaluation=on_evaluation, save_model=save_model, stop_when=stop_when)
 
 
 def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar: bool, command: str | None,
-           on_evaluation: EvaluationHook | None, save_model: bool) -> RunResult:
+           on_evaluation: EvaluationHook | None, save_model: bool, stop_when: StopWhen | None) -> RunResult:
     torch.set_num_threads(1)  # the one place: see the module docstring
     runfolder.reset(path)
     write_toml(path / runfolder.EXPERIMENT, exp.to_dict(),
@@ -93,48 +95,67 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
         "packages": package_versions(), "git": git_state(), "machine": machine(),
         "started_at": _now(), "status": "running",
     }
+    if resolve_env_kwargs(exp.env_kwargs, seed) != exp.env_kwargs:
+        meta["env_kwargs"] = resolve_env_kwargs(exp.env_kwargs, seed)  # the instance this run was given
     write_json(path / runfolder.META, meta)
 
     train_env = eval_env = final_env = None
     logger: Logger | None = None
-    wall_start = time.perf_counter()
+    wall_start, cpu_start = time.perf_counter(), time.process_time()
+    env_kwargs = resolve_env_kwargs(exp.env_kwargs, seed)  # instance_seed = "run": this run's own instance
     try:
-        train_env = make_envs(exp.env_id, exp.env_kwargs, exp.n_envs, seed, exp.vec_env,
+        train_env = make_envs(exp.env_id, env_kwargs, exp.n_envs, seed, exp.vec_env,
                               monitor_dir=str(path / runfolder.MONITOR_DIR))
-        eval_env = make_envs(exp.env_id, exp.env_kwargs, 1, eval_seed(seed))
+        eval_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.eval_episodes), eval_seed(seed))
         model = build_model(exp.algo_spec(), exp.policy, train_env, seed, exp.sb3_hyperparams())
         logger = _logger(exp, path)
         if hasattr(model, "set_logger"):
             model.set_logger(logger)
-        recorder = RecordEvaluation(path / runfolder.EVALUATIONS, on_evaluation)
+        recorder = RecordEvaluation(path / runfolder.EVALUATIONS, on_evaluation, clocks=(wall_start, cpu_start),
+                                    stop_when=stop_when)
         evaluator = CurveEvalCallback(
             eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
             eval_freq=max(exp.eval_freq // exp.n_envs, 1) if exp.eval_freq else 0,
             log_path=str(path), callback_after_eval=recorder,
         )
+        callbacks: list[Any] = [evaluator]
+        if exp.env_id in STEP_FLAGS:
+            callbacks.append(RecordSteps(path / runfolder.STEPS, STEP_FLAGS[exp.env_id]))
         learn_start = time.perf_counter()
-        model.learn(total_timesteps=exp.total_timesteps, callback=evaluator, progress_bar=progress_bar)
+        model.learn(total_timesteps=exp.total_timesteps, callback=callbacks if len(callbacks) > 1 else evaluator,
+                    progress_bar=progress_bar)
         learn_seconds = time.perf_counter() - learn_start
 
-        final_env = make_envs(exp.env_id, exp.env_kwargs, 1, final_eval_seed(seed))
+        final_start = time.perf_counter()
+        final_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.final_eval_episodes),
+                              final_eval_seed(seed))
         returns, lengths = evaluate_policy(model, final_env, n_eval_episodes=exp.final_eval_episodes,
                                            deterministic=True, return_episode_rewards=True, warn=False)
+        final_seconds = time.perf_counter() - final_start
         rets, lens = np.asarray(returns, float), np.asarray(lengths, float)
         final = {
             "timesteps": int(model.num_timesteps), "episodes": len(rets),
             "mean_return": float(rets.mean()), "std_return": float(rets.std()),
             "mean_length": float(lens.mean()), "returns": rets.tolist(), "lengths": lens.astype(int).tolist(),
         }
-        exact = exact_scores(exp.env_id, exp.env_kwargs, model)
+        exact = exact_scores(exp.env_id, env_kwargs, model)
         if exact is not None:
             final["exact"] = exact
+        save_start = time.perf_counter()
         if save_model:  # tuning trials skip it: thousands of model zips nobody loads
             _save_model(model, path)
+        save_seconds = time.perf_counter() - save_start
         write_json(path / runfolder.FINAL, final)
         train_seconds = max(learn_seconds - evaluator.eval_seconds, 1e-9)
         meta.update(
             status="complete", ended_at=_now(), wall_seconds=round(time.perf_counter() - wall_start, 3),
+            setup_seconds=round(learn_start - wall_start, 3),  # envs and model built
             learn_seconds=round(learn_seconds, 3), eval_seconds=round(evaluator.eval_seconds, 3),
+            final_eval_seconds=round(final_seconds, 3), save_seconds=round(save_seconds, 3),
+            eval_clock=recorder.clock,
+            evaluation={"envs": eval_envs(exp, exp.eval_episodes),
+                        "final_envs": eval_envs(exp, exp.final_eval_episodes),
+                        "how": EVALUATION_HOW},
             timesteps=int(model.num_timesteps), fps=round(model.num_timesteps / train_seconds, 1),
             stopped_early=recorder.stopped,  # an evaluation hook said stop
         )
@@ -153,6 +174,17 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
             logger.close()
     return RunResult(path=path, seed=seed, skipped=False, final_mean=final["mean_return"],
                      final_std=final["std_return"], wall_seconds=meta["wall_seconds"], fps=meta["fps"])
+
+
+EVALUATION_HOW = ("deterministic policy; SB3 evaluate_policy over a DummyVecEnv of `envs` Monitor-wrapped envs, "
+                  "env i seeded eval_seed + i (final evaluation: final_eval_seed + i), episodes split evenly")
+"""How a run's evaluations were played, recorded in meta.json (runs from before eval_envs existed lack it: one env,
+episodes one after another)."""
+
+
+def eval_envs(exp: Experiment, episodes: int) -> int:
+    """How many envs an evaluation of `episodes` episodes is played on: `eval_envs`, at most one per episode."""
+    return max(1, min(exp.eval_envs, episodes))
 
 
 def _logger(exp: Experiment, path: Path) -> Logger:

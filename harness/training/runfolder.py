@@ -3,8 +3,11 @@
     experiment.toml   the resolved experiment (SB3 hyperparameter names, plain values)
     meta.json         seed, eval seeds, package versions, git commit, command line, host, start/end, wall, FPS, status
     evaluations.csv   one row per evaluation: timesteps, gradient updates so far, mean/std return, mean/std episode
-                      length, the episode returns
+                      length, the episode returns (a function of experiment and seed alone: no clock; meta.json's
+                      `eval_clock` has each evaluation's [timesteps, wall seconds, CPU seconds] since the run started)
     monitor/          SB3 Monitor CSVs of the training envs (one per env; git keeps only the bandit's, for its regret)
+    steps.npz         bandits only: every training step's reward and whether its arm was a best one (arrays of shape
+                      (steps, n_envs): `reward`, `optimal`)
     final.json        final evaluation of the last policy: mean/std return over `final_eval_episodes` episodes
     model.zip         the trained model (ignored by git)
     complete          written last; a folder without it is not a result
@@ -33,6 +36,7 @@ EXPERIMENT = "experiment.toml"
 META = "meta.json"
 EVALUATIONS = "evaluations.csv"
 FINAL = "final.json"
+STEPS = "steps.npz"
 MODEL = "model.zip"
 MONITOR_DIR = "monitor"
 TENSORBOARD_DIR = "tensorboard"  # only when the experiment says tensorboard = true

@@ -39,9 +39,11 @@ def _commit_of(run_path: Path) -> str | None:
 
 def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: int, force: bool = False,
               command: str | None = None, console: Console | None = None,
-              tensorboard: bool = False) -> dict[str, Any]:
+              tensorboard: bool = False, cluster: Any = None, address: str | None = None) -> dict[str, Any]:
     """Run every (experiment, seed) of `suite` into `results`; return (and write) the suite's record.
-    `tensorboard` adds TensorBoard logs to the runs it trains (it changes no run's config-id)."""
+    `tensorboard` adds TensorBoard logs to the runs it trains (it changes no run's config-id). With `cluster` (a
+    connected distributed.Client to the scheduler at `address`) the runs are made by its workers and brought
+    home (harness.cluster.dask_pool); `workers` is then the cluster's thread count, for the ETA."""
     console = console or Console()
     exps = suites.experiments(suite)  # every entry validated before anything starts
     if tensorboard:
@@ -53,7 +55,8 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
     tracker = Tracker(jobs, workers, past=past)
     record: dict[str, Any] = {"suite": suite.name, "description": suite.description, "seeds": seeds, "workers": workers,
               "command": command, "started_at": _now(), "machine": machine_description(), "git": git_state(),
-              "packages": package_versions(), "jobs": []}
+              "packages": package_versions(), "pool": f"dask {address}" if cluster is not None else "local",
+              "jobs": []}
     started = time.perf_counter()
 
     def report(o: Outcome) -> None:
@@ -66,24 +69,34 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
                        final_return=r.final_mean, run_folder=str(r.path.relative_to(results)),
                        commit=_commit_of(r.path))
             if not r.skipped:
+                job.update(worker=o.worker or "local", bytes_shipped=o.shipped)
+            if not r.skipped:
                 console.print(f"[green]done[/] {o.exp.name} seed {o.seed}: final return {r.final_mean:.2f} "
                               f"({duration(r.wall_seconds)})  [dim]{tracker.line()}[/]")
         else:
-            job.update(status="failed", error=o.error)
+            job.update(status="failed", error=o.error, worker=o.worker or "local")
             console.print(f"[red]FAILED[/] {o.exp.name} seed {o.seed}: {o.error}  [dim]{tracker.line()}[/]")
         record["jobs"].append(job)
 
     def render() -> Group:
         return Group(Text(tracker.line(), style="bold"), *(Text(x) for x in tracker.running_lines()))
 
+    where = f"on the Dask cluster at {address} ({workers} worker thread(s))" if cluster is not None else \
+        f"{workers} worker(s)"
     console.print(f"[bold]suite {suite.name}[/]: {len(exps)} experiments x {len(seeds)} seeds = {len(jobs)} runs, "
-                  f"{workers} worker(s), results in {results}")
+                  f"{where}, results in {results}")
     status = "interrupted"
     try:
         with Live(get_renderable=render, console=console, refresh_per_second=1, transient=True,
                   redirect_stdout=False, redirect_stderr=False) as live:
-            run_many(jobs, results, workers=workers, force=force, command=command, processes=True, report=report,
-                     on_start=tracker.start, poll=live.refresh)
+            if cluster is not None:
+                from harness.cluster.dask_pool import run_on_cluster
+
+                run_on_cluster(jobs, results, cluster, address=address or "", force=force, command=command,
+                               report=report, on_start=tracker.start, poll=live.refresh)
+            else:
+                run_many(jobs, results, workers=workers, force=force, command=command, processes=True,
+                         report=report, on_start=tracker.start, poll=live.refresh)
         status = "finished"
     finally:  # an interrupted suite leaves its record too: what finished, what did not
         record.update(status=status, ended_at=_now(), wall_seconds=round(time.perf_counter() - started, 1),

@@ -17,7 +17,7 @@ import math
 from typing import Any
 
 from harness.common.dotted import flatten
-from harness.experiment.experiment import Experiment
+from harness.experiment.experiment import EXPERIMENT_FIELDS, Experiment
 from harness.tuning.space import Param, _label
 
 _UNKNOWN = object()
@@ -32,6 +32,8 @@ def own_value(base: Experiment, name: str) -> Any:
     flat = flatten(base.hyperparams)
     if name in flat:
         return flat[name]
+    if name in EXPERIMENT_FIELDS:  # a searched experiment field (n_envs, ...)
+        return getattr(base, name)
     spec = base.algo_spec()
     head, _, rest = name.partition(".")
     if head == "policy_kwargs" and rest:

@@ -8,6 +8,21 @@
 Other metrics: "final" (the run's final evaluation, `final_eval_episodes` episodes of the last policy) and
 "mean_evals" (the mean over every periodic evaluation: area under the learning curve, rewarding speed).
 Evaluations of an untrained policy (step 0, and up to DQN's learning_starts) never count.
+
+Tuning for time (SLM Lab's "efficiency"), always minimised:
+
+    [objective]
+    metric = "seconds_to"     # CPU seconds of the run's process to the end of its first evaluation >= threshold
+    threshold = 475           # (or "steps_to": env steps to it)
+    limit = 30                # seconds (steps) after which an unsolved run stops and counts as unsolved
+
+A run that reaches the threshold within `limit` scores its seconds (steps); one that does not scores
+`limit * (1 + shortfall)`, shortfall = (threshold - best evaluation) / |threshold| >= 0, so every unsolved run ranks
+after every solved one, and closer misses first. Trial runs stop at their first evaluation >= threshold (nothing
+more to learn about them) or at the limit, and are not pruned. CPU seconds, not wall: on an idle core with one torch
+thread they are the wall time, and they do not grow when several trials share the machine; validation retrains
+at the full budget, so whether a configuration stays solved is seen there.
+
 A trial's value is the mean over its seeds; each seed's value is recorded in the trial's user attributes.
 """
 from __future__ import annotations
@@ -22,8 +37,10 @@ import pandas as pd
 
 from harness.common.errors import UserError
 from harness.training import runfolder
+from harness.training.callbacks import StopWhen
 
-METRICS = ("last_evals", "final", "mean_evals")
+METRICS = ("last_evals", "final", "mean_evals", "seconds_to", "steps_to")
+TIME_METRICS = ("seconds_to", "steps_to")
 
 
 @dataclass(frozen=True)
@@ -36,17 +53,62 @@ class Objective:
     last: int = 3
     """How many periodic evaluations last_evals averages."""
     direction: str = "maximize"
-    """maximize or minimize."""
+    """maximize or minimize (seconds_to and steps_to: always minimize)."""
+    threshold: float | None = None
+    """seconds_to / steps_to: the mean evaluation return that counts as solved."""
+    limit: float | None = None
+    """seconds_to / steps_to: CPU seconds (env steps) after which an unsolved run stops and scores as unsolved."""
+
+    @property
+    def for_time(self) -> bool:
+        return self.metric in TIME_METRICS
 
     def describe(self) -> str:
+        unit = "CPU seconds" if self.metric == "seconds_to" else "env steps"
         what = {"last_evals": f"the mean of the last {self.last} evaluations",
                 "final": "the final evaluation of the last policy",
-                "mean_evals": "the mean of all evaluations (area under the learning curve)"}[self.metric]
+                "mean_evals": "the mean of all evaluations (area under the learning curve)",
+                "seconds_to": f"the {unit} to the first evaluation >= {self.threshold:g}",
+                "steps_to": f"the {unit} to the first evaluation >= {self.threshold:g}"}[self.metric]
+        if self.for_time:
+            what += f"; unsolved within {self.limit:,g}: {self.limit:,g} x (1 + shortfall)"
         return f"{self.direction} the mean over seeds of {what}"
+
+    def stop_when(self) -> StopWhen | None:
+        """How a tuning trial's run may stop early: solved, or past the limit (time metrics only)."""
+        if not self.for_time:
+            return None
+        assert self.threshold is not None and self.limit is not None
+        if self.metric == "seconds_to":
+            return StopWhen(reward=self.threshold, cpu_seconds=self.limit)
+        return StopWhen(reward=self.threshold, timesteps=int(self.limit))
+
+    def to_threshold(self, curve: pd.DataFrame, clock: list | None, trained_after: int = 0) -> float:
+        """seconds_to / steps_to of one run from its evaluations (and meta.json's eval_clock for seconds)."""
+        assert self.threshold is not None and self.limit is not None
+        curve = curve[curve["timesteps"] > max(trained_after, 0)]
+        if curve.empty:
+            raise ValueError(f"no evaluation after training started (step {trained_after:,})")
+        if self.metric == "seconds_to":
+            if not clock:
+                raise ValueError("no eval_clock in meta.json (a run made before evaluations were timed)")
+            cpu = {int(t): float(c) for t, _, c in clock}
+            cost = curve["timesteps"].map(lambda t: cpu.get(int(t), math.inf))
+        else:
+            cost = curve["timesteps"].astype(float)
+        solved = curve["mean_return"].astype(float) >= self.threshold
+        within = solved & (cost <= self.limit)
+        if within.any():
+            return float(cost[within].iloc[0])
+        best = float(curve["mean_return"].max())
+        shortfall = max(0.0, (self.threshold - best) / max(abs(self.threshold), 1e-9))
+        return float(self.limit * (1 + shortfall))
 
     def of_curve(self, curve: pd.DataFrame, final: dict | None = None, trained_after: int = 0) -> float:
         """The metric of one run. Periodic evaluations at or before `trained_after` (step 0, DQN's learning_starts)
         judge an untrained policy and never count."""
+        if self.for_time:
+            raise ValueError(f"{self.metric} needs the run's clock: use of_run")
         if self.metric == "final":
             if final is None:
                 raise ValueError("no final evaluation")
@@ -64,7 +126,12 @@ class Objective:
         curve = pd.read_csv(path / runfolder.EVALUATIONS)
         final_path = path / runfolder.FINAL
         final = json.loads(final_path.read_text()) if final_path.is_file() else None
-        value = self.of_curve(curve, final, trained_after)
+        if self.for_time:
+            meta_path = path / runfolder.META
+            clock = json.loads(meta_path.read_text()).get("eval_clock") if meta_path.is_file() else None
+            value = self.to_threshold(curve, clock, trained_after)
+        else:
+            value = self.of_curve(curve, final, trained_after)
         if not math.isfinite(value):
             raise ValueError(f"objective is {value}")
         return value
@@ -75,9 +142,23 @@ class Objective:
 
 def parse_objective(table: dict[str, Any] | None) -> Objective:
     table = dict(table or {})
-    unknown = set(table) - {"metric", "last", "direction"}
+    keys = ("metric", "last", "direction", "threshold", "limit")
+    unknown = set(table) - set(keys)
     if unknown:
-        raise UserError(f"[objective]: unknown key(s) {', '.join(sorted(unknown))}; allowed: metric, last, direction")
+        raise UserError(f"[objective]: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(keys)}")
+    if table.get("metric") in TIME_METRICS:
+        if table.setdefault("direction", "minimize") != "minimize":
+            raise UserError(f"[objective] metric {table['metric']} is minimised (seconds or steps to the threshold); "
+                            f"remove direction = {table['direction']!r}")
+        for key in ("threshold", "limit"):
+            value = table.get(key)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise UserError(f"[objective] metric {table['metric']} needs {key} = a number, got {value!r}")
+        if table["limit"] <= 0:
+            raise UserError(f"[objective] limit must be > 0, got {table['limit']!r}")
+    elif "threshold" in table or "limit" in table:
+        raise UserError("[objective] threshold and limit belong to metric seconds_to or steps_to; "
+                        f"metric is {table.get('metric', 'last_evals')!r}")
     obj = Objective(**table)
     if obj.metric not in METRICS:
         raise UserError(f"[objective] metric must be one of {', '.join(METRICS)}, got {obj.metric!r}")

@@ -98,8 +98,9 @@ def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None =
     out_dir.mkdir(parents=True, exist_ok=True)
     made = []
     complete = [t for t in study.trials if t.state == TrialState.COMPLETE]
-    plots = [("optimization_history", lambda st: history(st, validated_best), vis.plot_optimization_history),
-             ("intermediate_values", intermediate, vis.plot_intermediate_values)]
+    plots = [("optimization_history", lambda st: history(st, validated_best), vis.plot_optimization_history)]
+    if any(t.intermediate_values for t in study.trials):  # a study tuned for time reports none
+        plots.append(("intermediate_values", intermediate, vis.plot_intermediate_values))
     if len(complete) >= 2 and len(study.best_trial.params) >= 1:
         plots.append(("param_importances", vmpl.plot_param_importances, vis.plot_param_importances))
     html_parts = []

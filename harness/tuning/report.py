@@ -126,16 +126,21 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
                   f"The study file's own configuration (the baseline) and the top tuned configurations, retrained on "
                   f"seeds {best.seeds} at {best.budget:,} steps. *Score*: {cfg.objective.describe()} "
                   "(the objective; evaluations of an untrained policy never count); *final*: the final evaluation "
-                  "of the last policy (what the leaderboard ranks by), beside it.", "",
-                  "| configuration | trial | tuning value | score [95% CI] | per seed | final (mean) | hyperparameters |",
-                  "|---|---|---|---|---|---|---|"]
+                  "of the last policy (what the leaderboard ranks by), beside it."
+                  + (f" *Stayed solved*: runs whose every evaluation after the first >= {cfg.objective.threshold:g}, "
+                     "and the final one, stayed >= it (validation runs train the whole budget)."
+                     if cfg.objective.for_time else ""), "",
+                  "| configuration | trial | tuning value | score [95% CI] | per seed | final (mean) | "
+                  + ("stayed solved | " if cfg.objective.for_time else "") + "hyperparameters |",
+                  "|---|---|---|---|---|---|" + ("---|" if cfg.objective.for_time else "") + "---|"]
         for v in validated:
             hp = ", ".join(f"{k}={json.dumps(val)}" for k, val in sorted(v.hyperparams.items()))
             final = f"{sum(v.final) / len(v.final):.1f}" if v.final else ""
             tv = "" if v.tuning_value is None else f"{v.tuning_value:.2f}"
+            stayed = f"{sum(v.stayed)} of {len(v.stayed)} | " if cfg.objective.for_time else ""
             lines.append(f"| {'baseline (study file)' if v.baseline else 'tuned'} | {'' if v.trial is None else v.trial} "
                          f"| {tv} | {v.mean:.2f} [{v.ci[0]:.2f}, {v.ci[1]:.2f}] | "
-                         f"{', '.join(f'{x:.1f}' for x in v.values)} | {final} | {hp} |")
+                         f"{', '.join(f'{x:.1f}' for x in v.values)} | {final} | {stayed}{hp} |")
         lines.append("")
     if ablation is not None:
         lines += ablation_lines(ablation, cfg)

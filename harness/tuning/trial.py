@@ -41,8 +41,8 @@ NOT_RUN: set[int] = set()
 class PruneInStep:
     """The lock-step callback of a trial: report the across-seed mean at each evaluation, prune all seeds at once."""
 
-    def __init__(self, trial: optuna.Trial, warmup: int):
-        self.trial, self.warmup = trial, warmup
+    def __init__(self, trial: optuna.Trial, warmup: int, prune: bool = True):
+        self.trial, self.warmup, self.prune = trial, warmup, prune
         self.pruned = False
         self.reported = 0
 
@@ -50,6 +50,9 @@ class PruneInStep:
         mean = float(np.mean(means))
         if not math.isfinite(mean):
             raise TrialFailed(f"diverged: mean return {mean} at step {step}")
+        if not self.prune:  # tuning for time: returns are not what the study minimises, so nothing to prune on
+            self.reported += 1
+            return True
         self.trial.report(mean, step)
         self.reported += 1
         self.pruned = self.pruned or (step >= self.warmup and self.trial.should_prune())
@@ -65,8 +68,9 @@ def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir:
     from harness.training.pool import Job, run_many
 
     trial_dir = Path(trial_dir)
-    jobs = [Job(exp, seed, path=trial_dir / f"seed_{seed}", save_model=False) for seed in seeds]
-    step = PruneInStep(trial, warmup_steps(exp))
+    jobs = [Job(exp, seed, path=trial_dir / f"seed_{seed}", save_model=False, stop_when=objective.stop_when())
+            for seed in seeds]
+    step = PruneInStep(trial, warmup_steps(exp), prune=not objective.for_time)
     outcomes = run_many(jobs, trial_dir, workers=len(jobs), command=command, processes=True, lockstep=step)
     failed = [o for o in outcomes if not o.ok and not (o.error or "").startswith("stopped:")]
     if failed:

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import optuna
+import pandas as pd
 
 from harness.common.fileio import write_text
 from harness.experiment.evaluations import learning_starts
@@ -29,6 +30,7 @@ from harness.reports.stats import (
     probability_of_improvement_ci,
     welch_p,
 )
+from harness.training import runfolder
 from harness.training.pool import run_many
 from harness.tuning.baseline import is_baseline
 from harness.tuning.space import apply_params
@@ -60,6 +62,11 @@ class Validated:
     """Env steps per run."""
     final: list[float] = dataclasses.field(default_factory=list)
     """Each run's final evaluation (the leaderboard's score), beside the objective."""
+    maximize: bool = True
+    """The objective's direction: False when lower is better (seconds or steps to a threshold)."""
+    stayed: list[bool] = dataclasses.field(default_factory=list)
+    """Objectives with a threshold: per run, whether every evaluation after the first at or above it, and the final
+    evaluation, stayed there."""
 
 
 @dataclass
@@ -79,6 +86,8 @@ class Verdict:
     def answer(self) -> str:
         """better, worse, or no evidence of a difference (the CI of the difference decides)."""
         lo, hi = self.difference[1], self.difference[2]
+        if not self.tuned.maximize:  # lower is better
+            lo, hi = -hi, -lo
         return "better" if lo > 0 else "worse" if hi < 0 else "no evidence of a difference"
 
     def sentence(self, metric: str) -> str:
@@ -95,10 +104,13 @@ class Verdict:
 
 
 def verdict(tuned: Validated, baseline: Validated) -> Verdict:
+    """The difference is always tuned - baseline; P(improvement) is P(a tuned run is better), which for an
+    objective to minimise means lower."""
+    better, worse = (tuned.values, baseline.values) if tuned.maximize else (baseline.values, tuned.values)
     return Verdict(budget=tuned.budget, tuned=tuned, baseline=baseline,
                    difference=mean_difference_ci(tuned.values, baseline.values),
-                   p_improvement=(probability_of_improvement(tuned.values, baseline.values),
-                                  *probability_of_improvement_ci(tuned.values, baseline.values)),
+                   p_improvement=(probability_of_improvement(better, worse),
+                                  *probability_of_improvement_ci(better, worse)),
                    welch=welch_p(tuned.values, baseline.values))
 
 
@@ -122,9 +134,21 @@ def retrain(cfg: TuneConfig, exp: Experiment, seeds: list[int], workers: int, re
                   seeds=[o.seed for o in ok], values=scores, mean=statistics.fmean(scores), ci=bootstrap_ci(scores),
                   run_dirs=[_shown(o.result.path, results) for o in ok],  # type: ignore[union-attr]
                   baseline=baseline, budget=exp.total_timesteps,
-                  final=[o.result.final_mean for o in ok])  # type: ignore[union-attr]
+                  final=[o.result.final_mean for o in ok],  # type: ignore[union-attr]
+                  maximize=cfg.objective.direction == "maximize",
+                  stayed=[stayed_solved(o.result.path, cfg.objective.threshold)  # type: ignore[union-attr]
+                          for o in ok] if cfg.objective.threshold is not None else [])
     report(f"  validated {v.mean:.2f} [{v.ci[0]:.2f}, {v.ci[1]:.2f}] over {len(scores)} seeds")
     return v
+
+
+def stayed_solved(path: Path, threshold: float) -> bool:
+    """Whether a run reached `threshold` and every later evaluation and the final one stayed there."""
+    curve = pd.read_csv(Path(path) / runfolder.EVALUATIONS)
+    returns = curve.loc[curve["timesteps"] > 0, "mean_return"].astype(float).tolist()
+    first = next((i for i, r in enumerate(returns) if r >= threshold), None)
+    final = json.loads((Path(path) / runfolder.FINAL).read_text())["mean_return"]
+    return first is not None and all(r >= threshold for r in returns[first:]) and final >= threshold
 
 
 def _shown(path: Path, results: Path) -> str:

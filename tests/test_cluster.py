@@ -1,0 +1,166 @@
+"""Suites on a real Dask cluster on loopback: a scheduler and workers as separate processes bound to 127.0.0.1.
+No test here contacts any other address."""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+from conftest import ROOT, run_cli
+
+from harness.training import runfolder
+
+if not os.environ.get("CI"):  # in CI a missing Dask is a failure, not a skip
+    pytest.importorskip("distributed")
+
+SUITE = """description = "a few runs of every kind, for the cluster tests"
+seeds = "0-1"
+
+[[runs]]
+experiment = "cartpole_dqn"
+timesteps = 4_000
+set = ["eval_freq=1000", "learning_starts=500", "final_eval_episodes=5"]
+
+[[runs]]
+experiment = "rooms_ppo"
+timesteps = 1_024
+set = ["n_steps=128", "batch_size=64", "eval_freq=512", "final_eval_episodes=5"]
+
+[[runs]]
+experiment = "gridworld_qlearning"
+timesteps = 2_000
+set = ["eval_freq=1000"]
+
+[[runs]]
+experiment = "sixstate_value_iteration"
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def benchmark(*args, results, **kw):
+    return run_cli("harness.benchmark", *args, "--no-leaderboard", results=results, **kw)
+
+
+@pytest.fixture
+def suite_file(tmp_path):
+    path = tmp_path / "clustertest.toml"
+    path.write_text(SUITE)
+    return path
+
+
+def test_an_unreachable_scheduler_is_one_line_and_exit_2_within_15_s(results):
+    address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
+    start = time.monotonic()
+    proc = run_cli("harness.benchmark", "smoke", "--cluster", address, results=results)
+    took = time.monotonic() - start
+    assert proc.returncode == 2, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and address in proc.stderr and "cannot reach" in proc.stderr
+    assert took < 15, took
+    assert not any(results.rglob("*"))
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--cluster", "127.0.0.1:8786"], "write it with its protocol"),
+    (["--cluster", "tls://127.0.0.1:1"], "--cluster-security"),
+    (["--cluster", "tcp://127.0.0.1:1", "--workers", "2"], "--workers is for this machine's pool"),
+])
+def test_bad_cluster_flags(args, message, results):
+    proc = run_cli("harness.benchmark", "smoke", *args, results=results)
+    assert proc.returncode == 2 and message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not any(results.rglob("*"))
+
+
+def _curves(results):
+    return {str(p.relative_to(results)): (p / "evaluations.csv").read_text()
+            for p in runfolder.iter_run_dirs(results)}
+
+
+@pytest.mark.slow
+def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(tmp_path, suite_file):
+    from distributed import Client
+
+    from harness.perf import dasktemp
+
+    local = tmp_path / "local"
+    proc = benchmark(str(suite_file), "--workers", "2", results=local)
+    assert proc.returncode == 0, proc.stderr
+
+    remote = tmp_path / "remote"
+    cluster = dasktemp.start(2)
+    try:
+        bench = subprocess.Popen([sys.executable, "-m", "harness.benchmark", str(suite_file), "--cluster",
+                                  cluster.address, "--results", str(remote), "--no-leaderboard"], cwd=ROOT,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        killed = None
+        with Client(cluster.address, timeout=10, set_as_default=False) as client:
+            deadline = time.monotonic() + 120
+            while killed is None and time.monotonic() < deadline:  # kill a worker while it trains cartpole_dqn
+                names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
+                for addr, keys in client.processing().items():
+                    if any("cartpole_dqn" in str(k) for k in keys):
+                        time.sleep(1.0)  # well into the run
+                        killed = names[addr]
+                        cluster.kill_worker(int(str(killed).split("-")[1]))
+                        break
+                time.sleep(0.2)
+        assert killed is not None, "no worker was seen training cartpole_dqn"
+        out, err = bench.communicate(timeout=300)
+        assert bench.returncode == 0, err
+    finally:
+        cluster.stop()
+
+    # every run home, complete, once, and identical to the local pool's
+    assert _curves(remote) == _curves(local) and len(_curves(local)) == 8
+    assert all(runfolder.is_complete(p) for p in runfolder.iter_run_dirs(remote))
+    assert not [p for p in remote.rglob(".incoming-*")] and not [p for p in remote.rglob(".replaced-*")]
+    for a, b in zip(runfolder.iter_run_dirs(local), runfolder.iter_run_dirs(remote), strict=True):
+        assert (a / "final.json").read_text() == (b / "final.json").read_text()
+        assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir())
+    record = json.loads((remote / "benchmarks" / "clustertest.json").read_text())
+    assert record["pool"] == f"dask {cluster.address}" and record["trained"] == 8 and record["failed"] == 0
+    assert len(record["jobs"]) == 8 and len({(j["experiment"], j["seed"]) for j in record["jobs"]}) == 8
+    survivors = {j["worker"] for j in record["jobs"] if j["experiment"] == "cartpole_dqn"}
+    assert all("127.0.0.1" in w for w in survivors) and all(j["bytes_shipped"] > 0 for j in record["jobs"])
+
+    # resumed (here on the local pool): nothing left to do
+    again = benchmark(str(suite_file), results=remote)
+    assert again.returncode == 0 and "8 already complete" in again.stdout
+
+
+@pytest.mark.slow
+def test_a_scheduler_lost_mid_suite_ends_in_one_line_and_keeps_what_came_home(tmp_path, suite_file):
+    from harness.perf import dasktemp
+
+    results = tmp_path / "results"
+    cluster = dasktemp.start(1)
+    try:
+        bench = subprocess.Popen([sys.executable, "-m", "harness.benchmark", str(suite_file), "--cluster",
+                                  cluster.address, "--results", str(results), "--no-leaderboard"], cwd=ROOT,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not any(runfolder.is_complete(p)
+                                                      for p in runfolder.iter_run_dirs(results)):
+            time.sleep(0.2)
+        cluster.scheduler.send_signal(signal.SIGKILL)
+        lost = time.monotonic()
+        out, err = bench.communicate(timeout=60)
+        took = time.monotonic() - lost
+    finally:
+        cluster.stop()
+    assert bench.returncode == 2, err
+    assert len(err.strip().splitlines()) == 1 and cluster.address in err and "lost the Dask scheduler" in err
+    assert took < 15, took
+    home = [p for p in runfolder.iter_run_dirs(results)]
+    assert home and all(runfolder.is_complete(p) for p in home)
+    assert not [p for p in results.rglob(".incoming-*")]
+    curve = pd.read_csv(home[0] / "evaluations.csv")
+    assert len(curve) >= 1
