@@ -164,3 +164,17 @@ def test_a_scheduler_lost_mid_suite_ends_in_one_line_and_keeps_what_came_home(tm
     assert not [p for p in results.rglob(".incoming-*")]
     curve = pd.read_csv(home[0] / "evaluations.csv")
     assert len(curve) >= 1
+
+
+def test_a_run_folder_comes_home_whole_with_complete_last_and_never_outside_itself(tmp_path):
+    from harness.cluster.dask_pool import unpack
+
+    target = tmp_path / "runs" / "x" / "abc" / "seed_0"
+    target.mkdir(parents=True)
+    (target / "stale.txt").write_text("from an interrupted run")
+    unpack({"complete": b"now\n", "meta.json": b"{}", "monitor/0.monitor.csv": b"r,l,t\n"}, target)
+    assert sorted(p.name for p in target.rglob("*")) == ["0.monitor.csv", "complete", "meta.json", "monitor"]
+    assert not list(target.parent.glob(".incoming-*")) and not list(target.parent.glob(".replaced-*"))
+    with pytest.raises(ValueError, match="outside the run folder"):
+        unpack({"../../evil.txt": b"x"}, target)
+    assert (target / "complete").is_file() and not (tmp_path / "runs" / "x" / "evil.txt").exists()

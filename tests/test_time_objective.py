@@ -36,12 +36,22 @@ def test_seconds_and_steps_to_the_threshold_rank_every_unsolved_run_last():
         secs.to_threshold(CURVE, None)
 
 
+def test_with_stay_a_run_is_solved_only_from_where_it_holds_to_the_end():
+    stay = parse_objective({"metric": "seconds_to", "threshold": 475, "limit": 30, "stay": True})
+    assert stay.to_threshold(CURVE, CLOCK, final={"mean_return": 500.0}) == pytest.approx(7.7)  # 480 fell to 200
+    assert stay.to_threshold(CURVE, CLOCK, final={"mean_return": 300.0}) >= 30  # the final evaluation fell over
+    rule = stay.stop_when()
+    assert rule is not None and rule.reward is None  # a solved run trains on: staying is only known at the end
+    assert rule(5000, 100.0, 31.0) and not rule(5000, 480.0, 31.0) and not rule(5000, 100.0, 10.0)
+
+
 @pytest.mark.parametrize("table,message", [
     ({"metric": "seconds_to", "limit": 30}, "needs threshold"),
     ({"metric": "seconds_to", "threshold": 475}, "needs limit"),
     ({"metric": "steps_to", "threshold": 475, "limit": 0}, "limit must be > 0"),
     ({"metric": "seconds_to", "threshold": 475, "limit": 30, "direction": "maximize"}, "is minimised"),
     ({"metric": "last_evals", "threshold": 475}, "belong to metric seconds_to or steps_to"),
+    ({"metric": "seconds_to", "threshold": 475, "limit": 30, "stay": "yes"}, "stay must be true or false"),
 ])
 def test_bad_time_objectives(table, message):
     with pytest.raises(UserError, match=message):

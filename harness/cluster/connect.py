@@ -77,6 +77,12 @@ def connect(address: str, security: Security | None = None, timeout: float = CON
     if address.startswith("tls://") and security is None:
         raise UserError(f"{address} is a TLS address: give the certificates with --cluster-security FILE "
                         "(or $HARNESS_DASK_SECURITY)")
+    import logging
+
+    # a lost scheduler is said in one line by the pool (dask_pool.LOST_AFTER); Dask's own log of its reconnection
+    # attempts would be a traceback on stderr
+    for name in ["distributed", *[n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]]:
+        logging.getLogger(name).setLevel(logging.CRITICAL)  # Dask's config sets some child loggers' levels itself
     try:
         client = Client(address, security=security, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError) as exc:

@@ -16,6 +16,7 @@ import shutil
 import time
 import uuid
 from collections.abc import Callable, Sequence
+from concurrent.futures import CancelledError
 from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Any
 
@@ -103,13 +104,17 @@ def run_on_cluster(
     lost_since: float | None = None
     try:
         while pending:
+            lost = False
             try:
-                done, _ = wait(list(pending), timeout=1.0, return_when="FIRST_COMPLETED")
+                with client.as_current():  # distributed.wait looks for "the current client"
+                    done, _ = wait(list(pending), timeout=1.0, return_when="FIRST_COMPLETED")
             except TimeoutError:
                 done = set()
-            if client.status != "running":
+            except CancelledError:  # FuturesCancelledError: "scheduler-connection-lost" cancels every future
+                done, lost = set(), True
+            if lost or client.status != "running":
                 lost_since = lost_since or time.monotonic()
-                if time.monotonic() - lost_since >= LOST_AFTER:
+                if lost or time.monotonic() - lost_since >= LOST_AFTER:
                     raise UserError(f"lost the Dask scheduler at {address} ({len(outcomes)} of "
                                     f"{len(outcomes) + len(pending)} runs are home and kept); run the command "
                                     "again to resume")

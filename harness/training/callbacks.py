@@ -26,10 +26,15 @@ class StopWhen:
     reward: float | None = None
     cpu_seconds: float | None = None
     timesteps: int | None = None
+    unless_at: float | None = None
+    """The cpu_seconds / timesteps limits spare a run whose evaluation is at or above this (it may yet stay there)."""
 
     def __call__(self, timesteps: int, mean_return: float, cpu_seconds: float) -> bool:
-        return ((self.reward is not None and mean_return >= self.reward)
-                or (self.cpu_seconds is not None and cpu_seconds >= self.cpu_seconds)
+        if self.reward is not None and mean_return >= self.reward:
+            return True
+        if self.unless_at is not None and mean_return >= self.unless_at:
+            return False
+        return ((self.cpu_seconds is not None and cpu_seconds >= self.cpu_seconds)
                 or (self.timesteps is not None and timesteps >= self.timesteps))
 
 

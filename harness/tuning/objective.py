@@ -15,11 +15,15 @@ Tuning for time (SLM Lab's "efficiency"), always minimised:
     metric = "seconds_to"     # CPU seconds of the run's process to the end of its first evaluation >= threshold
     threshold = 475           # (or "steps_to": env steps to it)
     limit = 30                # seconds (steps) after which an unsolved run stops and counts as unsolved
+    stay = true               # solved means: from that evaluation on, every evaluation and the final one >= it
 
 A run that reaches the threshold within `limit` scores its seconds (steps); one that does not scores
 `limit * (1 + shortfall)`, shortfall = (threshold - best evaluation) / |threshold| >= 0, so every unsolved run ranks
 after every solved one, and closer misses first. Trial runs stop at their first evaluation >= threshold (nothing
-more to learn about them) or at the limit, and are not pruned. CPU seconds, not wall: on an idle core with one torch
+more to learn about them) or at the limit, and are not pruned. With `stay = true` a run is solved at the first
+evaluation from which it stays solved to the end of its budget (the final evaluation included): trial runs then
+train their whole budget (stopping only past the limit while below the threshold), and a configuration that
+solves fast and then falls over loses to one that solves a little later and holds. CPU seconds, not wall: on an idle core with one torch
 thread they are the wall time, and they do not grow when several trials share the machine; validation retrains
 at the full budget, so whether a configuration stays solved is seen there.
 
@@ -58,6 +62,8 @@ class Objective:
     """seconds_to / steps_to: the mean evaluation return that counts as solved."""
     limit: float | None = None
     """seconds_to / steps_to: CPU seconds (env steps) after which an unsolved run stops and scores as unsolved."""
+    stay: bool = False
+    """seconds_to / steps_to: count a run solved only from the evaluation on which it stays solved to the end."""
 
     @property
     def for_time(self) -> bool:
@@ -71,6 +77,7 @@ class Objective:
                 "seconds_to": f"the {unit} to the first evaluation >= {self.threshold:g}",
                 "steps_to": f"the {unit} to the first evaluation >= {self.threshold:g}"}[self.metric]
         if self.for_time:
+            what += (" from which every evaluation and the final one stay >= it" if self.stay else "")
             what += f"; unsolved within {self.limit:,g}: {self.limit:,g} x (1 + shortfall)"
         return f"{self.direction} the mean over seeds of {what}"
 
@@ -79,12 +86,16 @@ class Objective:
         if not self.for_time:
             return None
         assert self.threshold is not None and self.limit is not None
+        solved = None if self.stay else self.threshold  # staying solved is only known at the end
+        spare = self.threshold if self.stay else None
         if self.metric == "seconds_to":
-            return StopWhen(reward=self.threshold, cpu_seconds=self.limit)
-        return StopWhen(reward=self.threshold, timesteps=int(self.limit))
+            return StopWhen(reward=solved, cpu_seconds=self.limit, unless_at=spare)
+        return StopWhen(reward=solved, timesteps=int(self.limit), unless_at=spare)
 
-    def to_threshold(self, curve: pd.DataFrame, clock: list | None, trained_after: int = 0) -> float:
-        """seconds_to / steps_to of one run from its evaluations (and meta.json's eval_clock for seconds)."""
+    def to_threshold(self, curve: pd.DataFrame, clock: list | None, trained_after: int = 0,
+                     final: dict | None = None) -> float:
+        """seconds_to / steps_to of one run from its evaluations (and meta.json's eval_clock for seconds; with
+        `stay`, final.json's final evaluation)."""
         assert self.threshold is not None and self.limit is not None
         curve = curve[curve["timesteps"] > max(trained_after, 0)]
         if curve.empty:
@@ -97,6 +108,10 @@ class Objective:
         else:
             cost = curve["timesteps"].astype(float)
         solved = curve["mean_return"].astype(float) >= self.threshold
+        if self.stay:  # solved from here to the end: every later evaluation too, and the final one
+            held = solved[::-1].cummin()[::-1]
+            final_ok = final is not None and float(final["mean_return"]) >= self.threshold
+            solved = held & final_ok
         within = solved & (cost <= self.limit)
         if within.any():
             return float(cost[within].iloc[0])
@@ -129,7 +144,7 @@ class Objective:
         if self.for_time:
             meta_path = path / runfolder.META
             clock = json.loads(meta_path.read_text()).get("eval_clock") if meta_path.is_file() else None
-            value = self.to_threshold(curve, clock, trained_after)
+            value = self.to_threshold(curve, clock, trained_after, final)
         else:
             value = self.of_curve(curve, final, trained_after)
         if not math.isfinite(value):
@@ -142,7 +157,7 @@ class Objective:
 
 def parse_objective(table: dict[str, Any] | None) -> Objective:
     table = dict(table or {})
-    keys = ("metric", "last", "direction", "threshold", "limit")
+    keys = ("metric", "last", "direction", "threshold", "limit", "stay")
     unknown = set(table) - set(keys)
     if unknown:
         raise UserError(f"[objective]: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(keys)}")
@@ -156,8 +171,10 @@ def parse_objective(table: dict[str, Any] | None) -> Objective:
                 raise UserError(f"[objective] metric {table['metric']} needs {key} = a number, got {value!r}")
         if table["limit"] <= 0:
             raise UserError(f"[objective] limit must be > 0, got {table['limit']!r}")
-    elif "threshold" in table or "limit" in table:
-        raise UserError("[objective] threshold and limit belong to metric seconds_to or steps_to; "
+        if not isinstance(table.get("stay", False), bool):
+            raise UserError(f"[objective] stay must be true or false, got {table['stay']!r}")
+    elif "threshold" in table or "limit" in table or "stay" in table:
+        raise UserError("[objective] threshold, limit and stay belong to metric seconds_to or steps_to; "
                         f"metric is {table.get('metric', 'last_evals')!r}")
     obj = Objective(**table)
     if obj.metric not in METRICS:
