@@ -86,6 +86,14 @@ def main(argv: list[str] | None = None) -> int:
     console.print(f"suite {suite.name}: {record['trained']} trained, {record['already_complete']} already complete, "
                   f"{record['failed']} failed in {duration(record['wall_seconds'])}; record: "
                   f"{results / 'benchmarks' / (suite.name + '.json')}")
+    if suite.figure == "testbed":
+        from harness.experiment.suites import experiments as suite_experiments
+        from harness.reports.testbed import summary_lines, testbed_table, write_testbed
+
+        png, csv = write_testbed(results, suite_experiments(suite))
+        for line in summary_lines(testbed_table(results, suite_experiments(suite))):
+            console.print(line)
+        console.print(f"figure: {png} (its numbers: {csv})")
     if not args.no_leaderboard:
         from harness.reports.page import write_leaderboard
         from harness.reports.rows import load_board

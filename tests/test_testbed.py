@@ -32,3 +32,49 @@ def test_instance_seed_accepts_an_integer_or_run_only():
     with pytest.raises(UserError, match='must be an integer or "run"'):
         build_experiment("bandit_epsilon_greedy", sets=["env_kwargs.arms=gaussian", "env_kwargs.instance_seed=mine"],
                          check_env=True)
+
+
+@pytest.mark.slow
+def test_the_testbed_suite_writes_figure_2_2_and_its_numbers(results):
+    import pandas as pd
+    from conftest import run_cli
+
+    proc = run_cli("harness.benchmark", "testbed", "--seeds", "0-15", "--no-leaderboard", results=results)
+    assert proc.returncode == 0, proc.stderr
+    root = results / "testbed"
+    folders = sorted(root.glob("runs/testbed_*/*/seed_*"))
+    assert len(folders) == 48 and all((f / "complete").is_file() and (f / "steps.npz").is_file() for f in folders)
+    table = pd.read_csv(root / "plots" / "testbed.csv")
+    assert list(table.columns) == ["experiment", "epsilon", "step", "mean_reward", "pct_optimal_action", "runs"]
+    assert len(table) == 3 * 1000 and set(table["runs"]) == {16} and sorted(set(table["epsilon"])) == [0.0, 0.01, 0.1]
+    # the CSV is the runs' own records: recompute one point from the folders
+    eps01 = [f for f in folders if f.parts[-3] == "testbed_eps0_1"]
+    at_500 = np.mean([np.load(f / "steps.npz")["optimal"][499, 0] for f in eps01]) * 100
+    row = table[(table["experiment"] == "testbed_eps0_1") & (table["step"] == 500)]
+    assert float(row["pct_optimal_action"].iloc[0]) == pytest.approx(at_500)
+    assert (root / "plots" / "testbed.png").stat().st_size > 10_000
+    assert "at step 1000 average reward" in proc.stdout
+    record = json.loads((root / "benchmarks" / "testbed.json").read_text())
+    assert record["trained"] == 48 and {j["worker"] for j in record["jobs"]} == {"local"}
+
+
+def test_the_rooms_q_table_in_the_lectures_normalised_form():
+    from conftest import run_cli
+
+    proc = run_cli("harness.solve", "course/Rooms-v0", "--format", "lecture")
+    assert proc.returncode == 0, proc.stderr
+    rows = {line.split()[0]: line.split()[1:7] for line in proc.stdout.splitlines()[3:9]}
+    assert rows["1"][5] == "100" and rows["3"][1] == "80"  # lecture notes 000: Q(1,5) = 100, Q(3,1) = 80
+    assert rows["0"] == ["-", "-", "-", "-", "80", "-"] and rows["3"][2] == "51"
+
+
+def test_the_living_reward_figure_and_its_bad_input(tmp_path):
+    from conftest import run_cli
+
+    out = tmp_path / "living.png"
+    proc = run_cli("harness.solve", "course/GridWorld-v0", "--living-rewards", "0,-0.04,-0.5,-2", "--plot", str(out))
+    assert proc.returncode == 0 and out.stat().st_size > 10_000, proc.stderr
+    bad = run_cli("harness.solve", "course/Rooms-v0", "--living-rewards", "0,-1", "--plot", str(tmp_path / "x.png"))
+    assert bad.returncode == 2 and "grid worlds with a living reward" in bad.stderr
+    bad = run_cli("harness.solve", "course/GridWorld-v0", "--living-rewards", "0,nope", "--plot", str(out))
+    assert bad.returncode == 2 and "numbers separated by commas" in bad.stderr

@@ -24,7 +24,9 @@ from harness.experiment.overrides import build_experiment
 from harness.experiment.seeds import parse_seeds
 
 SUITES_DIR = STUDIES_DIR / "suites"
-SUITE_KEYS = {"description", "include", "experiments", "runs", "results", "seeds"}
+SUITE_KEYS = {"description", "include", "experiments", "runs", "results", "seeds", "figure"}
+FIGURES = ("testbed",)
+"""Pictures a suite may draw when it finishes (`figure = "testbed"`: Sutton & Barto's Figure 2.2)."""
 DEFAULT_SEEDS = "0-4"
 RUN_KEYS = {"experiment", "timesteps", "set"}
 
@@ -52,6 +54,8 @@ class Suite:
     """Sub-folder of the results root for this suite's runs (smoke keeps its own), or None for the root."""
     seeds: str = DEFAULT_SEEDS
     """The suite's default seeds (a seed spec); --seeds overrides."""
+    figure: str | None = None
+    """A picture drawn from the suite's runs when it finishes (one of FIGURES), or None."""
 
 
 def suite_names(suites_dir: Path = SUITES_DIR) -> list[str]:
@@ -103,7 +107,10 @@ def load_suite(name: str, suites_dir: Path = SUITES_DIR, _stack: tuple[str, ...]
         parse_seeds(str(seeds))
     except UserError as exc:
         raise UserError(f"{where}: {exc}") from None
-    return Suite(name, str(data.get("description", "")), entries, results, str(seeds))
+    figure = data.get("figure")
+    if figure is not None and figure not in FIGURES:
+        raise UserError(f"{where}: figure must be one of {', '.join(FIGURES)}, got {figure!r}")
+    return Suite(name, str(data.get("description", "")), entries, results, str(seeds), figure)
 
 
 def _str_list(value: object, what: str) -> list[str]:

@@ -149,3 +149,55 @@ def bandit_regret(curves: dict[str, tuple[np.ndarray, np.ndarray]], random_per_p
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     return _save(fig, path)
+
+
+def living_reward_policies(env_id: str, env_kwargs: dict, rewards: list[float], path: Path,
+                           gamma: float | None = None) -> Path:
+    """Lecture notes 002's living-reward figure: the optimal policy of a grid world (arrows over a heatmap of V*),
+    one panel per living reward, each solved by value iteration at the env's own gamma (1 for the 4x3 world)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(rewards), figsize=(4.2 * len(rewards), 3.6), squeeze=False)
+    for ax, reward in zip(axes.flat, rewards):
+        env = gym.make(env_id, **{**env_kwargs, "living_reward": reward})
+        u = env.unwrapped
+        model = dp.model_of(env)
+        g = getattr(u, "default_gamma", 0.99) if gamma is None else gamma
+        V, Q, _ = dp.value_iteration(model, g)
+        pi = dp.greedy(Q)
+        terminal = dp.terminal_states(model)
+        env.close()
+        values = np.full((u.nrow, u.ncol), np.nan)
+        for s, (r, c) in enumerate(u.cells):
+            values[r, c] = np.nan if terminal[s] else V[s]
+        lo, hi = np.nanmin(values), np.nanmax(values)
+        if hi - lo < 1e-9:  # every state worth the same (living reward 0 at gamma 1): one colour
+            lo, hi = lo - 1.0, hi + 1.0
+        ax.imshow(values, cmap="RdYlGn", alpha=0.55, vmin=lo, vmax=hi)  # pale, red low to green high: arrows readable
+        for s, (r, c) in enumerate(u.cells):
+            if terminal[s]:
+                ax.text(c, r, u.grid[r][c], ha="center", va="center", fontsize=12, fontweight="bold",
+                        color="darkred" if str(u.grid[r][c]).startswith("-") else "darkgreen",
+                        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+                continue
+            ties = [a for a in range(Q.shape[1]) if Q[s, a] >= V[s] - 1e-9 * (1 + abs(V[s]))]
+            arrow = "".join(str(ARROWS.get(u.action_names[a], u.action_names[a])) for a in ties) if len(ties) > 1 \
+                else str(ARROWS.get(u.action_names[pi[s]], u.action_names[pi[s]]))
+            ax.text(c, r - 0.08, arrow, ha="center", va="center", fontsize=20 if len(ties) == 1 else 11)
+            ax.text(c, r + 0.33, f"{V[s]:.3g}", ha="center", va="center", fontsize=7, color="dimgray")
+        for r in range(u.nrow):
+            for c in range(u.ncol):
+                if u.grid[r][c] == "#":
+                    ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, color="dimgray"))
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(f"living reward R(s) = {reward:g}", fontsize=10)
+    fig.suptitle(f"{env_id}{' ' + str(env_kwargs) if env_kwargs else ''}: optimal policies by value iteration (γ = "
+                 f"{g:g}; several arrows: tied actions; small number: V*)", fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path

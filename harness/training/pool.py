@@ -2,7 +2,9 @@
 a tuning trial's seeds and the validation of tuned configurations.
 
 Each job is one `run(experiment, seed)`. With several jobs and workers, each runs in its own spawned process (one
-torch thread, set by `run`), at most `workers` at a time; a single job, or any number with one worker, runs in
+torch thread, set by `run`), at most `workers` at a time, except small runs (a course agent on a course world:
+`is_small`), which run up to BATCH_RUNS to a task on `workers` long-lived processes, each still its own run folder
+with its `complete` marker, a failing one failing alone; a single job, or any number with one worker, runs in
 this process unless `processes=True`. A child's result is its run folder; an error comes back as one line (the
 traceback goes into the run folder as traceback.txt, and meta.json says `status = "failed"`); a process that died
 without a word (killed, out of memory) is recorded with its exit code. Either way the other jobs go on, unless the
@@ -171,7 +173,108 @@ def run_many(
             outcomes.append(outcome)
             report(outcome)
         return outcomes
+    small = [j for j in todo if lockstep is None and is_small(j.exp)]
+    if small:  # many per worker process: Python and torch start once per worker, not once per run
+        outcomes += _in_batches(small, results, workers, force, command, report, on_start, poll)
+        todo = [j for j in todo if not (lockstep is None and is_small(j.exp))]
     return outcomes + _in_children(todo, results, workers, force, command, lockstep, report, on_start, poll)
+
+
+SMALL_FAMILIES = ("tabular", "planner", "random")
+BATCH_RUNS = 100
+"""At most this many small runs per task a worker process is given (progress is reported as each task ends)."""
+
+
+def is_small(exp: Experiment) -> bool:
+    """A run that needs no process of its own: a course agent (tabular, planner, random) on a course world. SB3
+    runs and anything on gymnasium's envs keep one process each, so a crash or a leak costs one run."""
+    from harness.experiment.algorithms import family
+
+    return exp.env_id.startswith("course/") and family(exp.algo) in SMALL_FAMILIES
+
+
+def _run_batch(jobs: list[Job], results: Path, force: bool, command: str | None) -> list[tuple[int, str | None]]:
+    """A worker process's task: the runs one after another, each failing alone; (index, error or None) each."""
+    out: list[tuple[int, str | None]] = []
+    for i, job in enumerate(jobs):
+        try:
+            run(job.exp, job.seed, results, force=force, command=command, path=job.path, save_model=job.save_model,
+                stop_when=job.stop_when)
+            out.append((i, None))
+        except Exception as exc:  # noqa: BLE001 - reported with the run; the batch goes on
+            message = f"{type(exc).__name__}: {exc}"
+            path = job.folder(results)
+            if not isinstance(exc, UserError) and path.is_dir():
+                write_text(path / TRACEBACK, traceback.format_exc())
+                message += f" (traceback: {path / TRACEBACK})"
+            out.append((i, message))
+    return out
+
+
+def _worker_init() -> None:
+    interrupt_on_sigterm()
+
+
+def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, command: str | None,
+                report: Callable[[Outcome], None], on_start: Callable[[Running], None],
+                poll: Callable[[], None]) -> list[Outcome]:
+    """Small runs in batches of at most BATCH_RUNS on `workers` long-lived processes, `workers` batches at a time."""
+    import concurrent.futures as cf
+
+    size = max(1, min(BATCH_RUNS, -(-len(jobs) // (max(workers, 1) * 4))))
+    batches = [jobs[i:i + size] for i in range(0, len(jobs), size)]
+    outcomes: list[Outcome] = []
+    ctx = multiprocessing.get_context("spawn")
+    executor = cf.ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=ctx, initializer=_worker_init)
+    try:
+        waiting: dict[cf.Future, list[Job]] = {}
+
+        def submit() -> None:
+            batch = batches.pop(0)
+            for job in batch:
+                on_start(Running(job.exp, job.seed, job=job))
+            waiting[executor.submit(_run_batch, batch, results, force, command)] = batch
+
+        try:
+            while batches and len(waiting) < max(workers, 1):
+                submit()
+            while waiting:
+                done, _ = cf.wait(list(waiting), timeout=1.0, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    batch = waiting.pop(fut)
+                    try:
+                        answers = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - the worker process died (BrokenProcessPool)
+                        answers = [(i, f"worker process died: {type(exc).__name__}: {exc}") for i in range(len(batch))]
+                    for i, error in answers:
+                        job = batch[i]
+                        path = job.folder(results)
+                        if error is None and runfolder.is_complete(path):
+                            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=False))
+                        else:
+                            outcome = Outcome(job.exp, job.seed, error=error or "no complete run folder")
+                        outcomes.append(outcome)
+                        report(outcome)
+                    if batches:
+                        submit()
+                poll()
+        except BaseException:
+            # Ctrl-C reached the workers too (one process group) and their runs say interrupted; `kill` of this
+            # process alone did not: stop them the same way (SIGTERM -> KeyboardInterrupt in the run)
+            for fut in waiting:
+                fut.cancel()
+            procs = list(getattr(executor, "_processes", {}).values())  # the executor has no public handle
+            for proc in procs:
+                proc.join(timeout=5)
+            for proc in procs:
+                if proc.is_alive():
+                    proc.terminate()
+            for proc in procs:
+                proc.join(timeout=30)
+            raise
+    finally:
+        executor.shutdown(wait=False, cancel_futures=True)
+    return outcomes
 
 
 def _in_process(job: Job, results: Path, force: bool, command: str | None, progress_bar: bool,
