@@ -32,6 +32,10 @@ def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -
         per_pull = (ex["optimal_return"] - ex["random_return"]) / ex["horizon"] if ex else None
         out.append((f"regret while learning on {label}", course_plots.bandit_regret(
             regret, per_pull, label, plots / f"regret_{slug}.png")))
+    testbed = plots.parent / "testbed" / "plots" / "testbed.png"  # python -m harness.benchmark testbed
+    if exp.env_id == "course/Bandit-v0" and testbed.is_file():
+        out.append(("the 10-armed testbed, Sutton & Barto's Figure 2.2 (python -m harness.benchmark testbed; its "
+                    "numbers: testbed/plots/testbed.csv)", testbed))
     return out
 
 
