@@ -24,6 +24,12 @@ study:    what a finished study cost and found (default results/studies/cartpole
           best tuned configuration on the validation seeds and at the study file's budget. Measures nothing itself.
 parallel: `harness.benchmark smoke` into a scratch folder with --workers 1 and --workers 2 (--repeats times each,
           alternating): median wall seconds, the speed-up and the parallel efficiency (speed-up / workers).
+reports:  `harness.leaderboard` over the published runs plus 0, 1500, 3000 and 6000 of the testbed's run folders
+          (copied from results/testbed/, so run `harness.benchmark testbed` first): wall seconds by number of
+          runs, and the seconds per 1000 runs the growth adds.
+smallruns: the testbed suite (python -m harness.benchmark testbed, into a scratch folder, --seeds 0-199 by
+          default: --testbed-seeds) with the batched pool: wall, runs per second, per-run wall of the runs, and
+          the per-run overhead (wall x workers / runs - the mean learn time).
 cluster:  `harness.benchmark smoke` on this machine's pool (--workers 2) against a 2-worker Dask cluster on
           loopback (scheduler and workers as separate processes, 127.0.0.1 only), --repeats times each,
           alternating: wall seconds, overhead per run (2 x wall - the runs' own wall seconds, over the runs:
@@ -44,7 +50,8 @@ from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.paths import results_dir
 
-SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "cluster", "study")
+SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
+            "study")
 
 
 def make_parser() -> ArgumentParser:
@@ -61,6 +68,7 @@ def make_parser() -> ArgumentParser:
                         "(default cartpole_ppo,cartpole_ppo_fast)")
     p.add_argument("--study-dir", default=None, metavar="DIR",
                    help="the finished study the study section reads (default results/studies/cartpole_dqn)")
+    p.add_argument("--testbed-seeds", default="0-199", help="seeds of the smallruns section (default 0-199)")
     add_results_flags(p, "where bench.md goes")
     return p
 
@@ -112,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
 
         measure(name, emit, repeats=args.repeats, pg_url=args.pg_url, tune_trials=args.tune_trials,
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
-                study_dir=Path(args.study_dir) if args.study_dir else None)
+                study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds)
         emit("")
     out = results_dir(args.results, args.published) / "bench.md"
     old = out.read_text() if out.is_file() else ""

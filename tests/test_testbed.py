@@ -78,3 +78,29 @@ def test_the_living_reward_figure_and_its_bad_input(tmp_path):
     assert bad.returncode == 2 and "grid worlds with a living reward" in bad.stderr
     bad = run_cli("harness.solve", "course/GridWorld-v0", "--living-rewards", "0,nope", "--plot", str(out))
     assert bad.returncode == 2 and "numbers separated by commas" in bad.stderr
+
+
+@pytest.mark.parametrize("name,sets", [
+    ("gridworld_qlearning", ["eval_freq=500"]),               # time-limit truncations and terminal cells
+    ("rooms_qlearning", ["eval_freq=500"]),
+    ("recycling_qlearning", ["eval_freq=500"]),
+    ("bandit_epsilon_greedy", ["eval_freq=500", "env_kwargs.arms=gaussian"]),  # float32 rewards, steps.npz
+    ("knapsack_random", ["eval_freq=500"]),
+])
+def test_the_single_env_fast_path_makes_the_same_run_as_dummy_vec_env(name, sets, tmp_path, monkeypatch):
+    import pandas as pd
+
+    from harness.course import agent
+
+    exp = build_experiment(name, timesteps=2000, sets=sets)
+    fast = run(exp, 3, tmp_path / "fast")
+    monkeypatch.setattr(agent, "FAST_SINGLE_ENV", False)
+    slow = run(exp, 3, tmp_path / "slow")
+    for f in ("evaluations.csv", "final.json"):
+        assert (fast.path / f).read_text() == (slow.path / f).read_text(), f
+    monitors = [pd.read_csv(sorted((r.path / "monitor").glob("*.csv"))[0], skiprows=1).drop(columns="t")
+                for r in (fast, slow)]
+    pd.testing.assert_frame_equal(*monitors)
+    if (slow.path / "steps.npz").is_file():
+        a, b = np.load(fast.path / "steps.npz"), np.load(slow.path / "steps.npz")
+        assert all(np.array_equal(a[k], b[k]) for k in b.files)

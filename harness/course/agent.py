@@ -29,6 +29,9 @@ from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 HARNESS_ARGS = ("self", "policy", "env", "seed", "device", "verbose")
+FAST_SINGLE_ENV = True
+"""learn() on one env steps it directly rather than through DummyVecEnv (same transitions, to the bit; tests compare
+the two)."""
 
 
 class Agent:
@@ -98,6 +101,10 @@ class Agent:
         callback.on_training_start(locals(), globals())
         env = self.env
         obs = env.reset()
+        if FAST_SINGLE_ENV and type(env) is DummyVecEnv and env.num_envs == 1:
+            self._learn_one_env(env, obs, total_timesteps, callback)
+            callback.on_training_end()
+            return self
         while self.num_timesteps < total_timesteps:
             actions = np.array([self.choose(_scalar(o)) for o in obs])
             new_obs, rewards, dones, infos = env.step(actions)
@@ -113,6 +120,33 @@ class Agent:
             obs = new_obs
         callback.on_training_end()
         return self
+
+    def _learn_one_env(self, env: DummyVecEnv, obs, total_timesteps: int, callback: BaseCallback) -> None:
+        """learn() on a DummyVecEnv of one env, stepping that env directly: what DummyVecEnv.step does (auto-reset,
+        `terminal_observation`, `TimeLimit.truncated`, float32 rewards), without its copies of every observation
+        and info, which cost more than a tabular agent's whole step. Callbacks see the same locals."""
+        raw = env.envs[0]
+        o = _scalar(obs[0])
+        while self.num_timesteps < total_timesteps:
+            action = np.int64(self.choose(o))
+            next_obs, reward, terminated, truncated, info = raw.step(action)
+            done = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            reward32 = np.float32(reward)  # DummyVecEnv keeps rewards as float32; so must we, to the bit
+            if done:
+                info["terminal_observation"] = next_obs
+                new_obs, env.reset_infos[0] = raw.reset()
+            else:
+                new_obs = next_obs
+            self.num_timesteps += 1
+            self.update(o, int(action), float(reward32), _scalar(next_obs), bool(terminated))
+            # the names a callback may read, as SB3's own loops and DummyVecEnv have them
+            actions, rewards, dones, infos = np.array([action]), np.array([reward32]), np.array([done]), [info]
+            callback.update_locals({"actions": actions, "rewards": rewards, "dones": dones, "infos": infos,
+                                    "new_obs": np.array([new_obs]), "self": self})
+            if not callback.on_step():
+                break
+            o = _scalar(new_obs)
 
     def _setup_callback(self, callback, progress_bar: bool) -> BaseCallback:
         if isinstance(callback, list):

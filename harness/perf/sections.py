@@ -338,8 +338,69 @@ def overhead(algo: str, repeats: int, seed: int = 0) -> dict[str, Any]:
             "plain_median": p, "ratio": h / p}
 
 
+def smallruns_section(seeds: str, emit: Emit) -> None:
+    """The testbed suite in a scratch folder: how fast small runs go through the batched pool."""
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "harness.benchmark", "testbed", "--seeds", seeds, "--results", tmp,
+                        "--no-leaderboard"], cwd=PROJECT_ROOT, capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - start
+        (record_path,) = Path(tmp).glob("**/benchmarks/testbed.json")
+        record = json.loads(record_path.read_text())
+        metas = [json.loads(p.read_text()) for p in Path(tmp).glob("**/runs/*/*/seed_*/meta.json")]
+    runs = len(metas)
+    workers = int(record["workers"])
+    learn = statistics.fmean(m["learn_seconds"] for m in metas)
+    final = statistics.fmean(m["final_eval_seconds"] for m in metas)
+    per_run = statistics.fmean(m["wall_seconds"] for m in metas)
+    emit(f"## Small runs: the testbed suite, seeds {seeds} ({runs} runs, {workers} workers, batched)")
+    emit("")
+    emit("| runs | command wall s | runs per second | run wall, ms (mean) | of it learning | final evaluation | "
+         "overhead per run, ms |")
+    emit("|---|---|---|---|---|---|---|")
+    overhead_ms = (wall * workers / runs - learn) * 1000
+    emit(f"| {runs} | {wall:.1f} | {runs / wall:.1f} | {per_run * 1000:.0f} | {learn * 1000:.0f} | "
+         f"{final * 1000:.0f} | {overhead_ms:.0f} |")
+    emit("")
+    emit("Overhead per run = command wall x workers / runs - the mean learn time: everything but learning (the final "
+         "evaluation of 1000 greedy pulls, the run folder's files, process start-up shared by the batch, the "
+         f"figure). At this rate the full testbed (6000 runs) takes about {6000 / (runs / wall):.0f} s.")
+
+
+def reports_section(emit: Emit) -> None:
+    """harness.leaderboard's wall time as the testbed's run folders are added to the published ones."""
+    import shutil
+
+    from harness.common.paths import PUBLISHED_DIR, WORKSPACE_DIR
+
+    testbed = sorted((WORKSPACE_DIR / "testbed" / "runs").glob("*/*/seed_*"))
+    published = PUBLISHED_DIR / "runs"
+    emit("## Reports at scale (harness.leaderboard over the published runs plus the testbed's)")
+    emit("")
+    if not testbed:
+        emit("No testbed runs in results/testbed/ (run `python -m harness.benchmark testbed` first).")
+        return
+    emit("| run folders | wall s | s per 1000 runs |")
+    emit("|---|---|---|")
+    base = len(list(published.glob("*/*/seed_*")))
+    for extra in (0, 1500, 3000, 6000):
+        if extra > len(testbed):
+            break
+        with tempfile.TemporaryDirectory() as tmp:
+            shutil.copytree(published, Path(tmp) / "runs")
+            for path in testbed[:extra]:
+                shutil.copytree(path, Path(tmp) / "runs" / path.relative_to(path.parents[2]))
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "harness.leaderboard", "--results", tmp], cwd=PROJECT_ROOT,
+                           capture_output=True, text=True, check=True)
+            wall = time.perf_counter() - start
+        emit(f"| {base + extra:,} | {wall:.1f} | {wall / (base + extra) * 1000:.1f} |")
+    emit("")
+    emit("Goal: <= 60 s with the testbed's 6000 runs.")
+
+
 def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_trials: int, tune_timesteps: int,
-            solve_study: str, study_dir: Path | None = None) -> None:
+            solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-199") -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
@@ -368,5 +429,9 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         parallel_section(repeats, emit)
     elif name == "cluster":
         cluster_section(repeats, emit)
+    elif name == "smallruns":
+        smallruns_section(testbed_seeds, emit)
+    elif name == "reports":
+        reports_section(emit)
     else:
         raise ValueError(f"unknown section {name!r}")
