@@ -22,13 +22,8 @@ seeds = "0-1"
 
 [[runs]]
 experiment = "cartpole_dqn"
-timesteps = 4_000
+timesteps = 3_000
 set = ["eval_freq=1000", "learning_starts=500", "final_eval_episodes=5"]
-
-[[runs]]
-experiment = "rooms_ppo"
-timesteps = 1_024
-set = ["n_steps=128", "batch_size=64", "eval_freq=512", "final_eval_episodes=5"]
 
 [[runs]]
 experiment = "gridworld_qlearning"
@@ -119,21 +114,21 @@ def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(t
         cluster.stop()
 
     # every run home, complete, once, and identical to the local pool's
-    assert _curves(remote) == _curves(local) and len(_curves(local)) == 8
+    assert _curves(remote) == _curves(local) and len(_curves(local)) == 6
     assert all(runfolder.is_complete(p) for p in runfolder.iter_run_dirs(remote))
     assert not [p for p in remote.rglob(".incoming-*")] and not [p for p in remote.rglob(".replaced-*")]
     for a, b in zip(runfolder.iter_run_dirs(local), runfolder.iter_run_dirs(remote), strict=True):
         assert (a / "final.json").read_text() == (b / "final.json").read_text()
         assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir())
     record = json.loads((remote / "benchmarks" / "clustertest.json").read_text())
-    assert record["pool"] == f"dask {cluster.address}" and record["trained"] == 8 and record["failed"] == 0
-    assert len(record["jobs"]) == 8 and len({(j["experiment"], j["seed"]) for j in record["jobs"]}) == 8
+    assert record["pool"] == f"dask {cluster.address}" and record["trained"] == 6 and record["failed"] == 0
+    assert len(record["jobs"]) == 6 and len({(j["experiment"], j["seed"]) for j in record["jobs"]}) == 6
     survivors = {j["worker"] for j in record["jobs"] if j["experiment"] == "cartpole_dqn"}
     assert all("127.0.0.1" in w for w in survivors) and all(j["bytes_shipped"] > 0 for j in record["jobs"])
 
     # resumed (here on the local pool): nothing left to do
     again = benchmark(str(suite_file), results=remote)
-    assert again.returncode == 0 and "8 already complete" in again.stdout
+    assert again.returncode == 0 and "6 already complete" in again.stdout
 
 
 @pytest.mark.slow

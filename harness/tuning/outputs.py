@@ -8,6 +8,7 @@ import optuna
 
 from harness.common.dotted import flatten, nest
 from harness.common.fileio import write_text, write_toml
+from harness.experiment.experiment import EXPERIMENT_FIELDS, PARAMS_EXPERIMENT_FIELDS
 from harness.tuning.study import TuneConfig
 from harness.tuning.validation import Validated
 
@@ -16,7 +17,9 @@ def write_best(path: Path, cfg: TuneConfig, best: Validated, against: Validated 
                answer: str = "") -> None:
     """best.toml: the winner of validation, the tuned configuration or the study file's own (`best.baseline`),
     with its validated score beside the other's and the verdict."""
-    hyperparams = cfg.base.hyperparams if best.baseline else nest({**flatten(cfg.base.hyperparams), **best.hyperparams})
+    tuned = {k: v for k, v in best.hyperparams.items() if k not in EXPERIMENT_FIELDS}
+    fields = {k: v for k, v in best.hyperparams.items() if k in PARAMS_EXPERIMENT_FIELDS}  # searched n_envs, ...
+    hyperparams = cfg.base.hyperparams if best.baseline else nest({**flatten(cfg.base.hyperparams), **tuned})
     validation: dict[str, Any] = {"study": cfg.study_name, "winner": "baseline" if best.baseline else "tuned",
                   "objective": cfg.objective.describe(), "score": best.mean, "ci95": list(best.ci),
                   "seeds": best.seeds, "per_seed": best.values, "config_id": best.config_id, "runs": best.run_dirs}
@@ -31,7 +34,7 @@ def write_best(path: Path, cfg: TuneConfig, best: Validated, against: Validated 
         validation["verdict"] = answer
     data = {
         "experiment": {"total_timesteps": cfg.base.total_timesteps, "eval_freq": cfg.base.eval_freq,
-                       "eval_episodes": cfg.base.eval_episodes},
+                       "eval_episodes": cfg.base.eval_episodes, **({} if best.baseline else fields)},
         "hyperparams": hyperparams,
         "validation": validation,
     }
