@@ -26,7 +26,8 @@ def package_versions() -> dict[str, str]:
 
 @functools.cache
 def git_state() -> dict[str, object]:
-    """Commit of the project checkout and whether it had uncommitted changes (None outside a git checkout)."""
+    """Commit of the project checkout and whether it had uncommitted changes outside results/ (None outside a git
+    checkout)."""
     def git(*args: str) -> str | None:
         try:
             res = subprocess.run(["git", *args], cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=10)
@@ -35,7 +36,8 @@ def git_state() -> dict[str, object]:
         return res.stdout.strip() if res.returncode == 0 else None
 
     commit = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no")
+    # outputs are not source: runs written into results/ (the published ones are tracked) do not make it dirty
+    status = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
     return {"commit": commit, "dirty": bool(status) if status is not None else None}
 
 
