@@ -25,8 +25,8 @@ study:    what a finished study cost and found (default results/studies/cartpole
 parallel: `harness.benchmark smoke` into a scratch folder with --workers 1 and --workers 2 (--repeats times each,
           alternating): median wall seconds, the speed-up and the parallel efficiency (speed-up / workers).
 reports:  `harness.leaderboard` over the published runs plus 0, 1500, 3000 and 6000 of the testbed's run folders
-          (copied from results/testbed/, so run `harness.benchmark testbed` first): wall seconds by number of
-          runs, and the seconds per 1000 runs the growth adds.
+          (copied from results/testbed/ or results/published/testbed/, so run `harness.benchmark testbed` first):
+          wall seconds by number of runs, and seconds per 1000 runs.
 smallruns: the testbed suite (python -m harness.benchmark testbed, into a scratch folder, --seeds 0-199 by
           default: --testbed-seeds) with the batched pool: wall, runs per second, per-run wall of the runs, and
           the per-run overhead (wall x workers / runs - the mean learn time).

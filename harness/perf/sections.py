@@ -373,12 +373,14 @@ def reports_section(emit: Emit) -> None:
 
     from harness.common.paths import PUBLISHED_DIR, WORKSPACE_DIR
 
-    testbed = sorted((WORKSPACE_DIR / "testbed" / "runs").glob("*/*/seed_*"))
+    testbed = next((found for root in (WORKSPACE_DIR, PUBLISHED_DIR)
+                    if (found := sorted((root / "testbed" / "runs").glob("*/*/seed_*")))), [])
     published = PUBLISHED_DIR / "runs"
     emit("## Reports at scale (harness.leaderboard over the published runs plus the testbed's)")
     emit("")
     if not testbed:
-        emit("No testbed runs in results/testbed/ (run `python -m harness.benchmark testbed` first).")
+        emit("No testbed runs in results/testbed/ or results/published/testbed/ (run `python -m harness.benchmark "
+             "testbed` first).")
         return
     emit("| run folders | wall s | s per 1000 runs |")
     emit("|---|---|---|")

@@ -25,6 +25,9 @@ from harness.training.pool import Outcome, run_many
 from harness.training.progress import Tracker, estimate, past_runs
 from harness.training.provenance import git_state, machine_description, package_versions
 
+QUIET_ABOVE = 500
+"""Suites with more runs than this print no line per finished run (failures are still printed)."""
+
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
@@ -53,6 +56,8 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
     exps = sorted(exps, key=lambda e: -(estimate(e, past) or float("inf")))
     jobs = [(exp, seed) for exp in exps for seed in seeds]
     tracker = Tracker(jobs, workers, past=past)
+    # thousands of small runs (the testbed): the progress line and the record say it all, not a line per run
+    quiet_runs = len(jobs) > QUIET_ABOVE
     record: dict[str, Any] = {"suite": suite.name, "description": suite.description, "seeds": seeds, "workers": workers,
               "command": command, "started_at": _now(), "machine": machine_description(), "git": git_state(),
               "packages": package_versions(), "pool": f"dask {address}" if cluster is not None else "local",
@@ -70,7 +75,7 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
                        commit=_commit_of(r.path))
             if not r.skipped:
                 job.update(worker=o.worker or "local", bytes_shipped=o.shipped)
-            if not r.skipped:
+            if not r.skipped and not quiet_runs:
                 console.print(f"[green]done[/] {o.exp.name} seed {o.seed}: final return {r.final_mean:.2f} "
                               f"({duration(r.wall_seconds)})  [dim]{tracker.line()}[/]")
         else:
