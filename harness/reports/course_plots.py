@@ -25,6 +25,8 @@ if TYPE_CHECKING:
 from harness.training import runfolder
 
 ARROWS = {"left": "←", "down": "↓", "right": "→", "up": "↑"}
+LARGE = 100
+"""Seeds in a row above which a picture's bootstrap band is drawn from fewer points and resamples."""
 
 
 def is_grid_world(env_id: str, env_kwargs: dict) -> bool:
@@ -137,8 +139,12 @@ def bandit_regret(curves: dict[str, tuple[np.ndarray, np.ndarray]], random_per_p
         mid = iqm(ys, axis=0)
         line, = ax.plot(x, mid, label=f"{label} (n={len(ys)})")
         if len(ys) > 1:
-            band = np.array([bootstrap_ci(col, statistic=iqm, n_resamples=2000) for col in ys.T[1:]])
-            ax.fill_between(x[1:], band[:, 0], band[:, 1], color=line.get_color(), alpha=0.2)
+            # thousands of seeds (the testbed): the band at every 4th point from 1000 resamples draws the same
+            # picture in a tenth of the time
+            every, resamples = (4, 1000) if len(ys) > LARGE else (1, 2000)
+            cols = list(range(1, ys.shape[1], every)) + ([ys.shape[1] - 1] if (ys.shape[1] - 2) % every else [])
+            band = np.array([bootstrap_ci(ys[:, j], statistic=iqm, n_resamples=resamples) for j in cols])
+            ax.fill_between(x[cols], band[:, 0], band[:, 1], color=line.get_color(), alpha=0.2)
     if random_per_pull is not None and curves:
         end = max(x[-1] for x, _ in curves.values())
         ax.plot([0, end], [0, random_per_pull * end], color="grey", linestyle="--", linewidth=1,

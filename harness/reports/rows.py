@@ -330,7 +330,8 @@ def curves(groups: list[Group]) -> dict[str, pd.DataFrame]:
     """Per row: timesteps x seeds matrix of evaluation means (the evaluations the seeds share)."""
     out = {}
     for g in groups:
-        frames = [r.evaluations().set_index("timesteps")["mean_return"].rename(r.seed) for r in g.runs]
+        evaluated = [(r.seed, r.evaluations()) for r in g.runs]
+        frames = [c.set_index("timesteps")["mean_return"].rename(seed) for seed, c in evaluated if not c.empty]
         if frames:
             out[curve_label(g)] = pd.concat(frames, axis=1).dropna()
     return out

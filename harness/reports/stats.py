@@ -79,7 +79,9 @@ def performance_profile(groups: Sequence[Values], taus: Values) -> tuple[np.ndar
     point = frac(*arrays)
     if len(np.unique(np.concatenate(arrays))) < 2 or all(len(g) < 2 for g in arrays):
         return point, point, point
-    res = stats.bootstrap(tuple(arrays), frac, confidence_level=0.95, n_resamples=N_RESAMPLES, method="percentile",
+    # with thousands of pooled runs (the testbed) 2000 resamples pin the band as well as 10,000 do
+    resamples = N_RESAMPLES if sum(len(g) for g in arrays) <= 1000 else 2000
+    res = stats.bootstrap(tuple(arrays), frac, confidence_level=0.95, n_resamples=resamples, method="percentile",
                           vectorized=True, rng=np.random.default_rng(BOOTSTRAP_SEED))
     return point, np.asarray(res.confidence_interval.low), np.asarray(res.confidence_interval.high)
 

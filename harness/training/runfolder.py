@@ -21,7 +21,7 @@ import os
 import shutil
 import socket
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -103,14 +103,22 @@ class Run:
     """final.json: the final evaluation (and `exact` on envs with a model); empty until the run has one."""
     complete: bool
     """The `complete` marker is there (and so is final.json): the run is a result."""
+    _evaluations: pd.DataFrame | None = field(default=None, repr=False, compare=False)
 
     @property
     def seed(self) -> int:
         return int(self.meta["seed"])
 
     def evaluations(self) -> pd.DataFrame:
-        path = self.path / EVALUATIONS
-        return pd.read_csv(path) if path.is_file() else pd.DataFrame(columns=EVAL_COLUMNS)
+        """evaluations.csv, read once per Run (reports over thousands of runs ask several times); a copy each call,
+        so a caller may change it."""
+        if self._evaluations is None:
+            path = self.path / EVALUATIONS
+            self._evaluations = pd.read_csv(path) if path.is_file() else _NO_EVALUATIONS
+        return self._evaluations.copy(deep=False)
+
+
+_NO_EVALUATIONS = pd.DataFrame(columns=EVAL_COLUMNS)  # runs with no periodic evaluation (eval_freq = 0)
 
 
 def load_run(path: Path) -> Run:
