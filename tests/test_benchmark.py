@@ -165,8 +165,10 @@ def test_ctrl_c_or_kill_stops_the_suite_marks_the_runs_interrupted_and_keeps_its
 
     suite = write(tmp_path, "long", '[[runs]]\nexperiment = "knapsack_qlearning"\ntimesteps = 50_000_000\n')
     env = {**os.environ, "HARNESS_RESULTS": str(results)}
+    # a shell that runs this suite in the background leaves SIGINT ignored for its children: give Ctrl-C back
     proc = subprocess.Popen([sys.executable, "-m", "harness.benchmark", str(suite), "--seeds", "0-1"], cwd=ROOT,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while len(list(results.glob("runs/*/*/seed_*/meta.json"))) < 2 and time.monotonic() < deadline:
         time.sleep(0.5)
@@ -175,7 +177,11 @@ def test_ctrl_c_or_kill_stops_the_suite_marks_the_runs_interrupted_and_keeps_its
         os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole process group
     else:
         proc.terminate()  # `kill PID`: SIGTERM to the benchmark process alone
-    out, err = proc.communicate(timeout=120)
+    try:
+        out, err = proc.communicate(timeout=120)
+    finally:  # never leave a 50M-step suite running for the rest of the tests
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
     metas = [json.loads(p.read_text()) for p in results.glob("runs/*/*/seed_*/meta.json")]
     assert len(metas) == 2 and {m["status"] for m in metas} == {"interrupted"}

@@ -103,3 +103,9 @@ def test_eval_envs_at_its_old_value_leaves_every_published_config_id_as_it_was()
     exp = build_experiment("cartpole_dqn")
     assert build_experiment("cartpole_dqn", sets=["eval_envs=1"]).config_id() == exp.config_id()
     assert build_experiment("cartpole_dqn", sets=["eval_envs=5"]).config_id() != exp.config_id()
+
+
+def test_every_objective_describes_itself():
+    for table in ({}, {"metric": "final"}, {"metric": "mean_evals"}, {"metric": "last_evals", "last": 5},
+                  {"metric": "steps_to", "threshold": 475, "limit": 50_000}):
+        assert parse_objective(table).describe().startswith(("maximize", "minimize"))

@@ -68,7 +68,8 @@ def test_ctrl_c_leaves_an_incomplete_run(results):
 
     proc = subprocess.Popen([sys.executable, "-m", "harness.train", "cartpole_dqn", "--timesteps", "200000",
                              "--set", "eval_freq=500"], cwd=ROOT, env={**os.environ, **env},
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # even from a background shell
     deadline = time.time() + 120
     curve = None
     while time.time() < deadline:

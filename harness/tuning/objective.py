@@ -70,12 +70,15 @@ class Objective:
         return self.metric in TIME_METRICS
 
     def describe(self) -> str:
-        unit = "CPU seconds" if self.metric == "seconds_to" else "env steps"
-        what = {"last_evals": f"the mean of the last {self.last} evaluations",
-                "final": "the final evaluation of the last policy",
-                "mean_evals": "the mean of all evaluations (area under the learning curve)",
-                "seconds_to": f"the {unit} to the first evaluation >= {self.threshold:g}",
-                "steps_to": f"the {unit} to the first evaluation >= {self.threshold:g}"}[self.metric]
+        if self.metric == "last_evals":
+            what = f"the mean of the last {self.last} evaluations"
+        elif self.metric == "final":
+            what = "the final evaluation of the last policy"
+        elif self.metric == "mean_evals":
+            what = "the mean of all evaluations (area under the learning curve)"
+        else:
+            unit = "CPU seconds" if self.metric == "seconds_to" else "env steps"
+            what = f"the {unit} to the first evaluation >= {self.threshold:g}"
         if self.for_time:
             what += (" from which every evaluation and the final one stay >= it" if self.stay else "")
             what += f"; unsolved within {self.limit:,g}: {self.limit:,g} x (1 + shortfall)"
