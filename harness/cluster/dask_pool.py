@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 from harness.common.errors import UserError
 from harness.experiment.experiment import Experiment
 from harness.training import runfolder
-from harness.training.pool import Job, Outcome, Running, _as_job
+from harness.training.pool import Job, Outcome, Running, skip_complete
 from harness.training.run import read_result
 
 if TYPE_CHECKING:
@@ -83,16 +83,7 @@ def run_on_cluster(
 
     from harness.cluster.task import train_remote
 
-    outcomes: list[Outcome] = []
-    todo: list[Job] = []
-    for job in map(_as_job, jobs):
-        path = job.folder(results)
-        if runfolder.is_complete(path) and not force:
-            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=True))
-            outcomes.append(outcome)
-            report(outcome)
-        else:
-            todo.append(job)
+    outcomes, todo = skip_complete(jobs, results, force, report)
     futures: dict[Future, Job] = {}
     for job in todo:
         fut = client.submit(train_remote, job.exp, job.seed, command, job.save_model, job.stop_when,

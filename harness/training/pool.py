@@ -130,6 +130,23 @@ def _as_job(job: Job | tuple[Experiment, int]) -> Job:
     return job if isinstance(job, Job) else Job(*job)
 
 
+def skip_complete(jobs: Sequence[Job | tuple[Experiment, int]], results: Path, force: bool,
+                  report: Callable[[Outcome], None]) -> tuple[list[Outcome], list[Job]]:
+    """(outcomes of the jobs whose run folder is already complete, each reported; the jobs left to run). With
+    `force` nothing is skipped. Every pool (this machine's, a Dask cluster's) starts with it."""
+    outcomes: list[Outcome] = []
+    todo: list[Job] = []
+    for job in map(_as_job, jobs):
+        path = job.folder(results)
+        if runfolder.is_complete(path) and not force:
+            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=True))
+            outcomes.append(outcome)
+            report(outcome)
+        else:
+            todo.append(job)
+    return outcomes, todo
+
+
 def run_many(
     jobs: Sequence[Job | tuple[Experiment, int]],
     results: Path,
@@ -151,16 +168,7 @@ def run_many(
 
     `processes=None` runs a single job (or any number with one worker) in this process and more as separate
     processes; True always uses separate processes (a crash then costs one run, not the batch)."""
-    outcomes: list[Outcome] = []
-    todo: list[Job] = []
-    for job in map(_as_job, jobs):
-        path = job.folder(results)
-        if runfolder.is_complete(path) and not force:
-            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=True))
-            outcomes.append(outcome)
-            report(outcome)
-        else:
-            todo.append(job)
+    outcomes, todo = skip_complete(jobs, results, force, report)
     if processes is None:
         processes = len(todo) > 1 and (workers > 1 or lockstep is not None)
     if lockstep is not None and processes and len(todo) > workers:
