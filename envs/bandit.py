@@ -33,6 +33,7 @@ class BanditEnv(TabularEnv):
         if int(pulls) < 1:
             raise ValueError(f"pulls must be >= 1, got {pulls}")
         self.arms, self.means, self.pulls = arms, [float(m) for m in means], int(pulls)
+        self.best_mean = max(self.means)
         self.default_gamma = 0.99
         P = {0: {a: [(1.0, 0, m, False)] for a, m in enumerate(self.means)}}
         super().__init__(P, np.array([1.0]), render_mode, action_names=[f"arm {a + 1}" for a in range(len(means))])
@@ -46,11 +47,12 @@ class BanditEnv(TabularEnv):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = super().step(action)
-        self.episode_regret += max(self.means) - self.means[int(action)]
+        mean = self.means[int(action)]
+        self.episode_regret += self.best_mean - mean
         # the episode's pseudo-regret so far (expected, not sampled): SB3's Monitor logs it per episode; and whether
         # this pull was of a best arm (the testbed's "% optimal action")
-        return obs, reward, terminated, truncated, {**info, "regret": self.episode_regret,
-                                                     "optimal": bool(self.means[int(action)] == max(self.means))}
+        info["regret"], info["optimal"] = self.episode_regret, mean == self.best_mean
+        return obs, reward, terminated, truncated, info
 
     def _sample_reward(self, s, a, s_next, expected):
         if self.arms == "bernoulli":
@@ -62,7 +64,7 @@ class BanditEnv(TabularEnv):
 
     @property
     def optimal_return(self) -> float:
-        return self.pulls * max(self.means)
+        return self.pulls * self.best_mean
 
     def regret(self, episode_return: float) -> float:
         """Expected-optimal return minus the return obtained over one episode of `pulls` pulls."""

@@ -52,7 +52,7 @@ class TabularEnv(gym.Env):
         if not 0 <= action < self.nA:
             raise ValueError(f"action must be in 0..{self.nA - 1}, got {action}")
         transitions = self.P[self.s][action]
-        i = _categorical(self.np_random, [t[0] for t in transitions])
+        i = 0 if len(transitions) == 1 else _categorical(self.np_random, [t[0] for t in transitions])
         prob, s_next, reward, terminated = transitions[i]
         reward = self._sample_reward(self.s, action, s_next, reward)
         self.s, self.lastaction = int(s_next), action

@@ -21,6 +21,7 @@ from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Any
 
 from harness.common.errors import UserError
+from harness.common.fileio import sync_filesystem
 from harness.experiment.experiment import Experiment
 from harness.training import runfolder
 from harness.training.pool import Job, Outcome, Running, skip_complete
@@ -49,6 +50,7 @@ def unpack(files: dict[str, bytes], target: Path) -> None:
             path = incoming.joinpath(*parts)
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(files[rel])
+        sync_filesystem(incoming)  # on disk before the rename makes it a result
         trash = None
         if target.exists():
             trash = parent / f".replaced-{target.name}-{tag}"

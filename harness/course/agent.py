@@ -26,12 +26,13 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
 from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 HARNESS_ARGS = ("self", "policy", "env", "seed", "device", "verbose")
 FAST_SINGLE_ENV = True
-"""learn() on one env steps it directly rather than through DummyVecEnv (same transitions, to the bit; tests compare
-the two)."""
+"""learn() and evaluate() on one env step it directly rather than through DummyVecEnv and SB3's evaluate_policy
+(same transitions and the same episodes, to the bit; tests compare the two)."""
 
 
 class Agent:
@@ -75,8 +76,10 @@ class Agent:
 
     def argmax_random_ties(self, values: np.ndarray) -> int:
         """argmax with ties broken at random, as lecture notes 000's get_maxQ does."""
-        best = np.flatnonzero(values == values.max())
-        return int(best[0] if len(best) == 1 else self.rng.choice(best))
+        vals = values.tolist()  # plain floats: a few actions are faster in Python than through numpy's calls
+        top = max(vals)
+        best = [a for a, v in enumerate(vals) if v == top]
+        return best[0] if len(best) == 1 else int(self.rng.choice(best))
 
     def linear(self, start: float, end: float, fraction: float) -> float:
         """A value going linearly from start to end over the first `fraction` of training, then staying at end."""
@@ -148,6 +151,31 @@ class Agent:
                 break
             o = _scalar(new_obs)
 
+    def evaluate(self, env: VecEnv, n_eval_episodes: int) -> tuple[list[float], list[int]]:
+        """The returns and lengths of `n_eval_episodes` episodes of the deterministic policy, as SB3's
+        `evaluate_policy(self, env, n_eval_episodes, deterministic=True, return_episode_rewards=True)` gives them.
+        On a DummyVecEnv of one Monitor-wrapped env (what the harness evaluates course agents on) the env is stepped
+        directly: the same reset seed, the same greedy calls (and so the same tie-breaking draws), Monitor's episode
+        returns and lengths, at a fifth of evaluate_policy's cost per step (no batch copies of observations and infos).
+        """
+        raw = env.envs[0] if type(env) is DummyVecEnv and env.num_envs == 1 else None
+        if not (FAST_SINGLE_ENV and isinstance(raw, Monitor)):
+            from stable_baselines3.common.evaluation import evaluate_policy
+
+            returns, lengths = evaluate_policy(self, env, n_eval_episodes=n_eval_episodes, deterministic=True,
+                                               return_episode_rewards=True, warn=False)
+            return list(returns), list(lengths)
+        o = _scalar(env.reset()[0])  # the vec env's reset: its seed (make_vec_env's) is used once, as there
+        returns, lengths = [], []
+        while len(returns) < n_eval_episodes:
+            next_obs, _, terminated, truncated, info = raw.step(np.int64(self.greedy(o)))
+            if terminated or truncated:
+                returns.append(info["episode"]["r"])
+                lengths.append(info["episode"]["l"])
+                next_obs, _ = raw.reset()  # DummyVecEnv resets a finished env at once, so must we
+            o = _scalar(next_obs)
+        return returns, lengths
+
     def _setup_callback(self, callback, progress_bar: bool) -> BaseCallback:
         if isinstance(callback, list):
             callback = CallbackList(callback)
@@ -202,6 +230,8 @@ class Agent:
 
 def _scalar(o):
     """Discrete observations arrive as 0-d or 1-element arrays; hand them to agents as plain ints."""
+    if type(o) is int:  # a course env's own observation, stepped directly
+        return o
     a = np.asarray(o)
     if a.ndim == 0 or (a.size == 1 and np.issubdtype(a.dtype, np.integer)):
         return int(a.reshape(-1)[0])

@@ -93,7 +93,8 @@ class RecordEvaluation(BaseCallback):
         self.clock.append([steps, round(time.perf_counter() - self.clocks[0], 3),
                            round(time.process_time() - self.clocks[1], 3)])
         self.rows.append(row)
-        write_text(self.csv_path, pd.DataFrame(self.rows, columns=EVAL_COLUMNS).to_csv(index=False))
+        write_text(self.csv_path, pd.DataFrame(self.rows, columns=EVAL_COLUMNS).to_csv(index=False),
+                   durable=False)  # made durable with the rest of the run folder, before `complete`
         if self.on_evaluation is not None and self.on_evaluation(row["timesteps"], row["mean_return"]) is False:
             self.stopped = True
         if self.stop_when is not None and steps > 0 and self.stop_when(steps, mean, self.clock[-1][2]):

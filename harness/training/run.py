@@ -19,7 +19,8 @@ import torch
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import Logger
 
-from harness.common.fileio import write_json, write_text, write_toml
+from harness.common.fileio import sync_filesystem, write_json, write_text, write_toml
+from harness.course.agent import Agent
 from harness.experiment.algorithms import build_model
 from harness.experiment.envs import STEP_FLAGS, make_envs, resolve_env_kwargs
 from harness.experiment.experiment import Experiment
@@ -87,7 +88,7 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
     torch.set_num_threads(1)  # the one place: see the module docstring
     runfolder.reset(path)
     write_toml(path / runfolder.EXPERIMENT, exp.to_dict(),
-               header=f"# resolved experiment {exp.name}, config-id {exp.config_id()}\n")
+               header=f"# resolved experiment {exp.name}, config-id {exp.config_id()}\n", durable=False)
     meta: dict[str, Any] = {
         "name": exp.name, "config_id": exp.config_id(), "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
         "eval_seed": eval_seed(seed), "final_eval_seed": final_eval_seed(seed),
@@ -97,7 +98,7 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
     }
     if resolve_env_kwargs(exp.env_kwargs, seed) != exp.env_kwargs:
         meta["env_kwargs"] = resolve_env_kwargs(exp.env_kwargs, seed)  # the instance this run was given
-    write_json(path / runfolder.META, meta)
+    write_json(path / runfolder.META, meta, durable=False)
 
     train_env = eval_env = final_env = None
     logger: Logger | None = None
@@ -106,31 +107,33 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
     try:
         train_env = make_envs(exp.env_id, env_kwargs, exp.n_envs, seed, exp.vec_env,
                               monitor_dir=str(path / runfolder.MONITOR_DIR))
-        eval_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.eval_episodes), eval_seed(seed))
         model = build_model(exp.algo_spec(), exp.policy, train_env, seed, exp.sb3_hyperparams())
         logger = _logger(exp, path)
         if hasattr(model, "set_logger"):
             model.set_logger(logger)
         recorder = RecordEvaluation(path / runfolder.EVALUATIONS, on_evaluation, clocks=(wall_start, cpu_start),
                                     stop_when=stop_when)
-        evaluator = CurveEvalCallback(
-            eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
-            eval_freq=max(exp.eval_freq // exp.n_envs, 1) if exp.eval_freq else 0,
-            log_path=str(path), callback_after_eval=recorder,
-        )
-        callbacks: list[Any] = [evaluator]
+        callbacks: list[Any] = []
+        evaluator: CurveEvalCallback | None = None
+        if exp.eval_freq:  # no periodic evaluation, no evaluation env and no callback looking at every step
+            eval_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.eval_episodes), eval_seed(seed))
+            evaluator = CurveEvalCallback(
+                eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
+                eval_freq=max(exp.eval_freq // exp.n_envs, 1), log_path=str(path), callback_after_eval=recorder,
+            )
+            callbacks.append(evaluator)
         if exp.env_id in STEP_FLAGS:
             callbacks.append(RecordSteps(path / runfolder.STEPS, STEP_FLAGS[exp.env_id]))
         learn_start = time.perf_counter()
-        model.learn(total_timesteps=exp.total_timesteps, callback=callbacks if len(callbacks) > 1 else evaluator,
+        model.learn(total_timesteps=exp.total_timesteps, callback=callbacks[0] if len(callbacks) == 1 else callbacks or None,
                     progress_bar=progress_bar)
         learn_seconds = time.perf_counter() - learn_start
+        eval_seconds = evaluator.eval_seconds if evaluator is not None else 0.0
 
         final_start = time.perf_counter()
         final_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.final_eval_episodes),
                               final_eval_seed(seed))
-        returns, lengths = evaluate_policy(model, final_env, n_eval_episodes=exp.final_eval_episodes,
-                                           deterministic=True, return_episode_rewards=True, warn=False)
+        returns, lengths = evaluate(model, final_env, exp.final_eval_episodes)
         final_seconds = time.perf_counter() - final_start
         rets, lens = np.asarray(returns, float), np.asarray(lengths, float)
         final = {
@@ -145,12 +148,12 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
         if save_model:  # tuning trials skip it: thousands of model zips nobody loads
             _save_model(model, path)
         save_seconds = time.perf_counter() - save_start
-        write_json(path / runfolder.FINAL, final)
-        train_seconds = max(learn_seconds - evaluator.eval_seconds, 1e-9)
+        write_json(path / runfolder.FINAL, final, durable=False)
+        train_seconds = max(learn_seconds - eval_seconds, 1e-9)
         meta.update(
             status="complete", ended_at=_now(), wall_seconds=round(time.perf_counter() - wall_start, 3),
             setup_seconds=round(learn_start - wall_start, 3),  # envs and model built
-            learn_seconds=round(learn_seconds, 3), eval_seconds=round(evaluator.eval_seconds, 3),
+            learn_seconds=round(learn_seconds, 3), eval_seconds=round(eval_seconds, 3),
             final_eval_seconds=round(final_seconds, 3), save_seconds=round(save_seconds, 3),
             eval_clock=recorder.clock,
             evaluation={"envs": eval_envs(exp, exp.eval_episodes),
@@ -159,12 +162,13 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
             timesteps=int(model.num_timesteps), fps=round(model.num_timesteps / train_seconds, 1),
             stopped_early=recorder.stopped,  # an evaluation hook said stop
         )
-        write_json(path / runfolder.META, meta)
-        write_text(path / runfolder.COMPLETE, _now() + "\n")
+        write_json(path / runfolder.META, meta, durable=False)
+        sync_filesystem(path)  # the run's files on disk before the marker that vouches for them (see fileio)
+        write_text(path / runfolder.COMPLETE, _now() + "\n", durable=False)
     except BaseException as exc:
         meta.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
                     ended_at=_now(), error=f"{type(exc).__name__}: {exc}")
-        write_json(path / runfolder.META, meta)
+        write_json(path / runfolder.META, meta, durable=False)
         raise
     finally:
         for env in (train_env, eval_env, final_env):
@@ -180,6 +184,17 @@ EVALUATION_HOW = ("deterministic policy; SB3 evaluate_policy over a DummyVecEnv 
                   "env i seeded eval_seed + i (final evaluation: final_eval_seed + i), episodes split evenly")
 """How a run's evaluations were played, recorded in meta.json (runs from before eval_envs existed lack it: one env,
 episodes one after another)."""
+
+
+def evaluate(model: Any, env: Any, episodes: int) -> tuple[list[float], list[int]]:
+    """The returns and lengths of `episodes` episodes of the model's deterministic policy on `env`: SB3's
+    evaluate_policy, or a course agent's own `evaluate` (the same episodes, without evaluate_policy's per-step batch
+    copies: most of a small run's time otherwise)."""
+    if isinstance(model, Agent):
+        return model.evaluate(env, episodes)
+    returns, lengths = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True,
+                                       return_episode_rewards=True, warn=False)
+    return list(returns), list(lengths)
 
 
 def eval_envs(exp: Experiment, episodes: int) -> int:
