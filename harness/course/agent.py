@@ -164,7 +164,8 @@ class Agent:
 
             returns, lengths = evaluate_policy(self, env, n_eval_episodes=n_eval_episodes, deterministic=True,
                                                return_episode_rewards=True, warn=False)
-            return list(returns), list(lengths)
+            assert isinstance(returns, list) and isinstance(lengths, list)  # return_episode_rewards=True
+            return returns, lengths
         o = _scalar(env.reset()[0])  # the vec env's reset: its seed (make_vec_env's) is used once, as there
         returns, lengths = [], []
         while len(returns) < n_eval_episodes:

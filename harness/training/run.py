@@ -194,7 +194,8 @@ def evaluate(model: Any, env: Any, episodes: int) -> tuple[list[float], list[int
         return model.evaluate(env, episodes)
     returns, lengths = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True,
                                        return_episode_rewards=True, warn=False)
-    return list(returns), list(lengths)
+    assert isinstance(returns, list) and isinstance(lengths, list)  # return_episode_rewards=True
+    return returns, lengths
 
 
 def eval_envs(exp: Experiment, episodes: int) -> int:
