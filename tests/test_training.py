@@ -148,3 +148,37 @@ def test_tensorboard_needs_a_boolean():
 
     with pytest.raises(UserError, match="tensorboard must be true or false"):
         build_experiment("cartpole_ppo", sets=["tensorboard=yes"])
+
+
+def test_a_run_folder_is_synced_to_disk_before_its_complete_marker(results, monkeypatch):
+    """Run folders skip the fsync per file and make everything durable with one filesystem sync: it must come after
+    every other file is written and before `complete`, or a power cut could leave a marker vouching for nothing."""
+    from harness.common import fileio
+    from harness.training import run as run_module
+
+    seen: list[set[str]] = []
+    real = fileio.sync_filesystem
+
+    def spy(path):
+        seen.append({p.relative_to(path).as_posix() for p in path.rglob("*") if p.is_file()})
+        real(path)
+
+    monkeypatch.setattr(run_module, "sync_filesystem", spy)
+    res = run(tiny("gridworld_qlearning"), seed=0, results=results)
+    (files,) = seen
+    assert runfolder.COMPLETE not in files
+    on_disk = {p.relative_to(res.path).as_posix() for p in res.path.rglob("*") if p.is_file()}
+    assert on_disk - files == {runfolder.COMPLETE}
+
+
+def test_sync_filesystem_falls_back_to_an_fsync_per_file(tmp_path, monkeypatch):
+    from harness.common import fileio
+
+    (tmp_path / "sub").mkdir()
+    fileio.write_text(tmp_path / "sub" / "a.txt", "a", durable=False)
+    synced: list[int] = []
+    real_fsync = fileio.os.fsync
+    monkeypatch.setattr(fileio, "_SYNCFS", None)
+    monkeypatch.setattr(fileio.os, "fsync", lambda fd: (synced.append(fd), real_fsync(fd)))
+    fileio.sync_filesystem(tmp_path)
+    assert len(synced) == 3  # the file, its folder and the folder itself
