@@ -27,9 +27,10 @@ parallel: `harness.benchmark smoke` into a scratch folder with --workers 1 and -
 reports:  `harness.leaderboard` over the published runs plus 0, 1500, 3000 and 6000 of the testbed's run folders
           (copied from results/testbed/ or results/published/testbed/, so run `harness.benchmark testbed` first):
           wall seconds by number of runs, and seconds per 1000 runs.
-smallruns: the testbed suite (python -m harness.benchmark testbed, into a scratch folder, --seeds 0-199 by
-          default: --testbed-seeds) with the batched pool: wall, runs per second, per-run wall of the runs, and
-          the per-run overhead (wall x workers / runs - the mean learn time).
+smallruns: the testbed suite (python -m harness.benchmark testbed, into a scratch folder, --seeds 0-1999 by
+          default, the whole testbed: --testbed-seeds) with the batched pool: the command's wall and the suite's,
+          runs per second, a run's own time by phase, and the per-run overhead (the suite's wall x workers / runs -
+          the mean learn time).
 cluster:  `harness.benchmark smoke` on this machine's pool (--workers 2) against a 2-worker Dask cluster on
           loopback (scheduler and workers as separate processes, 127.0.0.1 only), --repeats times each,
           alternating: wall seconds, overhead per run (2 x wall - the runs' own wall seconds, over the runs:
@@ -68,7 +69,8 @@ def make_parser() -> ArgumentParser:
                         "(default cartpole_ppo,cartpole_ppo_fast)")
     p.add_argument("--study-dir", default=None, metavar="DIR",
                    help="the finished study the study section reads (default results/studies/cartpole_dqn)")
-    p.add_argument("--testbed-seeds", default="0-199", help="seeds of the smallruns section (default 0-199)")
+    p.add_argument("--testbed-seeds", default="0-1999",
+                   help="seeds of the smallruns section (default 0-1999: the whole testbed, 6000 runs)")
     add_results_flags(p, "where bench.md goes")
     return p
 

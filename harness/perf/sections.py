@@ -350,21 +350,27 @@ def smallruns_section(seeds: str, emit: Emit) -> None:
         metas = [json.loads(p.read_text()) for p in Path(tmp).glob("**/runs/*/*/seed_*/meta.json")]
     runs = len(metas)
     workers = int(record["workers"])
-    learn = statistics.fmean(m["learn_seconds"] for m in metas)
-    final = statistics.fmean(m["final_eval_seconds"] for m in metas)
-    per_run = statistics.fmean(m["wall_seconds"] for m in metas)
+    suite_wall = float(record["wall_seconds"])
+    mean = {k: statistics.fmean(m[k] for m in metas)
+            for k in ("wall_seconds", "setup_seconds", "learn_seconds", "final_eval_seconds", "save_seconds")}
     emit(f"## Small runs: the testbed suite, seeds {seeds} ({runs} runs, {workers} workers, batched)")
     emit("")
-    emit("| runs | command wall s | runs per second | run wall, ms (mean) | of it learning | final evaluation | "
-         "overhead per run, ms |")
-    emit("|---|---|---|---|---|---|---|")
-    overhead_ms = (wall * workers / runs - learn) * 1000
-    emit(f"| {runs} | {wall:.1f} | {runs / wall:.1f} | {per_run * 1000:.0f} | {learn * 1000:.0f} | "
-         f"{final * 1000:.0f} | {overhead_ms:.0f} |")
+    emit("| runs | command wall s | of it the suite | runs per second | run wall, ms (mean) | of it setup | "
+         "learning | final evaluation | model save | overhead per run, ms |")
+    emit("|---|---|---|---|---|---|---|---|---|---|")
+    overhead_ms = (suite_wall * workers / runs - mean["learn_seconds"]) * 1000
+    ms = {k: v * 1000 for k, v in mean.items()}
+    emit(f"| {runs} | {wall:.1f} | {suite_wall:.1f} | {runs / suite_wall:.1f} | {ms['wall_seconds']:.1f} | "
+         f"{ms['setup_seconds']:.1f} | {ms['learn_seconds']:.1f} | {ms['final_eval_seconds']:.1f} | "
+         f"{ms['save_seconds']:.1f} | {overhead_ms:.1f} |")
     emit("")
-    emit("Overhead per run = command wall x workers / runs - the mean learn time: everything but learning (the final "
-         "evaluation of 1000 greedy pulls, the run folder's files, process start-up shared by the batch, the "
-         f"figure). At this rate the full testbed (6000 runs) takes about {6000 / (runs / wall):.0f} s.")
+    emit("*Command wall*: the whole `harness.benchmark testbed` command (interpreter and imports, the runs, the figure "
+         "from every run's steps.npz). *Of it the suite*: the runs alone (the suite record's wall). *Overhead per "
+         "run* = the suite's wall x workers / runs - the mean learn time: everything a run costs but its 1000 steps "
+         "of learning (envs and agent built, the final evaluation, the run folder's files and its one filesystem "
+         "sync, the pool handing out batches). Goals: the full testbed (6000 runs) <= 120 s, overhead <= 20 ms.")
+    if runs < 6000:
+        emit(f"At this rate the full testbed's 6000 runs take about {6000 / (runs / suite_wall):.0f} s.")
 
 
 def reports_section(emit: Emit) -> None:
@@ -402,7 +408,7 @@ def reports_section(emit: Emit) -> None:
 
 
 def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_trials: int, tune_timesteps: int,
-            solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-199") -> None:
+            solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-1999") -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",

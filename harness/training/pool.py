@@ -201,21 +201,23 @@ def is_small(exp: Experiment) -> bool:
     return exp.env_id.startswith("course/") and family(exp.algo) in SMALL_FAMILIES
 
 
-def _run_batch(jobs: list[Job], results: Path, force: bool, command: str | None) -> list[tuple[int, str | None]]:
-    """A worker process's task: the runs one after another, each failing alone; (index, error or None) each."""
-    out: list[tuple[int, str | None]] = []
+def _run_batch(jobs: list[Job], results: Path, force: bool,
+               command: str | None) -> list[tuple[int, str | None, RunResult | None]]:
+    """A worker process's task: the runs one after another, each failing alone; (index, error or None, result) each
+    (the result comes back with it, so this process need not read every run folder again)."""
+    out: list[tuple[int, str | None, RunResult | None]] = []
     for i, job in enumerate(jobs):
         try:
-            run(job.exp, job.seed, results, force=force, command=command, path=job.path, save_model=job.save_model,
-                stop_when=job.stop_when)
-            out.append((i, None))
+            result = run(job.exp, job.seed, results, force=force, command=command, path=job.path,
+                         save_model=job.save_model, stop_when=job.stop_when)
+            out.append((i, None, result))
         except Exception as exc:  # noqa: BLE001 - reported with the run; the batch goes on
             message = f"{type(exc).__name__}: {exc}"
             path = job.folder(results)
             if not isinstance(exc, UserError) and path.is_dir():
                 write_text(path / TRACEBACK, traceback.format_exc())
                 message += f" (traceback: {path / TRACEBACK})"
-            out.append((i, message))
+            out.append((i, message, None))
     return out
 
 
@@ -226,7 +228,9 @@ def _worker_init() -> None:
 def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, command: str | None,
                 report: Callable[[Outcome], None], on_start: Callable[[Running], None],
                 poll: Callable[[], None]) -> list[Outcome]:
-    """Small runs in batches of at most BATCH_RUNS on `workers` long-lived processes, `workers` batches at a time."""
+    """Small runs in batches of at most BATCH_RUNS on `workers` long-lived processes. Two batches per worker are
+    given out at a time, so a worker finds its next batch waiting when it ends one, rather than idling while this
+    process records the last (its jobs count as running from then)."""
     import concurrent.futures as cf
 
     size = max(1, min(BATCH_RUNS, -(-len(jobs) // (max(workers, 1) * 4))))
@@ -244,7 +248,7 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
             waiting[executor.submit(_run_batch, batch, results, force, command)] = batch
 
         try:
-            while batches and len(waiting) < max(workers, 1):
+            while batches and len(waiting) < 2 * max(workers, 1):
                 submit()
             while waiting:
                 done, _ = cf.wait(list(waiting), timeout=1.0, return_when=cf.FIRST_COMPLETED)
@@ -253,12 +257,12 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
                     try:
                         answers = fut.result()
                     except Exception as exc:  # noqa: BLE001 - the worker process died (BrokenProcessPool)
-                        answers = [(i, f"worker process died: {type(exc).__name__}: {exc}") for i in range(len(batch))]
-                    for i, error in answers:
+                        answers = [(i, f"worker process died: {type(exc).__name__}: {exc}", None)
+                                   for i in range(len(batch))]
+                    for i, error, result in answers:
                         job = batch[i]
-                        path = job.folder(results)
-                        if error is None and runfolder.is_complete(path):
-                            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=False))
+                        if error is None and result is not None:
+                            outcome = Outcome(job.exp, job.seed, result=result)
                         else:
                             outcome = Outcome(job.exp, job.seed, error=error or "no complete run folder")
                         outcomes.append(outcome)

@@ -181,7 +181,8 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
 
 
 EVALUATION_HOW = ("deterministic policy; SB3 evaluate_policy over a DummyVecEnv of `envs` Monitor-wrapped envs, "
-                  "env i seeded eval_seed + i (final evaluation: final_eval_seed + i), episodes split evenly")
+                  "env i seeded eval_seed + i (final evaluation: final_eval_seed + i), episodes split evenly; a course "
+                  "agent's final evaluation on one env plays the same episodes stepping the env directly")
 """How a run's evaluations were played, recorded in meta.json (runs from before eval_envs existed lack it: one env,
 episodes one after another)."""
 
