@@ -88,6 +88,9 @@ def test_the_living_reward_figure_and_its_bad_input(tmp_path):
     ("knapsack_random", ["eval_freq=500"]),
 ])
 def test_the_single_env_fast_path_makes_the_same_run_as_dummy_vec_env(name, sets, tmp_path, monkeypatch):
+    """Learning and the final evaluation on one env, stepped directly, against DummyVecEnv and SB3's evaluate_policy:
+    the same files (final.json holds every final episode's return and the exact scores, whose tie-breaking draws
+    come after the evaluation's)."""
     import pandas as pd
 
     from harness.course import agent
