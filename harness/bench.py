@@ -15,8 +15,10 @@ tuning:   `harness.tune cartpole_dqn` on a fixed budget of trials (--tune-trials
           validated best with its CI), and trials per hour with --workers 1 against --workers 2 (no pruner).
 solve:    wall-clock seconds from the start of run() to the end of the first evaluation >= 475 on CartPole-v1
           (evaluations included) for each of --solve-study (default cartpole_ppo,cartpole_ppo_fast: RL Zoo's and
-          the one tuned for time), seeds 0-4, alternating, each in a fresh process with one torch thread and
-          nothing else running; median and range, env steps to solve, whether every later evaluation and the
+          the one tuned for time), seeds 0-4, --repeats times each, alternating, each in a fresh process with one
+          torch thread and nothing else running; per seed the median over the repeats (the env steps to solve
+          are the same each time, the seconds are not); median and range over the seeds, the ratio of the
+          medians (and in each repeat alone), env steps to solve, whether every later evaluation and the
           final one stayed >= 475, and where the rest of the process's time went (start-up, setup, evaluating,
           final evaluation, model save).
 study:    what a finished study cost and found (default results/studies/cartpole_dqn, e.g. after `make run`; or

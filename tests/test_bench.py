@@ -31,3 +31,27 @@ def test_bench_md_replaces_the_sections_measured_and_keeps_the_others():
     assert "5 ms" not in lines
     assert [x for x in lines if x.startswith("<!--")] == [
         "<!-- section overhead -->", "<!-- section storage -->", "<!-- section solve -->"]
+
+
+def test_the_solve_section_takes_each_seeds_median_over_repeats(monkeypatch):
+    from harness.perf import sections
+
+    clock = {("a", 0): [4.0, 6.0, 5.0], ("a", 1): [8.0, 8.0, 9.0], ("b", 0): [2.0, 3.0, 2.5], ("b", 1): [3.0, 5.0, 4.0]}
+    calls: dict[tuple[str, int], int] = {}
+
+    def fake(study, seed):
+        k = calls[(study, seed)] = calls.get((study, seed), -1) + 1
+        seconds = clock[(study, seed)][k]
+        return {"study": study, "seed": seed, "seconds": seconds, "steps": 10_000 * (seed + 1), "wall": 9.0,
+                "final": 500.0, "stayed": True, "startup": 1.5, "process": 20.0, "exit": 0.1, "setup_seconds": 1.0,
+                "learn_seconds": 10.0, "eval_seconds": 2.0, "final_eval_seconds": 0.3, "save_seconds": 0.01}
+
+    monkeypatch.setattr(sections, "time_to_solve", fake)
+    lines: list[str] = []
+    sections.solve_section(["a", "b"], lines.append, seeds=range(2), repeats=3)
+    assert [calls[k] for k in sorted(calls)] == [2, 2, 2, 2]  # three runs of each
+    text = "\n".join(lines)
+    assert "| a | 0 | 5.0 (4.0, 6.0, 5.0) | 10,000 |" in text
+    assert "| b | 1 | 4.0 (3.0, 5.0, 4.0) | 20,000 |" in text
+    # medians over the seeds' medians: a (5.0, 8.0) -> 6.5, b (2.5, 4.0) -> 3.25; each repeat alone: 3/6, 5/7, 3.25/7
+    assert "b's median is 0.50 of a's (3.2 s vs 6.5 s; goal <= 0.5); in each repeat on its own: 0.42, 0.57, 0.46." in text

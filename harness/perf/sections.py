@@ -212,36 +212,51 @@ def time_to_solve(study: str, seed: int) -> dict[str, Any]:
                                  "save_seconds")}}
 
 
-def solve_section(studies: list[str], emit: Emit, seeds: range = range(5)) -> None:
-    """Every study on seeds 0-4, alternating (study A seed 0, study B seed 0, ...) so drift hits both alike."""
-    runs = {s: [] for s in studies}  # type: dict[str, list[dict[str, Any]]]
-    for seed in seeds:
-        for study in studies:
-            runs[study].append(time_to_solve(study, seed))
+def solve_section(studies: list[str], emit: Emit, seeds: range = range(5), repeats: int = 1) -> None:
+    """Every study on seeds 0-4, `repeats` times, alternating (study A seed 0, study B seed 0, ...) so drift hits
+    both alike. A run's env steps to solve are the same every time (it is determined by experiment and seed); its
+    seconds are not, so each seed's seconds are the median over the repeats."""
+    runs: dict[str, dict[int, list[dict[str, Any]]]] = {s: {seed: [] for seed in seeds} for s in studies}
+    for _ in range(repeats):
+        for seed in seeds:
+            for study in studies:
+                runs[study][seed].append(time_to_solve(study, seed))
     emit(f"## Seconds to solve CartPole-v1 (first evaluation >= {SOLVED:g}, evaluations included)")
     emit("")
     emit("Each run is a fresh process with one torch thread and nothing else running; seconds count from the start "
          "of run() (the process's start-up before it is its own column). *Stayed*: every later evaluation and the "
-         "final one >= 475, to the end of the budget.")
+         f"final one >= 475, to the end of the budget. Every (study, seed) ran {repeats} time(s); a row gives the "
+         "median over them (seconds to solve: each time in brackets).")
     emit("")
     emit("| study | seed | seconds to solve | env steps then | stayed | final return | start-up s | setup s | "
          "learn s (of it evaluating) | final eval s | save s | whole process s |")
     emit("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    per_seed: dict[str, list[dict[str, Any]]] = {s: [] for s in studies}
     for study in studies:
-        for r in runs[study]:
-            secs = f"{r['seconds']:.1f}" if r["seconds"] is not None else "never"
-            steps = f"{r['steps']:,}" if r["steps"] is not None else "-"
-            emit(f"| {study} | {r['seed']} | {secs} | {steps} | {'yes' if r['stayed'] else 'no'} | {r['final']:.1f} | "
-                 f"{r['startup']:.1f} | {r['setup_seconds']:.1f} | {r['learn_seconds']:.1f} "
-                 f"({r['eval_seconds']:.1f}) | {r['final_eval_seconds']:.2f} | {r['save_seconds']:.3f} | "
-                 f"{r['process']:.1f} |")
+        for seed, rs in runs[study].items():
+            first = rs[0]
+            times = [r["seconds"] for r in rs if r["seconds"] is not None]
+            med = {k: statistics.median(r[k] for r in rs)
+                   for k in ("startup", "setup_seconds", "learn_seconds", "eval_seconds", "final_eval_seconds",
+                             "save_seconds", "process")}
+            row = {**first, **med, "seconds": statistics.median(times) if len(times) == len(rs) else None,
+                   "each": times}
+            per_seed[study].append(row)
+            secs = f"{row['seconds']:.1f}" if row["seconds"] is not None else "never"
+            if repeats > 1 and row["seconds"] is not None:
+                secs += " (" + ", ".join(f"{t:.1f}" for t in times) + ")"
+            steps = f"{row['steps']:,}" if row["steps"] is not None else "-"
+            emit(f"| {study} | {seed} | {secs} | {steps} | {'yes' if row['stayed'] else 'no'} | {row['final']:.1f} | "
+                 f"{row['startup']:.1f} | {row['setup_seconds']:.1f} | {row['learn_seconds']:.1f} "
+                 f"({row['eval_seconds']:.1f}) | {row['final_eval_seconds']:.2f} | {row['save_seconds']:.3f} | "
+                 f"{row['process']:.1f} |")
     emit("")
     emit("| study | solved | stayed solved | median s to solve (range) | median env steps to solve | "
          "evaluating / learning | start-up s (median) |")
     emit("|---|---|---|---|---|---|---|")
     medians = {}
     for study in studies:
-        rs = runs[study]
+        rs = per_seed[study]
         solved = [r for r in rs if r["seconds"] is not None]
         ratio = statistics.median(r["eval_seconds"] / r["learn_seconds"] for r in rs)
         startup = statistics.median(r["startup"] for r in rs)
@@ -258,9 +273,24 @@ def solve_section(studies: list[str], emit: Emit, seeds: range = range(5)) -> No
         emit("")
         base = studies[0]
         for study in studies[1:]:
-            if study in medians:
-                emit(f"{study}'s median is {medians[study] / medians[base]:.2f} of {base}'s "
-                     f"({medians[study]:.1f} s vs {medians[base]:.1f} s; goal <= 0.5).")
+            if study not in medians:
+                continue
+            line = (f"{study}'s median is {medians[study] / medians[base]:.2f} of {base}'s "
+                    f"({medians[study]:.1f} s vs {medians[base]:.1f} s; goal <= 0.5)")
+            each = [_median_ratio(runs, study, base, i) for i in range(repeats)]
+            if repeats > 1 and all(x is not None for x in each):
+                line += "; in each repeat on its own: " + ", ".join(f"{x:.2f}" for x in each)
+            emit(line + ".")
+
+
+def _median_ratio(runs: dict[str, dict[int, list[dict[str, Any]]]], study: str, base: str, i: int) -> float | None:
+    """Repeat i's median seconds to solve of `study` over `base`'s (None when a seed did not solve)."""
+    def median(name: str) -> float | None:
+        times = [rs[i]["seconds"] for rs in runs[name].values()]
+        return statistics.median(times) if all(t is not None for t in times) else None
+
+    a, b = median(study), median(base)
+    return a / b if a is not None and b else None
 
 
 def smoke_wall(workers: int) -> float:
@@ -432,7 +462,7 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
     elif name == "study":
         study_section(study_dir or PROJECT_ROOT / "results" / "studies" / "cartpole_dqn", emit)
     elif name == "solve":
-        solve_section([s.strip() for s in solve_study.split(",") if s.strip()], emit)
+        solve_section([s.strip() for s in solve_study.split(",") if s.strip()], emit, repeats=repeats)
     elif name == "parallel":
         parallel_section(repeats, emit)
     elif name == "cluster":
