@@ -276,8 +276,12 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
             for fut in waiting:
                 fut.cancel()
             procs = list(getattr(executor, "_processes", {}).values())  # the executor has no public handle
+            # no more batches: each worker exits once its current one has ended (else an interrupted worker waits
+            # for work that never comes, and the joins below wait out their timeouts)
+            executor.shutdown(wait=False, cancel_futures=True)
+            grace = time.monotonic() + 5  # Ctrl-C: the runs are writing `interrupted`; let them finish
             for proc in procs:
-                proc.join(timeout=5)
+                proc.join(timeout=max(0.0, grace - time.monotonic()))
             for proc in procs:
                 if proc.is_alive():
                     proc.terminate()
