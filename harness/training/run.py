@@ -124,9 +124,9 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
             callbacks.append(evaluator)
         if exp.env_id in STEP_FLAGS:
             callbacks.append(RecordSteps(path / runfolder.STEPS, STEP_FLAGS[exp.env_id]))
+        callback = callbacks[0] if len(callbacks) == 1 else (callbacks or None)  # a list: SB3 makes a CallbackList
         learn_start = time.perf_counter()
-        model.learn(total_timesteps=exp.total_timesteps, callback=callbacks[0] if len(callbacks) == 1 else callbacks or None,
-                    progress_bar=progress_bar)
+        model.learn(total_timesteps=exp.total_timesteps, callback=callback, progress_bar=progress_bar)
         learn_seconds = time.perf_counter() - learn_start
         eval_seconds = evaluator.eval_seconds if evaluator is not None else 0.0
 
