@@ -37,6 +37,11 @@ cluster:  `harness.benchmark smoke` on this machine's pool (--workers 2) against
           loopback (scheduler and workers as separate processes, 127.0.0.1 only), --repeats times each,
           alternating: wall seconds, overhead per run (2 x wall - the runs' own wall seconds, over the runs:
           process start-up for the pool, scheduling and shipping for the cluster) and bytes shipped home per run.
+tuning-power: make run's protocol (`harness.tune cartpole_dqn`: trials, race, validation; not the ablation) once per
+          sampler seed (--sampler-seeds, default 0,1,2), each a fresh study, through the real command; per seed the
+          verdict, tuned and baseline validated scores, the difference with its CI, wall time and env steps; the
+          same for round 2's protocol (--protocols current,round2). Resumable: finished studies in --power-dir
+          (default results/tuning-power/) are read back. Not part of the default set (about 30 min per study).
 
 Sections are kept between runs: `python -m harness.bench solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
@@ -54,7 +59,7 @@ from harness.common.fileio import write_text
 from harness.common.paths import results_dir
 
 SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study")
+            "study", "tuning-power")
 
 
 def make_parser() -> ArgumentParser:
@@ -71,6 +76,11 @@ def make_parser() -> ArgumentParser:
                         "(default cartpole_ppo,cartpole_ppo_fast)")
     p.add_argument("--study-dir", default=None, metavar="DIR",
                    help="the finished study the study section reads (default results/studies/cartpole_dqn)")
+    p.add_argument("--sampler-seeds", default="0,1,2", help="tuning-power: sampler seeds (default 0,1,2)")
+    p.add_argument("--protocols", default="current,round2",
+                   help="tuning-power: protocols to measure, comma-separated: current (make run's), round2")
+    p.add_argument("--power-dir", default=None, metavar="DIR",
+                   help="tuning-power: where its studies go and are resumed from (default results/tuning-power)")
     p.add_argument("--testbed-seeds", default="0-1999",
                    help="seeds of the smallruns section (default 0-1999: the whole testbed, 6000 runs)")
     add_results_flags(p, "where bench.md goes")
@@ -104,6 +114,13 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"unknown section {unknown[0]!r}; allowed: {', '.join(SECTIONS)}")
     if args.repeats < 1:
         raise UserError(f"--repeats must be >= 1, got {args.repeats}")
+    from harness.experiment.seeds import parse_seeds
+    from harness.perf.power import PROTOCOLS
+
+    sampler_seeds = parse_seeds(args.sampler_seeds)
+    protocols = [p.strip() for p in args.protocols.split(",") if p.strip()]
+    if not protocols or any(p not in PROTOCOLS for p in protocols):
+        raise UserError(f"bad --protocols {args.protocols!r}; allowed: {', '.join(PROTOCOLS)}")
     from harness.perf.sections import measure
     from harness.training.provenance import git_state, machine, package_versions
 
@@ -115,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
               "Made by `python -m harness.bench` (see its --help for what each section measures and how); each "
               "section says when and on what it was measured.", ""]
     new: dict[str, list[str]] = {}
-    for name in args.sections or list(SECTIONS):
+    for name in args.sections or [s for s in SECTIONS if s != "tuning-power"]:
         lines = new[name] = ["", stamp, ""]
 
         def emit(line: str, lines: list[str] = lines) -> None:
@@ -124,7 +141,9 @@ def main(argv: list[str] | None = None) -> int:
 
         measure(name, emit, repeats=args.repeats, pg_url=args.pg_url, tune_trials=args.tune_trials,
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
-                study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds)
+                study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
+                sampler_seeds=sampler_seeds, protocols=protocols,
+                power_dir=Path(args.power_dir) if args.power_dir else None)
         emit("")
     out = results_dir(args.results, args.published) / "bench.md"
     old = out.read_text() if out.is_file() else ""

@@ -1,8 +1,9 @@
 """python -m harness.tune NAME [--trials N] [--workers N] [--timeout S] [--sampler S] [--pruner P] [--report] ...
 
 Tune an experiment's hyperparameters with Optuna over the search space in studies/NAME.toml's [search] table.
-Every trial trains several seeds (in parallel, pruned together on their mean), the best configurations are
-retrained on fresh seeds, and results/studies/<study>/best.toml is the one with the best validated score.
+Every trial trains its seeds (in parallel, pruned together on their mean), the leading trials race on more seeds,
+the race's winner (or the best trials) and the study file's own configuration are retrained on the same fresh
+seeds, and results/studies/<study>/best.toml is the one with the best validated score.
 Re-running continues the study; --fresh starts it over.
 """
 from __future__ import annotations
@@ -28,7 +29,15 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--sampler-seed", type=int, help="sampler seed (default 0; worker i uses seed + i)")
     p.add_argument("--pruner", choices=PRUNERS, help="Optuna pruner (default median)")
     p.add_argument("--seeds-per-trial", type=int, help="seeds each trial trains (default 3)")
-    p.add_argument("--top-k", type=int, help="configurations to validate on fresh seeds (default 3; 0 = none)")
+    p.add_argument("--top-k", type=int, help="without a race: configurations to validate on fresh seeds (default 3; "
+                                            "0 = none)")
+    p.add_argument("--race", type=int, help="re-score this many of the best trials on racing seeds and validate the "
+                                            "race's winner (default: [tune] race, else 0 = no race)")
+    p.add_argument("--race-seeds", type=int, help="racing seeds per candidate (default 4)")
+    p.add_argument("--startup-trials", type=int, help="random trials before TPE models the space (default 10)")
+    p.add_argument("--prune-warmup", type=int, help="env steps before a trial may be pruned (default: "
+                                                    "learning_starts + one evaluation)")
+    p.add_argument("--prune-startup", type=int, help="finished trials before any is pruned (default 5)")
     p.add_argument("--validation-seeds", help="seeds for validation (default 0-4)")
     p.add_argument("--full-budget", action=argparse.BooleanOptionalAction, default=None,
                    help="also retrain the baseline and the best tuned configuration at the study file's own budget "

@@ -217,7 +217,7 @@ def test_study_with_baseline_verdict_full_budget_and_ablation(results, tmp_path)
 def test_a_study_whose_budget_leaves_no_trained_evaluation_is_refused(results):
     proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", "--timesteps", "1500", results=results)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
-    assert ("1,500 steps with eval_freq 5,000 leave 0 evaluation(s) after training starts" in proc.stderr
+    assert ("1,500 steps with eval_freq 2,000 leave 0 evaluation(s) after training starts" in proc.stderr
             and "--set eval_freq=" in proc.stderr)
     assert not any(results.rglob("*"))
 

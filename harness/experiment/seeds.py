@@ -5,6 +5,8 @@
     final evaluation     seed + FINAL_EVAL_SEED_OFFSET (a fresh env)
     reported runs        small seeds chosen by the user (`--seeds 0-4`), validation seeds (default 0-4)
     tuning trials        >= TUNING_SEED_BASE, derived from (study, trial number): never a seed anything is reported on
+    racing               >= RACING_SEED_BASE, derived from the study: the seeds on which a study's leading candidates
+                         are re-scored before one is chosen (the same seeds for every candidate: a paired race)
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ EVAL_SEED_OFFSET = 1_000_000
 FINAL_EVAL_SEED_OFFSET = 2_000_000
 MAX_SEED = 2**31 - 1 - FINAL_EVAL_SEED_OFFSET  # room for the evaluation-seed offsets
 TUNING_SEED_BASE = 10_000_000  # tuning seeds are >= this; validation and reported runs use small seeds
+RACING_SEED_BASE = TUNING_SEED_BASE + 1_000_000_000  # above every trial seed (< TUNING_SEED_BASE + 10**9)
 
 
 def eval_seed(seed: int) -> int:
@@ -33,6 +36,13 @@ def trial_seeds(study_name: str, trial_number: int, n: int) -> list[int]:
     """Seeds for a tuning trial, derived from (study, trial number) only, and disjoint from the seeds below
     TUNING_SEED_BASE that validation and `harness.train` use."""
     base = TUNING_SEED_BASE + (zlib.crc32(f"{study_name}:{trial_number}".encode()) % 10_000_000) * 100
+    return [base + k for k in range(n)]
+
+
+def racing_seeds(study_name: str, n: int) -> list[int]:
+    """Seeds of a study's race, derived from the study only: above every trial seed (so never a seed a candidate
+    was chosen on) and far above the seeds validation, ablation and `harness.train` report on."""
+    base = RACING_SEED_BASE + (zlib.crc32(f"{study_name}:racing".encode()) % 1_000_000) * 100
     return [base + k for k in range(n)]
 
 

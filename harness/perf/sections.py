@@ -172,13 +172,14 @@ def study_section(study_dir: Path, emit: Emit) -> None:
     validated, full = load_validated(study_dir / "validation.json")
     emit(f"## A finished study: {study_dir.name} ({study_dir})")
     emit("")
-    emit("| trials | validation | ablation | all stages | wall: tuning | wall: all | workers |")
+    emit("| trials and race | validation | ablation | all stages | wall: tuning | wall: all | workers |")
     emit("|---|---|---|---|---|---|---|")
 
     def wall(key: str) -> str:
         return f"{cost[key] / 60:.1f} min" if key in cost else "not recorded"
 
-    emit(f"| {steps['trials']:,} | {steps['validation']:,} | {steps['ablation']:,} | {sum(steps.values()):,} env steps "
+    emit(f"| {steps['trials'] + steps.get('race', 0):,} | {steps['validation']:,} | {steps['ablation']:,} | "
+         f"{sum(steps.values()):,} env steps "
          f"| {wall('tuning_seconds')} | {wall('total_seconds')} | {cost.get('workers', '')} |")
     emit("")
     for rows in (validated, full):
@@ -438,7 +439,9 @@ def reports_section(emit: Emit) -> None:
 
 
 def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_trials: int, tune_timesteps: int,
-            solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-1999") -> None:
+            solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-1999",
+            sampler_seeds: list[int] | None = None, protocols: list[str] | None = None,
+            power_dir: Path | None = None) -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
@@ -471,5 +474,10 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         smallruns_section(testbed_seeds, emit)
     elif name == "reports":
         reports_section(emit)
+    elif name == "tuning-power":
+        from harness.perf.power import power_section
+
+        power_section(sampler_seeds or [0, 1, 2], protocols or ["current", "round2"],
+                      power_dir or PROJECT_ROOT / "results" / "tuning-power", emit)
     else:
         raise ValueError(f"unknown section {name!r}")

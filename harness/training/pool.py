@@ -160,6 +160,7 @@ def run_many(
     report: Callable[[Outcome], None] = lambda o: None,
     on_start: Callable[[Running], None] = lambda r: None,
     poll: Callable[[], None] = lambda: None,
+    long_lived: bool = False,
 ) -> list[Outcome]:
     """Run every job; a failing job is recorded with its error and the others go on (in lock-step, it ends the
     batch). Complete runs are skipped (no process is started) unless `force`. `report` sees each outcome as it
@@ -167,7 +168,12 @@ def run_many(
     display).
 
     `processes=None` runs a single job (or any number with one worker) in this process and more as separate
-    processes; True always uses separate processes (a crash then costs one run, not the batch)."""
+    processes; True always uses separate processes (a crash then costs one run, not the batch).
+
+    `long_lived=True` runs every job (not in lock-step) on `workers` long-lived processes, one run per task, as
+    small runs always are: Python, torch and SB3 start once per worker instead of once per run (about 4 s of a
+    CartPole DQN run's 40). Tuning's race, validation and ablation use it; a worker that dies (killed, out of
+    memory) then fails the runs not yet finished, not only its own."""
     outcomes, todo = skip_complete(jobs, results, force, report)
     if processes is None:
         processes = len(todo) > 1 and (workers > 1 or lockstep is not None)
@@ -181,10 +187,13 @@ def run_many(
             outcomes.append(outcome)
             report(outcome)
         return outcomes
-    small = [j for j in todo if lockstep is None and is_small(j.exp)]
-    if small:  # many per worker process: Python and torch start once per worker, not once per run
-        outcomes += _in_batches(small, results, workers, force, command, report, on_start, poll)
-        todo = [j for j in todo if not (lockstep is None and is_small(j.exp))]
+    batched = [j for j in todo if lockstep is None and (long_lived or is_small(j.exp))]
+    if batched:  # many per worker process: Python and torch start once per worker, not once per run
+        small = all(is_small(j.exp) for j in batched)
+        outcomes += _in_batches(batched, results, workers, force, command, report, on_start, poll,
+                                size=None if small else 1)
+        taken = {id(j) for j in batched}
+        todo = [j for j in todo if id(j) not in taken]
     return outcomes + _in_children(todo, results, workers, force, command, lockstep, report, on_start, poll)
 
 
@@ -227,13 +236,13 @@ def _worker_init() -> None:
 
 def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, command: str | None,
                 report: Callable[[Outcome], None], on_start: Callable[[Running], None],
-                poll: Callable[[], None]) -> list[Outcome]:
-    """Small runs in batches of at most BATCH_RUNS on `workers` long-lived processes. Two batches per worker are
+                poll: Callable[[], None], size: int | None = None) -> list[Outcome]:
+    """Small runs in batches of at most BATCH_RUNS (or `size`) on `workers` long-lived processes. Two batches per worker are
     given out at a time, so a worker finds its next batch waiting when it ends one, rather than idling while this
     process records the last (its jobs count as running from then)."""
     import concurrent.futures as cf
 
-    size = max(1, min(BATCH_RUNS, -(-len(jobs) // (max(workers, 1) * 4))))
+    size = size or max(1, min(BATCH_RUNS, -(-len(jobs) // (max(workers, 1) * 4))))
     batches = [jobs[i:i + size] for i in range(0, len(jobs), size)]
     outcomes: list[Outcome] = []
     ctx = multiprocessing.get_context("spawn")

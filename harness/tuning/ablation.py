@@ -2,18 +2,25 @@
 
     [ablation]
     claim = "lecture notes 004: one hidden layer of 64 tanh units, ..."   # what is being tested, one line
-    from = ["best", "baseline"]     # start points: the validated best tuned configuration, the study file's own
+    from = ["claim"]                # start points: "claim", "best", "baseline" (below)
     seeds = "100-104"               # fresh seeds: disjoint from tuning (>= 10,000,000) and validation seeds
     [ablation.factors]
     "policy_kwargs.net_arch" = {claim = [64], alternative = [256, 256]}
     learning_rate = {claim = 0.02, alternative = 0.0023}
 
-From each start point, each factor is set to the claim's value and to its alternative with everything else held
-(one factor at a time), plus the full claimed configuration; each configuration trains on the ablation seeds at
-the study's budget into results/studies/<study>/ablation/. A factor's verdict compares its claim value with its
-alternative from the same start point: the difference of mean objectives with a 95% bootstrap CI; *supported*
-when the CI is above 0, *refuted* when below, else *inconclusive*. Nothing here is mined from the optimiser's
-adaptively sampled trials, whose groups are confounded.
+Start points:
+- "claim": the claimed configuration (the validated best tuned configuration with every factor at the claim's
+  value), and from it each factor alone set to its alternative: 1 + factors configurations. Each factor's verdict
+  is "does this part of the claim matter, the rest of the claim held?".
+- "best" (or "baseline"): the validated best tuned configuration (or the study file's own) as it is, each factor
+  set to the claim's value and to its alternative with everything else held, plus the full claim: up to
+  1 + 2 x factors + 1 configurations.
+Each configuration trains on the ablation seeds at the study's budget into results/studies/<study>/ablation/
+(configurations that coincide share their runs). A factor's verdict compares its claim value with its alternative
+from the same start point: the difference of mean objectives with a 95% bootstrap CI; *supported* when the CI is
+above 0, *refuted* when below, else *inconclusive*, and *not tested* when the two values act the same: the same
+effective run (an exploration anneal that ends before learning starts, for both values) or identical scores on
+every seed. Nothing here is mined from the optimiser's adaptively sampled trials, whose groups are confounded.
 """
 from __future__ import annotations
 
@@ -34,7 +41,7 @@ from harness.training.pool import run_many
 from harness.tuning.space import apply_params
 from harness.tuning.study import TuneConfig
 
-STARTS = ("best", "baseline")
+STARTS = ("claim", "best", "baseline")
 
 
 @dataclass(frozen=True)
@@ -51,7 +58,7 @@ class AblationPlan:
 
     claim: str
     factors: tuple[Factor, ...]
-    starts: tuple[str, ...] = ("best",)
+    starts: tuple[str, ...] = ("claim",)
     seeds: tuple[int, ...] = (100, 101, 102, 103, 104)
 
 
@@ -62,7 +69,7 @@ def parse_ablation(table: dict[str, Any] | None, base: Experiment, validation_se
     unknown = set(table) - {"claim", "from", "seeds", "factors"}
     if unknown:
         raise UserError(f"[ablation]: unknown key(s) {', '.join(sorted(unknown))}; allowed: claim, from, seeds, factors")
-    starts = table.get("from", ["best"])
+    starts = table.get("from", ["claim"])
     if not isinstance(starts, list) or not starts or any(s not in STARTS for s in starts):
         raise UserError(f"[ablation] from must be a list of {', '.join(STARTS)}, got {starts!r}")
     seeds = parse_reporting_seeds(str(table.get("seeds", "100-104")), "[ablation] seeds")
@@ -92,9 +99,9 @@ class Cell:
     """One configuration of the design, trained on the ablation seeds."""
 
     start: str
-    """best or baseline."""
+    """claim, best or baseline."""
     label: str
-    """What differs from the start point: "as validated", "net_arch = [64]", "the full claim"."""
+    """What differs from the start point: "the claim", "as validated", "net_arch = [64]", "the full claim"."""
     hyperparams: dict[str, Any]
     config_id: str
     values: list[float]
@@ -109,9 +116,13 @@ class FactorVerdict:
     with_claim: Cell
     with_alternative: Cell
     difference: tuple[float, float, float]
+    same: str = ""
+    """Why the two values act the same ("" when they do not): then nothing was tested."""
 
     @property
     def verdict(self) -> str:
+        if self.same:
+            return "not tested"
         lo, hi = self.difference[1], self.difference[2]
         return "supported" if lo > 0 else "refuted" if hi < 0 else "inconclusive"
 
@@ -130,15 +141,18 @@ def run_ablation(cfg: TuneConfig, plan: AblationPlan, starts: dict[str, dict[str
     """Train every cell of the design (`starts`: start point -> its searched hyperparameter values)."""
     cells: dict[tuple[str, str], Cell] = {}
     jobs: list[tuple[str, str, dict[str, Any], Experiment]] = []
+    claimed = {f.name: f.claim for f in plan.factors}
     for start in plan.starts:
-        if start not in starts:
+        source = "best" if start == "claim" else start
+        if source not in starts:
             continue
-        own = dict(starts[start])
-        variants = [("as validated", own)]
+        own = {**starts[source], **claimed} if start == "claim" else dict(starts[source])
+        variants = [("the claim" if start == "claim" else "as validated", own)]
         for f in plan.factors:
             variants += [(f"{f.name} = {json.dumps(f.claim)}", {**own, f.name: f.claim}),
                          (f"{f.name} = {json.dumps(f.alternative)}", {**own, f.name: f.alternative})]
-        variants.append(("the full claim", {**own, **{f.name: f.claim for f in plan.factors}}))
+        if start != "claim":
+            variants.append(("the full claim", {**own, **claimed}))
         for label, values in variants:
             jobs.append((start, label, values, apply_params(cfg.base, values)))
     root = cfg.study_dir / "ablation"
@@ -146,7 +160,7 @@ def run_ablation(cfg: TuneConfig, plan: AblationPlan, starts: dict[str, dict[str
     report(f"ablation: {len(distinct)} configurations x {len(plan.seeds)} seeds (seeds {plan.seeds[0]}-"
            f"{plan.seeds[-1]}) at {cfg.base.total_timesteps:,} steps")
     outcomes = run_many([(exp, s) for exp in distinct.values() for s in plan.seeds], root, workers=workers,
-                        command=cfg.command)
+                        command=cfg.command, long_lived=True)
     scores: dict[str, list[float]] = {}
     for o in sorted(outcomes, key=lambda o: o.seed):
         if o.ok and o.result is not None:
@@ -164,12 +178,48 @@ def run_ablation(cfg: TuneConfig, plan: AblationPlan, starts: dict[str, dict[str
             a = cells.get((start, f"{f.name} = {json.dumps(f.claim)}"))
             b = cells.get((start, f"{f.name} = {json.dumps(f.alternative)}"))
             if a and b:
-                factors.append(FactorVerdict(start, f, a, b, mean_difference_ci(a.values, b.values)))
+                same = acts_the_same(cfg.base, f.name, a.hyperparams, b.hyperparams)
+                if not same and a.values == b.values:
+                    same = "identical scores on every seed"
+                factors.append(FactorVerdict(start, f, a, b, mean_difference_ci(a.values, b.values), same))
         a, b = cells.get((start, "the full claim")), cells.get((start, "as validated"))
         if a and b:
             whole = Factor("the full claim", "all claimed values", "as validated")
             full.append(FactorVerdict(start, whole, a, b, mean_difference_ci(a.values, b.values)))
     return AblationResult(plan, list(cells.values()), factors, full)
+
+
+def anneal(base: Experiment, values: dict[str, Any]) -> tuple[int, float, float]:
+    """DQN's exploration as it acts: (env steps of annealing after learning starts, epsilon when learning starts,
+    final epsilon). SB3 anneals epsilon linearly from exploration_initial_eps to exploration_final_eps over
+    exploration_fraction x total_timesteps steps from step 0, but acts uniformly at random until learning_starts
+    whatever epsilon is: only the part of the anneal after learning_starts changes what a run does."""
+    exp = apply_params(base, values)
+    hp = exp.hyperparams
+    total, start = exp.total_timesteps, learning_starts(exp)
+    spec = exp.algo_spec().parameters()
+
+    def value(name: str) -> float:
+        return float(hp[name] if name in hp else spec[name].default)
+
+    first, last, ends = value("exploration_initial_eps"), value("exploration_final_eps"), \
+        value("exploration_fraction") * total
+    at_start = last if ends <= start else first + (last - first) * start / ends
+    return max(0, round(ends - start)), at_start, last
+
+
+def acts_the_same(base: Experiment, name: str, a: dict[str, Any], b: dict[str, Any]) -> str:
+    """Why configurations `a` and `b` (differing in factor `name`) make the same runs, or "" when they need not.
+    Known case: DQN's exploration anneal, when both values end it before learning starts (SB3 acts at random
+    until then, and at the final epsilon after)."""
+    if base.algo != "dqn" or name not in ("exploration_fraction", "exploration_initial_eps"):
+        return ""
+    (after_a, _, end_a), (after_b, _, end_b) = anneal(base, a), anneal(base, b)
+    if after_a == after_b == 0 and end_a == end_b:
+        start = learning_starts(base)
+        return (f"both anneals end before learning starts (step {start:,}): epsilon is {end_a:g} from then on "
+                "either way")
+    return ""
 
 
 def save(path: Path, result: AblationResult) -> None:
@@ -179,5 +229,28 @@ def save(path: Path, result: AblationResult) -> None:
             "cells": [c.__dict__ for c in result.cells],
             "factors": [{"start": v.start, "factor": v.factor.name, "claim": v.factor.claim,
                          "alternative": v.factor.alternative, "difference": list(v.difference),
-                         "verdict": v.verdict} for v in result.factors + result.full]}
+                         "verdict": v.verdict, **({"same": v.same} if v.same else {}),
+                         "cells": [v.with_claim.label, v.with_alternative.label]}
+                        for v in result.factors + result.full]}
     write_text(path, json.dumps(data, indent=2, default=str) + "\n")
+
+
+def load(path: Path, plan: AblationPlan) -> AblationResult | None:
+    """The ablation a study saved (for `harness.tune --report`), or None when there is none (or it predates the
+    cell labels in its verdicts)."""
+    if not path.is_file():
+        return None
+    data = json.loads(path.read_text())
+    cells = {(c["start"], c["label"]): Cell(**{**c, "ci": tuple(c["ci"])}) for c in data.get("cells", [])}
+    factors: list[FactorVerdict] = []
+    full: list[FactorVerdict] = []
+    for f in data.get("factors", []):
+        if "cells" not in f:
+            return None
+        a, b = (cells.get((f["start"], label)) for label in f["cells"])
+        if a is None or b is None:
+            return None
+        verdict = FactorVerdict(f["start"], Factor(f["factor"], f["claim"], f["alternative"]), a, b,
+                                tuple(f["difference"]), f.get("same", ""))
+        (full if f["factor"] == "the full claim" else factors).append(verdict)
+    return AblationResult(plan, list(cells.values()), factors, full)

@@ -33,8 +33,10 @@ def write_best(path: Path, cfg: TuneConfig, best: Validated, against: Validated 
     if answer:
         validation["verdict"] = answer
     data = {
+        # what `harness.train --params best.toml` runs: the budget and evaluation schedule this was validated at
         "experiment": {"total_timesteps": cfg.base.total_timesteps, "eval_freq": cfg.base.eval_freq,
-                       "eval_episodes": cfg.base.eval_episodes, **({} if best.baseline else fields)},
+                       "eval_episodes": cfg.base.eval_episodes, "eval_envs": cfg.base.eval_envs,
+                       "final_eval_episodes": cfg.base.final_eval_episodes, **({} if best.baseline else fields)},
         "hyperparams": hyperparams,
         "validation": validation,
     }
@@ -44,7 +46,9 @@ def write_best(path: Path, cfg: TuneConfig, best: Validated, against: Validated 
     else:
         why = "# The tuned configuration with the best validated score (beside the study file's own, in [validation]).\n"
     header = (f"# Written by `python -m harness.tune {cfg.study_name}`.\n{why}"
-              f"# Use it with: python -m harness.train {cfg.base.name} --params {_shown(path)}\n")
+              f"# Use it with: python -m harness.train {cfg.base.name} --params {_shown(path)}\n"
+              f"# which trains {cfg.base.total_timesteps:,} steps per run, evaluated as validated ([experiment] below;\n"
+              "# --timesteps or --set after --params override it).\n")
     write_toml(path, data, header=header)
 
 

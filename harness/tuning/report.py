@@ -12,6 +12,7 @@ from harness.common.fileio import write_text
 from harness.experiment.seeds import TUNING_SEED_BASE
 from harness.tuning.ablation import AblationResult
 from harness.tuning.claims import notes004_verdicts
+from harness.tuning.racing import Race
 from harness.tuning.study import TuneConfig, complete_trials
 from harness.tuning.trial import BUDGET_REASON
 from harness.tuning.validation import Validated, best_tuned, the_baseline, verdict
@@ -53,55 +54,127 @@ def answer(cfg: TuneConfig, validated: list[Validated], full: list[Validated] | 
                      "one, so the tuned values were not adopted.")
     else:
         lines.append(f"best.toml holds trial {tuned.trial}'s configuration (the best validated).")
+    lines += ["", budget_story(cfg)]
     if full and len(full) == 2:
         ft, fb = full
-        lines += ["", f"At the study file's own budget ({ft.budget:,} steps, what `harness.train` runs), on the same "
-                  f"seeds: {verdict(ft, fb).sentence(metric)}"]
+        lines += ["", f"At the study file's own budget ({ft.budget:,} steps), on the same seeds: "
+                  f"{verdict(ft, fb).sentence(metric)}"]
     elif cfg.file_budget and cfg.file_budget > cfg.base.total_timesteps:
-        lines += ["", f"Not measured at the study file's own budget ({cfg.file_budget:,} steps, what `harness.train` "
-                  f"runs; tuning used {cfg.base.total_timesteps:,}): `--full-budget` trains both there on the same "
-                  "seeds."]
+        lines += ["", f"Not measured at the study file's own budget ({cfg.file_budget:,} steps; tuning used "
+                  f"{cfg.base.total_timesteps:,}): `--full-budget` trains both there on the same seeds."]
     shown = scale(cfg)
     if shown:
         lines += ["", shown]
     return lines + [""]
 
 
+def budget_story(cfg: TuneConfig) -> str:
+    """What `harness.train NAME --params best.toml` runs, and what `harness.train NAME` alone runs."""
+    b = cfg.base
+    from harness.tuning.outputs import _shown
+
+    line = (f"`python -m harness.train {b.name} --params {_shown(cfg.study_dir / 'best.toml')}` trains what was validated here: {b.total_timesteps:,} steps per run, evaluated every "
+            f"{b.eval_freq:,} steps on {b.eval_episodes} episodes ({b.eval_envs} evaluation env"
+            f"{'s' if b.eval_envs != 1 else ''}), best.toml's `[experiment]` table")
+    if cfg.file_budget and cfg.file_budget != b.total_timesteps:
+        line += (f"; `python -m harness.train {b.name}` without it trains the study file's own configuration at its "
+                 f"own {cfg.file_budget:,} steps")
+    return line + "."
+
+
+def race_lines(race: Race, cfg: TuneConfig) -> list[str]:
+    """## The race: the leading candidates re-scored on the same fresh racing seeds before one is chosen."""
+    if not race.entrants:
+        return ["## The race", "", "No candidate finished the race (see the command's output).", ""]
+    lines = ["## The race", "",
+             f"The {len(race.entrants)} best distinct tuned trials by tuning value, each retrained on the same "
+             f"{len(race.seeds)} racing seeds ({race.seeds[0]:,} to {race.seeds[-1]:,}: no trial ran on them, nothing "
+             f"is reported on them); the best racing mean (its tuning seeds do not count) is the one validated. A "
+             "trial's value on its own seeds is mostly seed noise: the race is what keeps the luckiest trial from "
+             "being chosen.", "",
+             "| trial | tuning value | racing mean [95% CI] | per racing seed | hyperparameters |", "|---|---|---|---|---|"]
+    for i, e in enumerate(race.entrants):
+        hp = ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(e.hyperparams.items()))
+        mark = " (chosen)" if i == 0 else ""
+        lines.append(f"| {e.trial}{mark} | {e.tuning_value:.1f} | {e.mean:.1f} [{e.ci[0]:.1f}, {e.ci[1]:.1f}] | "
+                     f"{', '.join(f'{x:.1f}' for x in e.values)} | {hp} |")
+    return lines + [""]
+
+
+MIN_IMPORTANCE_TRIALS = 30
+"""Fewer complete trials than this: the fANOVA ranking is printed with a caveat (it is fitted to noisy values of few
+adaptively sampled points, and designed effects come from the ablation)."""
+
+
 def ablation_lines(result: AblationResult, cfg: TuneConfig) -> list[str]:
     """The designed experiment: one factor at a time from each start point, with verdicts."""
+    from harness.experiment.evaluations import learning_starts
+    from harness.tuning.ablation import anneal
     from harness.tuning.claims import random_episode_length
 
     plan = result.plan
+    steps = f"{cfg.base.total_timesteps:,}"
     lines = ["## The claim, tested by ablation", "",
              (f"Claim: {plan.claim}. " if plan.claim else "") +
-             f"From each start point, one factor at a time set to the claim's value and to its alternative, "
-             f"everything else held; each configuration trained on seeds {list(plan.seeds)} (disjoint from tuning and "
-             f"validation seeds) at {cfg.base.total_timesteps:,} steps. Difference = mean score with the claim's "
-             "value minus with the alternative, 95% bootstrap CI: *supported* above 0, *refuted* below, else "
-             "*inconclusive*.", ""]
-    if any(f.name == "exploration_fraction" for f in plan.factors):
+             ("From the claimed configuration (the validated best tuned configuration with every factor at the "
+              "claim's value), each factor alone set to its alternative, the rest of the claim held. "
+              if "claim" in plan.starts else "") +
+             ("From the start point as it was, one factor at a time set to the claim's value and to its "
+              "alternative, everything else held. " if set(plan.starts) - {"claim"} else "") +
+             f"Each configuration trained on seeds {list(plan.seeds)} (disjoint from tuning, racing and validation "
+             f"seeds) at {steps} steps. Difference = mean score with the claim's value minus with the alternative, "
+             "95% bootstrap CI: *supported* above 0, *refuted* below, else *inconclusive*; *not tested* when the "
+             "two values act the same (the same effective runs, or identical scores on every seed).", ""]
+    shown = [f for f in plan.factors if f.name == "exploration_fraction"]
+    if shown and cfg.base.algo == "dqn":
         ep = random_episode_length(cfg.base.env_id)
-        lines += [f"Anneal lengths: exploration_fraction x {cfg.base.total_timesteps:,} steps / {ep:.1f} steps per "
-                  "early episode (the random policy's mean length) = " + ", ".join(
-                      f"{v:g} -> {v * cfg.base.total_timesteps / ep:.0f} episodes"
-                      for f in plan.factors if f.name == "exploration_fraction" for v in (f.claim, f.alternative)), ""]
+        start = learning_starts(cfg.base)
+        cell = next((v.with_claim.hyperparams for v in result.factors if v.factor.name == "exploration_fraction"), {})
+        parts = []
+        for f in shown:
+            for value in (f.claim, f.alternative):
+                after, eps0, last = anneal(cfg.base, {**cell, f.name: value})
+                parts.append(f"{value:g}: epsilon {eps0:.2f} -> {last:.2f} over the {after:,} steps after learning "
+                             f"starts (~{after / ep:.0f} episodes)" if after else
+                             f"{value:g}: the anneal ends before learning starts (epsilon {last:.2f} throughout "
+                             "learning)")
+        lines += [f"Anneal lengths, counted where they act: SB3 anneals epsilon from step 0 over exploration_fraction"
+                  f" x {steps} steps but acts at random until learning_starts = {start:,}, so only the anneal after "
+                  f"that step changes a run; episodes at {ep:.1f} steps each (the random policy's mean length): "
+                  + "; ".join(parts) + ".", ""]
     lines += ["| start | factor | claim | alternative | score with claim [95% CI] | with alternative [95% CI] | "
               "difference [95% CI] | verdict |", "|---|---|---|---|---|---|---|---|"]
+    names = {"claim": "the claim", "best": "best tuned", "baseline": "baseline"}
+    notes = []
     for v in result.factors + result.full:
         d, lo, hi = v.difference
         a, b = v.with_claim, v.with_alternative
         claim, alt = ((v.factor.claim, v.factor.alternative) if v.factor.name == "the full claim"
                       else (json.dumps(v.factor.claim), json.dumps(v.factor.alternative)))
-        start = "best tuned" if v.start == "best" else "baseline"
-        lines.append(f"| {start} | {v.factor.name} | {claim} | {alt}"
+        verdict = f"**{v.verdict}**"
+        if v.same:
+            notes.append(f"{v.factor.name} from {names[v.start]}: {v.same}.")
+            verdict += f" ({len(notes)})"
+        lines.append(f"| {names[v.start]} | {v.factor.name} | {claim} | {alt}"
                      f" | {a.mean:.1f} [{a.ci[0]:.1f}, {a.ci[1]:.1f}] | {b.mean:.1f} [{b.ci[0]:.1f}, {b.ci[1]:.1f}] | "
-                     f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | **{v.verdict}** |")
-    return lines + ["", "Every cell (configuration, per-seed scores) is in ablation.json.", ""]
+                     f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {verdict} |")
+    lines.append("")
+    lines += [f"({i}) Not tested: {n}" for i, n in enumerate(notes, 1)] + ([""] if notes else [])
+    return lines + ["Every cell (configuration, per-seed scores) is in ablation.json.", ""]
+
+
+def pruning(cfg: TuneConfig) -> str:
+    if cfg.pruner == "none":
+        return ""
+    from harness.tuning.study import warmup_steps
+
+    warm = warmup_steps(cfg.base) if cfg.prune_warmup is None else cfg.prune_warmup
+    return f" (no trial pruned before step {warm:,})"
 
 
 def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: list[Validated],
                  plots: list[str], full: list[Validated] | None = None,
-                 ablation: AblationResult | None = None) -> None:
+                 ablation: AblationResult | None = None, race: Race | None = None) -> None:
     trials = study.trials
     skipped = [t for t in trials if t.user_attrs.get("fail_reason") == BUDGET_REASON]
     ran = [t for t in trials if t.datetime_start and t.datetime_complete and t not in skipped]
@@ -112,14 +185,16 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
     lines = [f"# Study {cfg.study_name}", "",
              f"Experiment `{cfg.base.name}` ({cfg.base.algo} on {cfg.base.env_id}, {cfg.base.total_timesteps:,} steps "
              f"per run). Objective: {cfg.objective.describe()}. Sampler: {cfg.sampler} (seed {cfg.sampler_seed}); "
-             f"pruner: {cfg.pruner}; {cfg.seeds_per_trial} seeds per trial (derived from study and trial number, "
-             f">= {TUNING_SEED_BASE:,}). Storage: "
+             f"pruner: {cfg.pruner}{pruning(cfg)}; {cfg.seeds_per_trial} seed{'s' if cfg.seeds_per_trial != 1 else ''}"
+             f" per trial (derived from study and trial number, >= {TUNING_SEED_BASE:,}). Storage: "
              f"`{'journal.log (in this folder)' if cfg.storage_url is None else cfg.describe_storage()}`.", "",
              "Trials: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
              (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else "."), ""]
     lines[2:2] = answer(cfg, validated, full)  # the answer first, then what the study did
     if cfg.baseline_note:
         lines += [f"Note: {cfg.baseline_note}.", ""]
+    if race is not None:
+        lines += race_lines(race, cfg)
     if validated:
         best = validated[0]
         lines += ["## Validated on fresh seeds", "",
@@ -153,8 +228,15 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
     if len(complete) >= 3:
         try:
             imp = optuna.importance.get_param_importances(study)
-            lines += ["## Parameter importances (fANOVA, complete trials)", "", "| parameter | importance |",
-                      "|---|---|"] + [f"| {k} | {v:.3f} |" for k, v in imp.items()] + [""]
+            lines += ["## Parameter importances (fANOVA, complete trials)", ""]
+            if len(complete) < MIN_IMPORTANCE_TRIALS:
+                lines += [f"**Caveat: {len(complete)} complete trials are too few to rank parameters** (fewer than "
+                          f"{MIN_IMPORTANCE_TRIALS}; each trial's value is {cfg.seeds_per_trial} seed"
+                          f"{'s' if cfg.seeds_per_trial != 1 else ''}' noisy score, and TPE samples adaptively). Read "
+                          "this as a description of these trials, not as which parameters matter: "
+                          + ("the designed ablation above measures the claimed factors one at a time."
+                             if ablation is not None else "a designed ablation ([ablation]) measures that."), ""]
+            lines += ["| parameter | importance |", "|---|---|"] + [f"| {k} | {v:.3f} |" for k, v in imp.items()] + [""]
         except (ValueError, RuntimeError) as exc:
             lines += [f"Parameter importances unavailable: {exc}", ""]
     failed = [t for t in trials if t.state == TrialState.FAIL and t.user_attrs.get("fail_reason") != BUDGET_REASON]

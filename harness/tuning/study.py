@@ -57,6 +57,12 @@ class TuneConfig:
     n_trials: int = 30
     seeds_per_trial: int = 3
     timeout: float | None = None
+    startup_trials: int = 10
+    """TPE: random trials before the sampler models the space."""
+    prune_warmup: int | None = None
+    """Env steps before which no trial is pruned (None: warmup_steps of the base experiment)."""
+    prune_startup: int = 5
+    """Median pruner: finished trials before any is pruned."""
     search_table: dict[str, Any] = field(default_factory=dict)
     """The [search] table as written: part of what the study is."""
     baseline: dict[str, Any] = field(default_factory=dict)
@@ -84,10 +90,13 @@ class TuneConfig:
         return describe_storage(self.study_dir, self.storage_url)
 
 
-def make_sampler(name: str, seed: int) -> optuna.samplers.BaseSampler:
-    """The sampler for a name of harness.tuning.settings.SAMPLERS (checked there)."""
+def make_sampler(name: str, seed: int, startup_trials: int = 10) -> optuna.samplers.BaseSampler:
+    """The sampler for a name of harness.tuning.settings.SAMPLERS (checked there). TPE is multivariate (the
+    parameters are modelled jointly: a learning rate that suits one architecture need not suit another) with the
+    constant liar (parallel workers do not all sample where the running trials already are)."""
     if name == "tpe":  # both set explicitly: Optuna 5 changed their defaults
-        return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True)
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True, constant_liar=True,
+                                          n_startup_trials=startup_trials)
     if name == "random":
         return optuna.samplers.RandomSampler(seed=seed)
     if name == "qmc":
@@ -101,11 +110,12 @@ def warmup_steps(exp: Experiment) -> int:
     return int(exp.hyperparams.get("learning_starts", 0)) + exp.eval_freq
 
 
-def make_pruner(name: str, base: Experiment) -> optuna.pruners.BasePruner:
-    """The pruner for a name of harness.tuning.settings.PRUNERS (checked there), never before the warm-up."""
-    warmup = warmup_steps(base)
+def make_pruner(name: str, base: Experiment, warmup: int | None = None, startup: int = 5) -> optuna.pruners.BasePruner:
+    """The pruner for a name of harness.tuning.settings.PRUNERS (checked there), never before the warm-up
+    (`warmup` env steps; None: warmup_steps(base))."""
+    warmup = warmup_steps(base) if warmup is None else warmup
     if name == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=warmup)
+        return optuna.pruners.MedianPruner(n_startup_trials=startup, n_warmup_steps=warmup)
     if name == "halving":
         return optuna.pruners.SuccessiveHalvingPruner(min_resource=max(warmup, 1))
     if name == "hyperband":
@@ -118,13 +128,16 @@ def make_pruner(name: str, base: Experiment) -> optuna.pruners.BasePruner:
 def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optuna.Study:
     """Create the study, or join it after checking it is the same study (direction, space, objective, base)."""
     storage = cfg.storage()
-    sampler = make_sampler(cfg.sampler, cfg.sampler_seed + worker)
-    pruner = make_pruner(cfg.pruner, cfg.base)
+    pruner = make_pruner(cfg.pruner, cfg.base, cfg.prune_warmup, cfg.prune_startup)
     existing = optuna.get_all_study_names(storage)
     if cfg.study_name in existing:
-        study = optuna.load_study(study_name=cfg.study_name, storage=storage, sampler=sampler, pruner=pruner)
+        probe = optuna.load_study(study_name=cfg.study_name, storage=storage)
+        seed = sampler_seed(cfg.sampler_seed, worker, len(probe.get_trials(deepcopy=False)))
+        study = optuna.load_study(study_name=cfg.study_name, storage=storage, pruner=pruner,
+                                  sampler=make_sampler(cfg.sampler, seed, cfg.startup_trials))
         check_same_study(study, cfg)
         return study
+    sampler = make_sampler(cfg.sampler, sampler_seed(cfg.sampler_seed, worker, 0), cfg.startup_trials)
     if not create:
         raise UserError(f"no study {cfg.study_name!r} in {cfg.describe_storage()}; run without --report first")
     study = optuna.create_study(study_name=cfg.study_name, storage=storage, sampler=sampler, pruner=pruner,
@@ -138,6 +151,15 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
 
         study.enqueue_trial(optuna_params(cfg.params, cfg.baseline), user_attrs={"baseline": True})
     return study
+
+
+def sampler_seed(seed: int, worker: int, trials_so_far: int) -> int:
+    """The seed of worker `worker`'s sampler: `seed + worker` in a new study; in a study resumed with trials already
+    in it, a different one for each resumption (else a resumed study's random trials repeat the first command's,
+    draw for draw)."""
+    if trials_so_far == 0:
+        return seed + worker
+    return (seed + worker + 1_000_003 * trials_so_far) % (2**32)
 
 
 def check_same_study(study: optuna.Study, cfg: TuneConfig) -> None:

@@ -2,7 +2,8 @@
 
 The seeds run as parallel processes of harness.training.pool, each pausing after every evaluation. When all have
 reported, the trial reports their mean to Optuna as the intermediate value for that step and asks the pruner;
-the answer goes to every seed. Pruning is never considered before the warm-up (harness.tuning.study.warmup_steps).
+the answer goes to every seed. A trial of one seed trains in the tuning worker's own process (long-lived: Python,
+torch and SB3 start once per worker, not once per run, about 4 s saved a run). Pruning is never considered before the warm-up (harness.tuning.study.warmup_steps).
 A seed that crashes or a mean that is not finite fails the trial (FAIL, with the reason); the study goes on.
 """
 from __future__ import annotations
@@ -60,9 +61,10 @@ class PruneInStep:
 
 
 def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir: os.PathLike[str] | str,
-              objective: Objective, command: str = "") -> list[float]:
+              objective: Objective, command: str = "", warmup: int | None = None) -> list[float]:
     """Train every seed in lock-step, reporting across-seed means; returns the per-seed objective values.
-    Raises optuna.TrialPruned when pruned and TrialFailed when a seed crashes or diverges."""
+    Raises optuna.TrialPruned when pruned and TrialFailed when a seed crashes or diverges. No pruning before
+    `warmup` env steps (None: warmup_steps(exp))."""
     from pathlib import Path
 
     from harness.training.pool import Job, run_many
@@ -70,8 +72,14 @@ def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir:
     trial_dir = Path(trial_dir)
     jobs = [Job(exp, seed, path=trial_dir / f"seed_{seed}", save_model=False, stop_when=objective.stop_when())
             for seed in seeds]
-    step = PruneInStep(trial, warmup_steps(exp), prune=not objective.for_time)
-    outcomes = run_many(jobs, trial_dir, workers=len(jobs), command=command, processes=True, lockstep=step)
+    step = PruneInStep(trial, warmup_steps(exp) if warmup is None else warmup, prune=not objective.for_time)
+    try:  # one seed: in this process (a crash then fails the trial here); several: a process each, in lock-step
+        outcomes = run_many(jobs, trial_dir, workers=len(jobs), command=command, processes=len(jobs) > 1,
+                            lockstep=step)
+    except TrialFailed:
+        raise
+    except Exception as exc:  # noqa: BLE001 - the one in-process seed crashed: the trial fails, the study goes on
+        raise TrialFailed(f"seed {seeds[0]}: {type(exc).__name__}: {exc}") from None
     failed = [o for o in outcomes if not o.ok and not (o.error or "").startswith("stopped:")]
     if failed:
         raise TrialFailed(f"seed {failed[0].seed}: {failed[0].error}")
@@ -106,7 +114,7 @@ def make_objective(cfg: TuneConfig) -> Callable[[optuna.Trial], float]:
         trial.set_user_attr("config_id", exp.config_id())
         try:
             per_seed = run_trial(trial, exp, seeds, cfg.study_dir / "trials" / f"trial_{trial.number:04d}",
-                                 cfg.objective, command=cfg.command)
+                                 cfg.objective, command=cfg.command, warmup=cfg.prune_warmup)
         except TrialFailed as exc:
             trial.set_user_attr("fail_reason", str(exc))
             raise

@@ -124,7 +124,7 @@ def retrain(cfg: TuneConfig, exp: Experiment, seeds: list[int], workers: int, re
             report: Callable[[str], None] = print) -> Validated | None:
     """Train `exp` on `seeds` into the study's validation folder and score each run with the study's objective."""
     root = validation_root(cfg)
-    outcomes = run_many([(exp, s) for s in seeds], root, workers=workers, command=cfg.command)
+    outcomes = run_many([(exp, s) for s in seeds], root, workers=workers, command=cfg.command, long_lived=True)
     ok = sorted((o for o in outcomes if o.ok), key=lambda o: o.seed)
     if not ok:
         report(f"  every validation run failed: {outcomes[0].error}")
@@ -159,8 +159,10 @@ def _shown(path: Path, results: Path) -> str:
 
 
 def validate_top(cfg: TuneConfig, study: optuna.Study, k: int, seeds: list[int], workers: int,
-                 results: Path, report: Callable[[str], None] = print) -> list[Validated]:
-    """Retrain the baseline and the top k distinct tuned configurations on `seeds`; best validated first."""
+                 results: Path, report: Callable[[str], None] = print,
+                 chosen: list[tuple[int, float, dict]] | None = None) -> list[Validated]:
+    """Retrain the baseline and the top k distinct tuned configurations on `seeds` (or the `chosen` ones: (trial
+    number, tuning value, hyperparameters), e.g. the race's winner); best validated first."""
     assert all(s < TUNING_SEED_BASE for s in seeds), "validation seeds must differ from tuning seeds"
     trials = study.get_trials(deepcopy=False)
     own = next((t for t in trials if is_baseline(t) and t.state == optuna.trial.TrialState.COMPLETE),
@@ -173,11 +175,13 @@ def validate_top(cfg: TuneConfig, study: optuna.Study, k: int, seeds: list[int],
                    hyperparams=dict(cfg.baseline), baseline=True, report=report)
     if base is not None:
         out.append(base)
-    tuned = [(t, v) for t, v in best_trials(study, cfg.params, k + 1) if not is_baseline(t)][:k]
-    for trial, values in tuned:
+    if chosen is None:
+        chosen = [(t.number, float(t.value or 0.0), v)
+                  for t, v in best_trials(study, cfg.params, k + 1) if not is_baseline(t)][:k]
+    for number, value, values in chosen:
         exp = apply_params(cfg.base, values)
-        report(f"validating trial {trial.number} (tuning value {trial.value:.2f}) on seeds {seeds[0]}-{seeds[-1]}")
-        v = retrain(cfg, exp, seeds, workers, results, trial=trial.number, tuning_value=float(trial.value or 0.0),
+        report(f"validating trial {number} (tuning value {value:.2f}) on seeds {seeds[0]}-{seeds[-1]}")
+        v = retrain(cfg, exp, seeds, workers, results, trial=number, tuning_value=value,
                     hyperparams=values, baseline=False, report=report)
         if v is not None:
             out.append(v)

@@ -2,6 +2,7 @@
 on fresh seeds, write the outputs (best.toml, validation.json, trials.csv, report.md, plots)."""
 from __future__ import annotations
 
+import json
 import multiprocessing
 import sys
 import time
@@ -19,7 +20,7 @@ from harness.common.fileio import write_json
 from harness.experiment.evaluations import too_few_evaluations
 from harness.experiment.files import load_experiment_file
 from harness.experiment.overrides import build_experiment
-from harness.tuning import ablation, outputs, plots, report, validation
+from harness.tuning import ablation, outputs, plots, racing, report, validation
 from harness.tuning.baseline import baseline_values, explain
 from harness.tuning.objective import parse_objective
 from harness.tuning.settings import TuneSettings, resolve_settings
@@ -53,7 +54,8 @@ def plan(name: str, results: Path, flags: dict[str, object], *, sets: Sequence[s
     flags on top, the base experiment at the study's budget, every value the space can produce."""
     _, others = load_experiment_file(name)
     s = resolve_settings(others.get("tune", {}), flags)
-    base = build_experiment(name, timesteps=s.timesteps, sets=list(sets), check_env=True)
+    sets = [*(f"{k}={json.dumps(v)}" for k, v in s.experiment.items()), *sets]  # [tune] experiment, then --set
+    base = build_experiment(name, timesteps=s.timesteps, sets=sets, check_env=True)
     short = too_few_evaluations(base)
     if short:  # every trial's value would be an untrained policy's score
         raise UserError(f"cannot tune {base.name}: {short}")
@@ -65,7 +67,8 @@ def plan(name: str, results: Path, flags: dict[str, object], *, sets: Sequence[s
     cfg = TuneConfig(study_name=study_name, base=base, params=params, objective=objective, command=command,
                      study_dir=results / "studies" / study_name, storage_url=storage_url, sampler=s.sampler,
                      sampler_seed=s.sampler_seed, pruner=s.pruner, n_trials=s.trials,
-                     seeds_per_trial=s.seeds_per_trial, timeout=s.timeout, search_table=others.get("search", {}),
+                     seeds_per_trial=s.seeds_per_trial, timeout=s.timeout, startup_trials=s.startup_trials,
+                     prune_warmup=s.prune_warmup, prune_startup=s.prune_startup, search_table=others.get("search", {}),
                      baseline={} if outside else own, baseline_note=explain(outside) if outside else "")
     full = build_experiment(name, sets=list(sets)).total_timesteps  # the study file's own budget
     cfg.file_budget = full
@@ -117,11 +120,14 @@ def summarise(p: Plan, console: Console) -> None:
     study = open_study(p.cfg, create=False)
     console.print(top_table(study))
     validated, full = validation.load_validated(p.cfg.study_dir / "validation.json")
-    write_outputs(p.cfg, study, validated, console, full=full)
+    found = ablation.load(p.cfg.study_dir / "ablation.json", p.ablation) if p.ablation is not None else None
+    write_outputs(p.cfg, study, validated, console, full=full, ablation_result=found,
+                  race=racing.load(p.cfg.study_dir / "race.json"))
 
 
 def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool = False) -> None:
-    """Trials on `workers` processes until the study's budget, then validation and the outputs."""
+    """The stages, each once, in order: trials on `workers` processes until the study's budget, the race,
+    validation (the race's winner, or the top_k trials, beside the baseline), the ablation, the outputs."""
     cfg, s = p.cfg, p.settings
     if fresh:
         delete_study(cfg)
@@ -151,8 +157,14 @@ def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool 
     wall = time.perf_counter() - start
     study = open_study(cfg)
     console.print(top_table(study))
+    race, chosen = None, None
+    if s.race:
+        race = racing.run_race(cfg, study, s.race, s.race_seeds, workers, report=console.print)
+        racing.save(cfg.study_dir / "race.json", race)
+        if race.winner is not None:
+            chosen = [(race.winner.trial, race.winner.tuning_value, race.winner.hyperparams)]
     validated = validation.validate_top(cfg, study, s.top_k, s.validation_seed_list, workers, results,
-                                        report=console.print) if s.top_k else []
+                                        report=console.print, chosen=chosen) if s.top_k or chosen else []
     full = validation.at_full_budget(cfg, validated, cfg.full_budget, workers, results, report=console.print)
     found = None
     if p.ablation is not None and validated:
@@ -162,7 +174,7 @@ def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool 
             starts["best"] = tuned.hyperparams
         found = ablation.run_ablation(cfg, p.ablation, starts, workers, report=console.print)
         ablation.save(cfg.study_dir / "ablation.json", found)
-    write_outputs(cfg, study, validated, console, full=full, ablation_result=found)
+    write_outputs(cfg, study, validated, console, full=full, ablation_result=found, race=race)
     total = time.perf_counter() - start
     write_json(cfg.study_dir / "cost.json", {"workers": workers, "tuning_seconds": round(wall, 1),
                                             "total_seconds": round(total, 1), "env_steps": env_steps(cfg.study_dir)})
@@ -175,7 +187,7 @@ def env_steps(study_dir: Path) -> dict[str, int]:
     import json
 
     out = {}
-    for stage in ("trials", "validation", "ablation"):
+    for stage in ("trials", "race", "validation", "ablation"):
         out[stage] = sum(int(json.loads(p.read_text()).get("timesteps") or 0)
                          for p in (study_dir / stage).rglob("meta.json"))
     return out
@@ -183,7 +195,7 @@ def env_steps(study_dir: Path) -> dict[str, int]:
 
 def write_outputs(cfg: TuneConfig, study: optuna.Study, validated: list[validation.Validated],
                   console: Console, full: list[validation.Validated] | None = None,
-                  ablation_result: ablation.AblationResult | None = None) -> None:
+                  ablation_result: ablation.AblationResult | None = None, race: racing.Race | None = None) -> None:
     out = cfg.study_dir
     tuned, base = validation.best_tuned(validated), validation.the_baseline(validated)
     said = ""
@@ -197,7 +209,8 @@ def write_outputs(cfg: TuneConfig, study: optuna.Study, validated: list[validati
     outputs.write_trials_csv(study, out / "trials.csv")
     best_number = next((v.trial for v in validated), None)
     made = plots.write_plots(study, out, validated_best=best_number)
-    report.write_report(out / "report.md", study, cfg, validated, made, full=full, ablation=ablation_result)
+    report.write_report(out / "report.md", study, cfg, validated, made, full=full, ablation=ablation_result,
+                        race=race)
     if said:
         console.print(f"[bold]{said}[/]")
     if validated:

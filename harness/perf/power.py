@@ -1,0 +1,136 @@
+"""`harness.bench tuning-power`: how often make run's tuning protocol finds a better configuration and proves it.
+
+A study's "no evidence" is only worth as much as the procedure's power. This runs the whole protocol of
+`python -m harness.tune cartpole_dqn` (trials, race, validation: everything the verdict depends on; the ablation,
+which does not change it, is left out) once per sampler seed, each a fresh study in its own folder, through the
+real command, and reads back its verdict: tuned against the study file's own configuration on the validation seeds
+(never a tuning or racing seed). The same for round 2's protocol (harness/perf/protocols/cartpole_dqn_round2.toml:
+the study file as round 2 left it, 10 trials of 3 seeds, the best trial validated on seeds 0-4), so the two stand
+side by side on the same sampler seeds and the same machine.
+
+Resumable: a sampler seed whose study has finished (cost.json and validation.json in its folder) is read back, not
+run again, and its row says so.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from harness.common.paths import PROJECT_ROOT
+
+Emit = Callable[[str], None]
+GOAL_SCORE = 220.0
+"""The issue's goal: the tuned configuration validates at >= 220 (and the verdict is "tuning helped")."""
+
+
+@dataclass(frozen=True)
+class Protocol:
+    name: str
+    study: str
+    """What `harness.tune` is given: a study name or a study file's path."""
+    about: str
+
+
+PROTOCOLS = {
+    "current": Protocol("current", "cartpole_dqn", "studies/cartpole_dqn.toml as it is (make run)"),
+    "round2": Protocol("round2", str(PROJECT_ROOT / "harness" / "perf" / "protocols" / "cartpole_dqn_round2.toml"),
+                       "round 2's study file: 10 trials x 3 seeds, no race, the best trial validated on seeds 0-4"),
+}
+
+
+@dataclass
+class Outcome:
+    protocol: str
+    sampler_seed: int
+    answer: str
+    """better / worse / no evidence of a difference."""
+    sentence: str
+    tuned: float
+    tuned_ci: tuple[float, float]
+    tuned_trial: int | None
+    baseline: float
+    baseline_ci: tuple[float, float]
+    difference: tuple[float, float, float]
+    seeds: list[int]
+    wall_seconds: float
+    env_steps: int
+    reused: bool
+
+    @property
+    def meets_goal(self) -> bool:
+        return self.answer == "better" and self.tuned >= GOAL_SCORE
+
+
+def study_folder(root: Path, protocol: str, seed: int) -> Path:
+    return root / protocol / f"sampler_{seed}" / "studies" / "cartpole_dqn"
+
+
+def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -> Outcome:
+    """One sampler seed of one protocol: the real command into its own folder, or its finished study read back."""
+    from harness.tuning.validation import best_tuned, load_validated, the_baseline, verdict
+
+    out = study_folder(root, protocol.name, seed)
+    reused = (out / "cost.json").is_file() and (out / "validation.json").is_file()
+    if not reused:
+        cmd = [sys.executable, "-m", "harness.tune", protocol.study, "--study-name", "cartpole_dqn",
+               "--results", str(out.parent.parent), "--sampler-seed", str(seed), "--no-ablation",
+               "--no-full-budget"]
+        say(f"<!-- {protocol.name}, sampler seed {seed}: {' '.join(cmd[1:])} -->")
+        proc = subprocess.run(cmd, cwd=PROJECT_ROOT, capture_output=True, text=True)
+        (out.parent.parent / "tune.log").write_text(proc.stdout + proc.stderr)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{protocol.name} sampler seed {seed}: harness.tune exited {proc.returncode}: "
+                               f"{(proc.stderr.strip().splitlines() or ['?'])[-1]}")
+    cost = json.loads((out / "cost.json").read_text())
+    validated, _ = load_validated(out / "validation.json")
+    tuned, base = best_tuned(validated), the_baseline(validated)
+    if tuned is None or base is None:
+        raise RuntimeError(f"{out}: validation has no tuned configuration beside the baseline")
+    v = verdict(tuned, base)
+    return Outcome(protocol.name, seed, v.answer, v.sentence("the objective"), tuned.mean, tuned.ci, tuned.trial,
+                   base.mean, base.ci, v.difference, tuned.seeds, float(cost["total_seconds"]),
+                   int(sum(cost.get("env_steps", {}).values())), reused)
+
+
+def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit) -> list[Outcome]:
+    """The table: per protocol and sampler seed, the verdict, both validated scores, the difference with its CI,
+    wall time and env steps; then per protocol how often tuning helped and the goal was met."""
+    emit("## Tuning power: make run's protocol, once per sampler seed (harness.bench tuning-power)")
+    emit("")
+    emit("Each row is a fresh `harness.tune cartpole_dqn` study (trials, race, validation; no ablation: it does not "
+         "change the verdict) with that sampler seed; *tuned* and *baseline* are the validated scores (the "
+         "objective: mean of the last evaluations at 20,000 steps) on the validation seeds, 95% bootstrap CIs. "
+         f"Goal: the verdict is \"tuning helped\" (CI of the difference above 0) and the tuned score >= {GOAL_SCORE:g}, "
+         "for every sampler seed. Wall: the command's own, on this machine (2 workers), trials to report.")
+    emit("")
+    for name in protocols:
+        emit(f"- {name}: {PROTOCOLS[name].about}")
+    emit("")
+    emit("| protocol | sampler seed | verdict | tuned (trial) [95% CI] | baseline [95% CI] | difference [95% CI] | "
+         "validation seeds | wall | env steps | goal met |")
+    emit("|---|---|---|---|---|---|---|---|---|---|")
+    rows = []
+    for name in protocols:
+        for seed in seeds:
+            o = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True))
+            rows.append(o)
+            d, lo, hi = o.difference
+            words = {"better": "tuning helped", "worse": "tuning did not help (worse)",
+                     "no evidence of a difference": "no evidence"}[o.answer]
+            emit(f"| {name} | {seed} | {words} | {o.tuned:.1f} ({o.tuned_trial}) [{o.tuned_ci[0]:.1f}, "
+                 f"{o.tuned_ci[1]:.1f}] | {o.baseline:.1f} [{o.baseline_ci[0]:.1f}, {o.baseline_ci[1]:.1f}] | "
+                 f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {o.seeds[0]}-{o.seeds[-1]} | {o.wall_seconds / 60:.1f} min"
+                 f"{' (reused)' if o.reused else ''} | {o.env_steps:,} | {'yes' if o.meets_goal else 'no'} |")
+    emit("")
+    for name in protocols:
+        mine = [o for o in rows if o.protocol == name]
+        helped = sum(o.answer == "better" for o in mine)
+        goal = sum(o.meets_goal for o in mine)
+        wall = sum(o.wall_seconds for o in mine) / max(len(mine), 1)
+        emit(f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds, the goal met in {goal} of "
+             f"{len(mine)}; mean wall {wall / 60:.1f} min per study.")
+    return rows
