@@ -11,7 +11,7 @@ from optuna.trial import TrialState
 from harness.common.dotted import nest
 from harness.common.errors import UserError
 from harness.experiment import build_experiment
-from harness.experiment.seeds import TUNING_SEED_BASE, trial_seeds
+from harness.experiment.seeds import RACING_SEED_BASE, TUNING_SEED_BASE, trial_seeds
 from harness.tuning.objective import Objective, parse_objective
 from harness.tuning.space import check_space, parse_space
 from harness.tuning.study import TuneConfig, open_study, recover_zombies
@@ -131,6 +131,43 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     assert report_only.returncode == 0 and "top trials" in report_only.stdout
     assert len(finished(optuna.load_study(study_name="cartpole_dqn", storage=storage))) == 5
 
+    # the race (the study file's [tune] race = 4, race_seeds = 3): the leading tuned trials on the same racing
+    # seeds, and the one validated is the race's winner, not the best trial by tuning value
+    race = json.loads((out / "race.json").read_text())
+    assert len(race["seeds"]) == 3 and min(race["seeds"]) >= RACING_SEED_BASE
+    assert race["entrants"] and all(len(e["values"]) == 3 for e in race["entrants"])
+    means = [e["mean"] for e in race["entrants"]]
+    assert means == sorted(means, reverse=True)
+    validation = json.loads((out / "validation.json").read_text())["validated"]
+    assert [v["trial"] for v in validation if not v["baseline"]] == [race["entrants"][0]["trial"]]
+    report = (out / "report.md").read_text()
+    assert "## The race" in report and "(chosen)" in report
+    assert len(list((out / "race" / "runs").glob("cartpole_dqn/*/seed_*/complete"))) == 3 * len(race["entrants"])
+    # one budget story: what best.toml trains, said in the report and in best.toml, and what it records
+    assert ("trains what was validated here: 600 steps per run, evaluated every 200 steps on 2 episodes "
+            "(10 evaluation envs)") in report
+    assert data["experiment"]["eval_envs"] == 10 and data["experiment"]["eval_freq"] == 200
+    assert "which trains 600 steps per run" in best
+    # importances from a handful of trials carry their caveat
+    assert "complete trials are too few to rank parameters" in report
+
+    # harness.bench tuning-power reads a finished study back (here this one, as sampler seed 0 of "current")
+    from harness.perf.power import power_section, study_folder
+
+    power = tmp_path_factory_dir(results) / "power"
+    study_folder(power, "current", 0).parent.mkdir(parents=True)
+    study_folder(power, "current", 0).symlink_to(out)
+    lines: list[str] = []
+    rows = power_section([0], ["current"], power, lines.append)
+    assert len(rows) == 1 and rows[0].reused and rows[0].seeds == [0, 1]
+    row = next(line for line in lines if line.startswith("| current | 0 |"))
+    assert "(reused)" in row and f"{rows[0].env_steps:,}" in row and rows[0].env_steps > 0
+    assert any(line.startswith("- current: tuning helped in ") for line in lines)
+
+
+def tmp_path_factory_dir(results):
+    return results.parent
+
 
 def test_zombie_trials_are_failed_and_requeued(tmp_path):
     base = build_experiment("cartpole_dqn", timesteps=600)
@@ -179,6 +216,7 @@ timesteps = 600
 pruner = "none"
 [ablation]
 claim = "a wider hidden layer"
+from = ["best"]
 seeds = "100-104"
 [ablation.factors]
 "policy_kwargs.net_arch" = {claim = [64], alternative = [16]}
@@ -268,6 +306,9 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
     (["cartpole_dqn", "--report"], "no study 'cartpole_dqn'"),
     (["cartpole_dqn_book"], "no [search] table"),
     (["cartpole_dqn", "--validation-seeds", "10000000"], "validation seeds must be below"),
+    (["cartpole_dqn", "--race-seeds", "1"], "--race-seeds must be an integer >= 2"),
+    (["cartpole_dqn", "--race", "-1"], "--race must be an integer >= 0"),
+    (["cartpole_dqn", "--prune-warmup", "-5"], "prune_warmup must be an integer >= 0"),
 ])
 @pytest.mark.slow
 def test_bad_tune_input(args, message, results):

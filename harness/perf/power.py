@@ -91,9 +91,12 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -
     if tuned is None or base is None:
         raise RuntimeError(f"{out}: validation has no tuned configuration beside the baseline")
     v = verdict(tuned, base)
+    # the verdict's own cost: a study that also ran the ablation (make run) counts everything but it
+    stages = cost.get("stage_seconds", {})
+    wall = float(cost["total_seconds"]) - float(stages.get("ablation", 0.0))
+    steps = {k: n for k, n in cost.get("env_steps", {}).items() if k != "ablation"}
     return Outcome(protocol.name, seed, v.answer, v.sentence("the objective"), tuned.mean, tuned.ci, tuned.trial,
-                   base.mean, base.ci, v.difference, tuned.seeds, float(cost["total_seconds"]),
-                   int(sum(cost.get("env_steps", {}).values())), reused)
+                   base.mean, base.ci, v.difference, tuned.seeds, wall, int(sum(steps.values())), reused)
 
 
 def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit) -> list[Outcome]:
@@ -105,7 +108,8 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
          "change the verdict) with that sampler seed; *tuned* and *baseline* are the validated scores (the "
          "objective: mean of the last evaluations at 20,000 steps) on the validation seeds, 95% bootstrap CIs. "
          f"Goal: the verdict is \"tuning helped\" (CI of the difference above 0) and the tuned score >= {GOAL_SCORE:g}, "
-         "for every sampler seed. Wall: the command's own, on this machine (2 workers), trials to report.")
+         "for every sampler seed. Wall: the command's own on this machine (2 workers), trials to report, the "
+         "ablation's share left out where a study ran one; env steps likewise (trials, race, validation).")
     emit("")
     for name in protocols:
         emit(f"- {name}: {PROTOCOLS[name].about}")

@@ -155,6 +155,14 @@ def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool 
     if any(proc.exitcode for proc in procs):
         console.print(f"[red]a tuning worker exited with status {[proc.exitcode for proc in procs]}[/]")
     wall = time.perf_counter() - start
+    seconds = {"trials": wall}
+    clock = time.perf_counter()
+
+    def lap(stage: str) -> None:
+        nonlocal clock
+        seconds[stage] = time.perf_counter() - clock
+        clock = time.perf_counter()
+
     study = open_study(cfg)
     console.print(top_table(study))
     race, chosen = None, None
@@ -163,9 +171,13 @@ def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool 
         racing.save(cfg.study_dir / "race.json", race)
         if race.winner is not None:
             chosen = [(race.winner.trial, race.winner.tuning_value, race.winner.hyperparams)]
+        lap("race")
     validated = validation.validate_top(cfg, study, s.top_k, s.validation_seed_list, workers, results,
                                         report=console.print, chosen=chosen) if s.top_k or chosen else []
+    lap("validation")
     full = validation.at_full_budget(cfg, validated, cfg.full_budget, workers, results, report=console.print)
+    if full:
+        lap("full_budget")
     found = None
     if p.ablation is not None and validated:
         starts: dict[str, dict[str, Any]] = {"baseline": {}}
@@ -174,12 +186,16 @@ def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool 
             starts["best"] = tuned.hyperparams
         found = ablation.run_ablation(cfg, p.ablation, starts, workers, report=console.print)
         ablation.save(cfg.study_dir / "ablation.json", found)
+        lap("ablation")
     write_outputs(cfg, study, validated, console, full=full, ablation_result=found, race=race)
+    lap("reports")
     total = time.perf_counter() - start
     write_json(cfg.study_dir / "cost.json", {"workers": workers, "tuning_seconds": round(wall, 1),
-                                            "total_seconds": round(total, 1), "env_steps": env_steps(cfg.study_dir)})
-    console.print(f"wall time of this command: {wall / 60:.1f} min (tuning), "
-                  f"{total / 60:.1f} min (with validation, ablation and reports)")
+                                            "total_seconds": round(total, 1),
+                                            "stage_seconds": {k: round(v, 1) for k, v in seconds.items()},
+                                            "env_steps": env_steps(cfg.study_dir)})
+    console.print(f"wall time of this command: {total / 60:.1f} min: "
+                  + ", ".join(f"{k.replace('_', ' ')} {v / 60:.1f}" for k, v in seconds.items()))
 
 
 def env_steps(study_dir: Path) -> dict[str, int]:

@@ -1,0 +1,114 @@
+"""The tuning protocol's parts that give it power: the race, the claim-centred ablation and its 'not tested'
+verdict, the anneal counted where it acts, sampler seeds on resume, the budget story of best.toml."""
+import json
+
+import pytest
+
+from harness.experiment import build_experiment
+from harness.experiment.seeds import RACING_SEED_BASE, racing_seeds, trial_seeds
+from harness.tuning import ablation
+from harness.tuning.study import sampler_seed
+from harness.tuning.workflow import plan
+
+CLAIM_STUDY = """description = "a tiny DQN study with a claim-centred ablation, for the tests"
+[experiment]
+env_id = "CartPole-v1"
+algo = "dqn"
+total_timesteps = 600
+eval_freq = 200
+eval_episodes = 2
+final_eval_episodes = 2
+[hyperparams]
+learning_starts = 300
+learning_rate = 2.3e-3
+exploration_fraction = 0.5
+policy_kwargs.net_arch = [32]
+[search]
+learning_rate = {log_uniform = [1e-4, 1e-2]}
+[tune]
+trials = 2
+seeds_per_trial = 1
+validation_seeds = "0-1"
+[ablation]
+claim = "a wider layer, and an anneal that (here) ends before learning starts either way"
+from = ["claim"]
+seeds = "100-104"
+[ablation.factors]
+"policy_kwargs.net_arch" = {claim = [64], alternative = [16]}
+exploration_fraction = {claim = 0.1, alternative = 0.4}
+"""
+
+
+def test_racing_seeds_are_shared_and_disjoint_from_every_trial_seed():
+    race = racing_seeds("cartpole_dqn", 3)
+    assert race == racing_seeds("cartpole_dqn", 3) and len(set(race)) == 3 and min(race) >= RACING_SEED_BASE
+    highest_trial_seed = max(max(trial_seeds("cartpole_dqn", n, 3)) for n in range(2000))
+    assert highest_trial_seed < RACING_SEED_BASE
+
+
+def test_a_resumed_study_draws_new_random_trials():
+    assert sampler_seed(0, 1, 0) == 1  # a new study: seed + worker, as before
+    assert len({sampler_seed(0, 1, n) for n in (0, 3, 5)}) == 3
+
+
+def test_anneal_is_counted_after_learning_starts():
+    base = build_experiment("cartpole_dqn", timesteps=20_000)  # learning_starts 1,000
+    after, eps0, last = ablation.anneal(base, {"exploration_fraction": 0.061})
+    assert after == 220 and eps0 == pytest.approx(1 - 0.96 * 1000 / 1220) and last == 0.04
+    assert ablation.anneal(base, {"exploration_fraction": 0.02})[0] == 0  # ends at step 400, before learning
+    same = ablation.acts_the_same(base, "exploration_fraction", {"exploration_fraction": 0.0113},
+                                  {"exploration_fraction": 0.02})
+    assert "before learning starts (step 1,000)" in same
+    assert ablation.acts_the_same(base, "exploration_fraction", {"exploration_fraction": 0.061},
+                                  {"exploration_fraction": 0.135}) == ""
+    assert ablation.acts_the_same(base, "learning_rate", {"learning_rate": 0.1}, {"learning_rate": 0.2}) == ""
+
+
+@pytest.mark.slow
+def test_claim_centred_ablation_shares_cells_and_says_what_it_did_not_test(tmp_path):
+    study_file = tmp_path / "claimed.toml"
+    study_file.write_text(CLAIM_STUDY)
+    p = plan(str(study_file), tmp_path / "results", {})
+    assert p.ablation is not None and p.ablation.starts == ("claim",)
+    best = {"learning_rate": 0.003}
+    found = ablation.run_ablation(p.cfg, p.ablation, {"best": best}, workers=2, report=lambda line: None)
+    # the claim (best + every claimed value), and from it each factor alone at its alternative: 3 configurations
+    assert {c.config_id for c in found.cells} == {c.config_id for c in found.cells if c.label != "the claim"} | {
+        next(c.config_id for c in found.cells if c.label == "the claim")}
+    assert len({c.config_id for c in found.cells}) == 3 and not found.full
+    center = next(c for c in found.cells if c.label == "the claim")
+    assert center.hyperparams == {"learning_rate": 0.003, "policy_kwargs.net_arch": [64], "exploration_fraction": 0.1}
+    verdicts = {v.factor.name: v for v in found.factors}
+    # 0.1 and 0.4 of 600 steps end at 60 and 240, both before learning_starts = 300: the same runs
+    assert verdicts["exploration_fraction"].verdict == "not tested"
+    assert verdicts["exploration_fraction"].with_claim.values == verdicts["exploration_fraction"].with_alternative.values
+    assert verdicts["policy_kwargs.net_arch"].verdict in ("supported", "refuted", "inconclusive")
+    ablation.save(tmp_path / "ablation.json", found)
+    again = ablation.load(tmp_path / "ablation.json", p.ablation)
+    assert again is not None and [v.verdict for v in again.factors] == [v.verdict for v in found.factors]
+    from harness.tuning.report import ablation_lines
+
+    text = "\n".join(ablation_lines(found, p.cfg))
+    assert "| the claim | exploration_fraction | 0.1 | 0.4 |" in text and "**not tested** (1)" in text
+    assert "(1) Not tested: exploration_fraction from the claim: both anneals end before learning starts" in text
+    assert "the anneal ends before learning starts" in text
+    saved = json.loads((tmp_path / "ablation.json").read_text())
+    assert any(f.get("same") for f in saved["factors"])
+
+
+def test_tune_experiment_table_takes_evaluation_fields_only():
+    from harness.common.errors import UserError
+    from harness.tuning.settings import resolve_settings
+
+    assert resolve_settings({"experiment": {"eval_freq": 2000, "eval_envs": 10}}, {}).experiment["eval_envs"] == 10
+    with pytest.raises(UserError, match="cannot set total_timesteps.*the budget is \\[tune\\] timesteps"):
+        resolve_settings({"experiment": {"total_timesteps": 5}}, {})
+    with pytest.raises(UserError, match="cannot set learning_rate"):
+        resolve_settings({"experiment": {"learning_rate": 0.1}}, {})
+
+
+def test_the_studys_tune_table_makes_every_run_evaluate_as_best_toml_says():
+    p = plan("cartpole_dqn", __import__("pathlib").Path("/nonexistent"), {})
+    assert (p.cfg.base.eval_freq, p.cfg.base.eval_envs, p.cfg.base.total_timesteps) == (2000, 10, 20_000)
+    assert p.settings.race == 4 and p.settings.seeds_per_trial == 1
+    assert p.cfg.file_budget == 50_000  # harness.train cartpole_dqn alone: the study file's own budget
