@@ -36,11 +36,14 @@ def notes004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
         return []
     trials = [t for t in study.trials if t.state == TrialState.COMPLETE]
     pruned = [t for t in study.trials if t.state == TrialState.PRUNED]
+    from harness.experiment.evaluations import learning_starts
+
     ep_len = random_episode_length(cfg.base.env_id)
     steps = cfg.base.total_timesteps
+    start = learning_starts(cfg.base)
 
-    def anneal_episodes(t: optuna.trial.FrozenTrial) -> float:
-        return t.params["exploration_fraction"] * steps / ep_len
+    def anneal_episodes(t: optuna.trial.FrozenTrial) -> float:  # counted where it acts: after learning starts
+        return max(0.0, t.params["exploration_fraction"] * steps - start) / ep_len
 
     def anything(t: optuna.trial.FrozenTrial) -> bool:
         return True
@@ -50,8 +53,9 @@ def notes004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
         ("tanh activations", lambda t: t.params["policy_kwargs.activation_fn"] == "tanh", anything),
         ("a learning rate near 0.02 (0.01-0.04)", lambda t: 0.01 <= t.params["learning_rate"] <= 0.04, anything),
         # as the claim says: ~10 episodes against 50-100, not against everything else
-        ("exploration annealed over about 10 episodes (<= 25) rather than 50-100",
-         lambda t: anneal_episodes(t) <= 25, lambda t: anneal_episodes(t) <= 25 or 50 <= anneal_episodes(t) <= 100),
+        ("exploration annealed over about 10 episodes after learning starts (0-25, not none) rather than 50-100",
+         lambda t: 0 < anneal_episodes(t) <= 25,
+         lambda t: 0 < anneal_episodes(t) <= 25 or 50 <= anneal_episodes(t) <= 100),
     ]
     lines = ["## Exploratory: the claim of lecture notes 004 in the tuning trials", "",
              "**Caveat: not a test.** TPE samples adaptively, so these groups of trials are confounded (a setting "
@@ -60,9 +64,10 @@ def notes004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
              "that SLM Lab's tuning of its CartPole DQN found one hidden layer of 64 tanh units, a learning rate near "
              "0.02 and exploration annealed over ~10 episodes beating 50 or 100. Here: the mean objective of trials "
              "with the claimed setting minus that of the others (for the anneal, of those annealing over 50-100 "
-             "episodes), with a 95% bootstrap CI. Anneal length in episodes = exploration_fraction x "
-             f"{steps:,} steps / {ep_len:.1f} steps per episode (the random policy's mean episode length, "
-             "200 seeded episodes).", "",
+             "episodes), with a 95% bootstrap CI. Anneal length in episodes = (exploration_fraction x "
+             f"{steps:,} steps - learning_starts {start:,}) / {ep_len:.1f} steps per episode (the random policy's "
+             "mean episode length, 200 seeded episodes): SB3 acts at random until learning starts, so only the "
+             "anneal after it acts (0 when it ends before).", "",
              "| setting | trials with / without | pruned with / without | mean with | mean without | difference [95% CI] | pattern |",
              "|---|---|---|---|---|---|---|"]
     for label, has, compared in parts:
