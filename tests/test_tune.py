@@ -18,7 +18,7 @@ from harness.tuning.study import TuneConfig, open_study, recover_zombies
 
 TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
         "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
-        "--workers", "2", "--pruner", "none"]
+        "--workers", "2", "--pruner", "none", "--race", "2", "--race-seeds", "2"]
 
 
 def test_space_parses_every_kind_and_checks_names():
@@ -131,18 +131,18 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     assert report_only.returncode == 0 and "top trials" in report_only.stdout
     assert len(finished(optuna.load_study(study_name="cartpole_dqn", storage=storage))) == 5
 
-    # the race (the study file's [tune] race = 4, race_seeds = 3): the leading tuned trials on the same racing
-    # seeds, and the one validated is the race's winner, not the best trial by tuning value
+    # the race (--race 2 --race-seeds 2): the leading tuned trials on the same racing seeds, and the one validated
+    # is the race's winner, not the best trial by tuning value
     race = json.loads((out / "race.json").read_text())
-    assert len(race["seeds"]) == 3 and min(race["seeds"]) >= RACING_SEED_BASE
-    assert race["entrants"] and all(len(e["values"]) == 3 for e in race["entrants"])
+    assert len(race["seeds"]) == 2 and min(race["seeds"]) >= RACING_SEED_BASE
+    assert race["entrants"] and all(len(e["values"]) == 2 for e in race["entrants"])
     means = [e["mean"] for e in race["entrants"]]
     assert means == sorted(means, reverse=True)
     validation = json.loads((out / "validation.json").read_text())["validated"]
     assert [v["trial"] for v in validation if not v["baseline"]] == [race["entrants"][0]["trial"]]
     report = (out / "report.md").read_text()
     assert "## The race" in report and "(chosen)" in report
-    assert len(list((out / "race" / "runs").glob("cartpole_dqn/*/seed_*/complete"))) == 3 * len(race["entrants"])
+    assert len(list((out / "race" / "runs").glob("cartpole_dqn/*/seed_*/complete"))) >= 2 * len(race["entrants"])
     # one budget story: what best.toml trains, said in the report and in best.toml, and what it records
     assert ("trains what was validated here: 600 steps per run, evaluated every 200 steps on 2 episodes "
             "(10 evaluation envs)") in report

@@ -59,10 +59,23 @@ class Outcome:
     wall_seconds: float
     env_steps: int
     reused: bool
+    cpu_seconds: float = 0.0
+    """CPU seconds of the runs themselves (each run's clock at its last evaluation), trials, race and validation:
+    the cost that does not grow when other work shares the machine (wall time does)."""
 
     @property
     def meets_goal(self) -> bool:
         return self.answer == "better" and self.tuned >= GOAL_SCORE
+
+
+def run_cpu_seconds(study_dir: Path, stages: tuple[str, ...] = ("trials", "race", "validation")) -> float:
+    """CPU seconds of a study's runs in `stages`: each run folder's meta.json eval_clock at its last evaluation."""
+    total = 0.0
+    for stage in stages:
+        for meta in (study_dir / stage).rglob("meta.json"):
+            clock = json.loads(meta.read_text()).get("eval_clock") or []
+            total += float(clock[-1][2]) if clock else 0.0
+    return total
 
 
 def study_folder(root: Path, protocol: str, seed: int) -> Path:
@@ -96,7 +109,8 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -
     wall = float(cost["total_seconds"]) - float(stages.get("ablation", 0.0))
     steps = {k: n for k, n in cost.get("env_steps", {}).items() if k != "ablation"}
     return Outcome(protocol.name, seed, v.answer, v.sentence("the objective"), tuned.mean, tuned.ci, tuned.trial,
-                   base.mean, base.ci, v.difference, tuned.seeds, wall, int(sum(steps.values())), reused)
+                   base.mean, base.ci, v.difference, tuned.seeds, wall, int(sum(steps.values())), reused,
+                   run_cpu_seconds(out))
 
 
 def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit) -> list[Outcome]:
@@ -109,14 +123,16 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
          "objective: mean of the last evaluations at 20,000 steps) on the validation seeds, 95% bootstrap CIs. "
          f"Goal: the verdict is \"tuning helped\" (CI of the difference above 0) and the tuned score >= {GOAL_SCORE:g}, "
          "for every sampler seed. Wall: the command's own on this machine (2 workers), trials to report, the "
-         "ablation's share left out where a study ran one; env steps likewise (trials, race, validation).")
+         "ablation's share left out where a study ran one; env steps likewise (trials, race, validation). *Runs' "
+         "CPU*: the CPU seconds of those runs (each run's own clock), which other work on the machine does not "
+         "inflate; on 2 idle cores the stages take at least half of it in wall time.")
     emit("")
     for name in protocols:
         emit(f"- {name}: {PROTOCOLS[name].about}")
     emit("")
     emit("| protocol | sampler seed | verdict | tuned (trial) [95% CI] | baseline [95% CI] | difference [95% CI] | "
-         "validation seeds | wall | env steps | goal met |")
-    emit("|---|---|---|---|---|---|---|---|---|---|")
+         "validation seeds | wall | runs' CPU | env steps | goal met |")
+    emit("|---|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     for name in protocols:
         for seed in seeds:
@@ -128,13 +144,15 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
             emit(f"| {name} | {seed} | {words} | {o.tuned:.1f} ({o.tuned_trial}) [{o.tuned_ci[0]:.1f}, "
                  f"{o.tuned_ci[1]:.1f}] | {o.baseline:.1f} [{o.baseline_ci[0]:.1f}, {o.baseline_ci[1]:.1f}] | "
                  f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {o.seeds[0]}-{o.seeds[-1]} | {o.wall_seconds / 60:.1f} min"
-                 f"{' (reused)' if o.reused else ''} | {o.env_steps:,} | {'yes' if o.meets_goal else 'no'} |")
+                 f"{' (reused)' if o.reused else ''} | {o.cpu_seconds / 60:.1f} min | {o.env_steps:,} | "
+                 f"{'yes' if o.meets_goal else 'no'} |")
     emit("")
     for name in protocols:
         mine = [o for o in rows if o.protocol == name]
         helped = sum(o.answer == "better" for o in mine)
         goal = sum(o.meets_goal for o in mine)
         wall = sum(o.wall_seconds for o in mine) / max(len(mine), 1)
+        cpu = sum(o.cpu_seconds for o in mine) / max(len(mine), 1)
         emit(f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds, the goal met in {goal} of "
-             f"{len(mine)}; mean wall {wall / 60:.1f} min per study.")
+             f"{len(mine)}; per study a mean wall of {wall / 60:.1f} min and {cpu / 60:.1f} min of the runs' CPU.")
     return rows

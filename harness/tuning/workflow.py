@@ -137,7 +137,7 @@ def tune(p: Plan, workers: int, results: Path, console: Console, *, fresh: bool 
         console.print(f"trial {n} was left running by a dead worker: marked FAIL, its parameters queued again")
     base = cfg.base
     console.print(f"[bold]{cfg.study_name}[/]: {base.algo} on {base.env_id}, {base.total_timesteps:,} steps per run, "
-                  f"{cfg.seeds_per_trial} seeds per trial; {finished_count(study)}/{cfg.n_trials} trials finished; "
+                  f"{cfg.seeds_per_trial} seed{'s' if cfg.seeds_per_trial != 1 else ''} per trial; {finished_count(study)}/{cfg.n_trials} trials finished; "
                   f"{workers} worker(s); storage {cfg.describe_storage()}")
     start = time.perf_counter()
     ctx = multiprocessing.get_context("spawn")
