@@ -81,6 +81,8 @@ def make_parser() -> ArgumentParser:
                    help="tuning-power: protocols to measure, comma-separated: current (make run's), round2")
     p.add_argument("--power-dir", default=None, metavar="DIR",
                    help="tuning-power: where its studies go and are resumed from (default results/tuning-power)")
+    p.add_argument("--no-run", action="store_true",
+                   help="tuning-power: only read back the finished studies in --power-dir; run nothing")
     p.add_argument("--testbed-seeds", default="0-1999",
                    help="seeds of the smallruns section (default 0-1999: the whole testbed, 6000 runs)")
     add_results_flags(p, "where bench.md goes")
@@ -143,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
                 sampler_seeds=sampler_seeds, protocols=protocols,
-                power_dir=Path(args.power_dir) if args.power_dir else None)
+                power_dir=Path(args.power_dir) if args.power_dir else None, power_run=not args.no_run)
         emit("")
     out = results_dir(args.results, args.published) / "bench.md"
     old = out.read_text() if out.is_file() else ""

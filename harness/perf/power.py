@@ -82,12 +82,17 @@ def study_folder(root: Path, protocol: str, seed: int) -> Path:
     return root / protocol / f"sampler_{seed}" / "studies" / "cartpole_dqn"
 
 
+def finished(root: Path, protocol: str, seed: int) -> bool:
+    out = study_folder(root, protocol, seed)
+    return (out / "cost.json").is_file() and (out / "validation.json").is_file()
+
+
 def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -> Outcome:
     """One sampler seed of one protocol: the real command into its own folder, or its finished study read back."""
     from harness.tuning.validation import best_tuned, load_validated, the_baseline, verdict
 
     out = study_folder(root, protocol.name, seed)
-    reused = (out / "cost.json").is_file() and (out / "validation.json").is_file()
+    reused = finished(root, protocol.name, seed)
     if not reused:
         cmd = [sys.executable, "-m", "harness.tune", protocol.study, "--study-name", "cartpole_dqn",
                "--results", str(out.parent.parent), "--sampler-seed", str(seed), "--no-ablation",
@@ -113,9 +118,10 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -
                    run_cpu_seconds(out))
 
 
-def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit) -> list[Outcome]:
+def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit, run: bool = True) -> list[Outcome]:
     """The table: per protocol and sampler seed, the verdict, both validated scores, the difference with its CI,
-    wall time and env steps; then per protocol how often tuning helped and the goal was met."""
+    wall time and env steps; then per protocol how often tuning helped and the goal was met. `run=False` reads
+    back the finished studies only and says which were not run."""
     emit("## Tuning power: make run's protocol, once per sampler seed (harness.bench tuning-power)")
     emit("")
     emit("Each row is a fresh `harness.tune cartpole_dqn` study (trials, race, validation; no ablation: it does not "
@@ -136,6 +142,9 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
     rows = []
     for name in protocols:
         for seed in seeds:
+            if not run and not finished(root, name, seed):
+                emit(f"| {name} | {seed} | not run (no finished study in {root}) | | | | | | | | |")
+                continue
             o = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True))
             rows.append(o)
             d, lo, hi = o.difference
