@@ -231,8 +231,8 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
             lines += ["## Parameter importances (fANOVA, complete trials)", ""]
             if len(complete) < MIN_IMPORTANCE_TRIALS:
                 lines += [f"**Caveat: {len(complete)} complete trials are too few to rank parameters** (fewer than "
-                          f"{MIN_IMPORTANCE_TRIALS}; each trial's value is {cfg.seeds_per_trial} seed"
-                          f"{'s' if cfg.seeds_per_trial != 1 else ''}' noisy score, and TPE samples adaptively). Read "
+                          f"{MIN_IMPORTANCE_TRIALS}; each trial's value is a noisy score from {cfg.seeds_per_trial} seed"
+                          f"{'s' if cfg.seeds_per_trial != 1 else ''}, and TPE samples adaptively). Read "
                           "this as a description of these trials, not as which parameters matter: "
                           + ("the designed ablation above measures the claimed factors one at a time."
                              if ablation is not None else "a designed ablation ([ablation]) measures that."), ""]
