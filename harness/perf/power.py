@@ -62,6 +62,8 @@ class Outcome:
     cpu_seconds: float = 0.0
     """CPU seconds of the runs themselves (each run's clock at its last evaluation), trials, race and validation:
     the cost that does not grow when other work shares the machine (wall time does)."""
+    wall_has_ablation: bool = False
+    """The study ran its ablation and recorded no stage times: its wall time includes the ablation's."""
 
     @property
     def meets_goal(self) -> bool:
@@ -112,10 +114,11 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -
     # the verdict's own cost: a study that also ran the ablation (make run) counts everything but it
     stages = cost.get("stage_seconds", {})
     wall = float(cost["total_seconds"]) - float(stages.get("ablation", 0.0))
+    with_ablation = not stages and bool(cost.get("env_steps", {}).get("ablation"))  # no stage times recorded
     steps = {k: n for k, n in cost.get("env_steps", {}).items() if k != "ablation"}
     return Outcome(protocol.name, seed, v.answer, v.sentence("the objective"), tuned.mean, tuned.ci, tuned.trial,
                    base.mean, base.ci, v.difference, tuned.seeds, wall, int(sum(steps.values())), reused,
-                   run_cpu_seconds(out))
+                   run_cpu_seconds(out), with_ablation)
 
 
 def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit, run: bool = True) -> list[Outcome]:
@@ -153,7 +156,7 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
             emit(f"| {name} | {seed} | {words} | {o.tuned:.1f} ({o.tuned_trial}) [{o.tuned_ci[0]:.1f}, "
                  f"{o.tuned_ci[1]:.1f}] | {o.baseline:.1f} [{o.baseline_ci[0]:.1f}, {o.baseline_ci[1]:.1f}] | "
                  f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {o.seeds[0]}-{o.seeds[-1]} | {o.wall_seconds / 60:.1f} min"
-                 f"{' (reused)' if o.reused else ''} | {o.cpu_seconds / 60:.1f} min | {o.env_steps:,} | "
+                 f"{' (reused)' if o.reused else ''}{', ablation included' if o.wall_has_ablation else ''} | {o.cpu_seconds / 60:.1f} min | {o.env_steps:,} | "
                  f"{'yes' if o.meets_goal else 'no'} |")
     emit("")
     for name in protocols:
