@@ -34,7 +34,7 @@ from harness.training import runfolder
 from harness.training.pool import run_many
 from harness.tuning.baseline import is_baseline
 from harness.tuning.space import apply_params
-from harness.tuning.study import TuneConfig, best_trials
+from harness.tuning.study import TuneConfig
 
 
 @dataclass
@@ -176,8 +176,9 @@ def validate_top(cfg: TuneConfig, study: optuna.Study, k: int, seeds: list[int],
     if base is not None:
         out.append(base)
     if chosen is None:
-        chosen = [(t.number, float(t.value or 0.0), v)
-                  for t, v in best_trials(study, cfg.params, k + 1) if not is_baseline(t)][:k]
+        from harness.tuning.racing import candidates
+
+        chosen = [(t.number, float(t.value or 0.0), v) for t, v in candidates(cfg, study, k)]
     for number, value, values in chosen:
         exp = apply_params(cfg.base, values)
         report(f"validating trial {number} (tuning value {value:.2f}) on seeds {seeds[0]}-{seeds[-1]}")
