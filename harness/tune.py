@@ -44,6 +44,9 @@ def make_parser() -> ArgumentParser:
                         "when tuning used fewer steps (default: [tune] full_budget, else on)")
     p.add_argument("--ablation", action=argparse.BooleanOptionalAction, default=None,
                    help="run the study file's [ablation] design after validation (default: [tune] ablation, else on)")
+    p.add_argument("--enqueue", type=lambda v: [] if v == "none" else v.split(","), metavar="claim|none",
+                   help="configurations tried right after trial 0: claim (the [ablation] claim's values on the study "
+                        "file's configuration) or none (default: [tune] enqueue)")
     p.add_argument("--storage", help="an Optuna storage URL (default: the embedded journal file)")
     p.add_argument("--study-name", help="study name in the storage (default: NAME)")
     p.add_argument("--report", action="store_true", help="summarise an existing study; run no trials")

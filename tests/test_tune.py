@@ -1,6 +1,7 @@
 """Tuning: search spaces, objectives, seeds, a real tiny study resumed, zombie recovery, bad input."""
 import json
 import os
+import re
 
 import optuna
 import pandas as pd
@@ -348,3 +349,34 @@ def test_every_learnable_experiment_ships_a_valid_search_space():
         check_space(exp, parse_space(others["search"]))
         checked += 1
     assert checked >= 20
+
+
+def test_enqueue_claim_is_trial_1_and_must_be_a_point_of_the_space(tmp_path):
+    """[tune] enqueue = ["claim"]: trial 0 the study file's configuration, trial 1 the lecture notes' claim on top of
+    it, both queued before the sampler draws; a claim the space cannot hold is refused in one line."""
+    from harness.tuning import workflow
+
+    plan = workflow.plan("cartpole_dqn", tmp_path, {})
+    assert plan.settings.enqueue == ["claim"]
+    study = open_study(plan.cfg)
+    waiting = study.get_trials(states=(TrialState.WAITING,))
+    assert [t.user_attrs for t in waiting] == [{"baseline": True}, {"enqueued": "claim"}]
+    claim = waiting[1].system_attrs["fixed_params"]
+    assert claim == {**waiting[0].system_attrs["fixed_params"], "policy_kwargs.net_arch": "[64]",
+                     "policy_kwargs.activation_fn": "tanh", "learning_rate": 0.02, "exploration_fraction": 0.061}
+    assert claim["batch_size"] == 64  # not a factor of the claim: the study file's own value
+    assert workflow.plan("cartpole_dqn", tmp_path, {"enqueue": []}).cfg.enqueued == {}
+
+    text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
+    for old, new, message in [
+        ('learning_rate = {log_uniform = [1e-4, 5e-2]}', 'learning_rate = {log_uniform = [1e-4, 1e-2]}',
+         "the claim's learning_rate = 0.02 is outside its [search] range"),
+        ('policy_kwargs.activation_fn = {choice = ["relu", "tanh", "sigmoid"]}\n', '',
+         "policy_kwargs.activation_fn is not searched"),
+        ('enqueue = ["claim"]', 'enqueue = ["best"]', "[tune] enqueue must be a list of claim"),
+    ]:
+        assert old in text
+        path = tmp_path / "enq.toml"
+        path.write_text(text.replace(old, new))
+        with pytest.raises(UserError, match=re.escape(message)):
+            workflow.plan(str(path), tmp_path, {})

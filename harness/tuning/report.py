@@ -191,6 +191,12 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
              "Trials: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
              (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else "."), ""]
     lines[2:2] = answer(cfg, validated, full)  # the answer first, then what the study did
+    given = [f"trial {t.number} is the study file's own configuration (the baseline)" for t in trials
+             if t.user_attrs.get("baseline")]
+    given += [f"trial {t.number} is the {t.user_attrs['enqueued']} ([tune] enqueue: the study file's configuration "
+              "with the [ablation] claim's values), tried once like any other" for t in trials if t.user_attrs.get("enqueued")]
+    if given:
+        lines += ["Before the sampler drew any trial: " + "; ".join(given) + ".", ""]
     if cfg.baseline_note:
         lines += [f"Note: {cfg.baseline_note}.", ""]
     if race is not None:
@@ -223,7 +229,9 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
     for t in complete[:10]:
         hp = ", ".join(f"{k}={v}" for k, v in sorted(t.params.items()))
         per_seed = ", ".join(f"{x:.1f}" for x in t.user_attrs.get("seed_values", []))
-        lines.append(f"| {t.number} | {t.value:.2f} | {per_seed} | {hp} |")
+        what = " (baseline)" if t.user_attrs.get("baseline") else (
+            f" ({t.user_attrs['enqueued']})" if t.user_attrs.get("enqueued") else "")
+        lines.append(f"| {t.number}{what} | {t.value:.2f} | {per_seed} | {hp} |")
     lines.append("")
     if len(complete) >= 3:
         try:

@@ -8,6 +8,7 @@
     top_k = 3                  # without a race: the top 3 trials by tuning value are validated
     validation_seeds = "0-4"
     timesteps = 20_000         # per run, trials and validation alike (best.toml records it)
+    enqueue = ["claim"]        # trial 1: the study file's configuration with the [ablation] claim's values
 
 The stages, in order: trials (Optuna) -> race -> validation (the winner and the baseline, paired on the same fresh
 seeds) -> ablation -> outputs. harness.tuning.workflow runs each once.
@@ -24,6 +25,7 @@ from harness.experiment.seeds import parse_reporting_seeds
 
 SAMPLERS = ("tpe", "random", "qmc")
 PRUNERS = ("median", "halving", "hyperband", "none")
+ENQUEUE = ("claim",)
 
 
 @dataclass
@@ -68,6 +70,10 @@ class TuneSettings:
     configuration there on the validation seeds (what a user runs next)."""
     ablation: bool = True
     """Run the study file's [ablation] design (if it has one) after validation."""
+    enqueue: list[str] = dataclasses.field(default_factory=list)
+    """Configurations tried right after trial 0, before the sampler draws any (Optuna's `enqueue_trial`): "claim",
+    the study file's own configuration with every [ablation.factors] parameter at the claim's value. A prior
+    worth testing, tried once like any trial; the space is not narrowed."""
     experiment: dict[str, Any] = dataclasses.field(default_factory=dict)
     """Experiment fields every run of the study uses on top of the study file's [experiment] (its evaluation
     schedule: eval_freq, eval_episodes, eval_envs, final_eval_episodes, n_envs); best.toml records them, so
@@ -107,6 +113,8 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
     if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
                                        or s.prune_warmup < 0):
         raise UserError(f"[tune] prune_warmup must be an integer >= 0 (env steps), got {s.prune_warmup!r}")
+    if not isinstance(s.enqueue, list) or any(e not in ENQUEUE for e in s.enqueue):
+        raise UserError(f"[tune] enqueue must be a list of {', '.join(ENQUEUE)}, got {s.enqueue!r}")
     allowed = [f for f in PARAMS_EXPERIMENT_FIELDS if f != "total_timesteps"]
     if not isinstance(s.experiment, dict) or set(s.experiment) - set(allowed):
         bad = sorted(set(s.experiment) - set(allowed)) if isinstance(s.experiment, dict) else [repr(s.experiment)]

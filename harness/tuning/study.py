@@ -73,6 +73,8 @@ class TuneConfig:
     """The study file's own total_timesteps when tuning used fewer: the baseline and the best tuned configuration
     are also validated there."""
     baseline_note: str = ""
+    enqueued: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Configurations tried right after trial 0 (`[tune] enqueue`): a label ("claim") -> every searched value."""
     """Why there is no baseline trial, when the space cannot hold the study file's own configuration."""
 
     def attributes(self) -> dict[str, str]:
@@ -146,10 +148,13 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
     for k, v in cfg.attributes().items():
         study.set_user_attr(k, v)
     study.set_user_attr("sampler", f"{cfg.sampler} (seed {cfg.sampler_seed} + worker index)")
-    if cfg.baseline and not study.trials:  # trial 0: the study file's own configuration, tuned like any other
+    if not study.trials:  # trial 0: the study file's own configuration; then the priors ([tune] enqueue), once each
         from harness.tuning.baseline import optuna_params
 
-        study.enqueue_trial(optuna_params(cfg.params, cfg.baseline), user_attrs={"baseline": True})
+        if cfg.baseline:
+            study.enqueue_trial(optuna_params(cfg.params, cfg.baseline), user_attrs={"baseline": True})
+        for label, values in cfg.enqueued.items():
+            study.enqueue_trial(optuna_params(cfg.params, values), user_attrs={"enqueued": label})
     return study
 
 

@@ -21,10 +21,10 @@ from harness.experiment.evaluations import too_few_evaluations
 from harness.experiment.files import load_experiment_file
 from harness.experiment.overrides import build_experiment
 from harness.tuning import ablation, outputs, plots, racing, report, validation
-from harness.tuning.baseline import baseline_values, explain
+from harness.tuning.baseline import baseline_values, contains, explain
 from harness.tuning.objective import parse_objective
 from harness.tuning.settings import TuneSettings, resolve_settings
-from harness.tuning.space import check_space, parse_space
+from harness.tuning.space import Param, check_space, parse_space
 from harness.tuning.storage import redact
 from harness.tuning.study import (
     FINISHED,
@@ -73,8 +73,31 @@ def plan(name: str, results: Path, flags: dict[str, object], *, sets: Sequence[s
     full = build_experiment(name, sets=list(sets)).total_timesteps  # the study file's own budget
     cfg.file_budget = full
     cfg.full_budget = full if s.full_budget and full > base.total_timesteps else None
-    design = ablation.parse_ablation(others.get("ablation"), base, s.validation_seed_list) if s.ablation else None
-    return Plan(cfg, s, design)
+    design = ablation.parse_ablation(others.get("ablation"), base, s.validation_seed_list)
+    cfg.enqueued = enqueued(s.enqueue, design, params, own)
+    return Plan(cfg, s, design if s.ablation else None)
+
+
+def enqueued(labels: Sequence[str], design: ablation.AblationPlan | None, params: Sequence[Param],
+             own: dict[str, object]) -> dict[str, dict[str, object]]:
+    """`[tune] enqueue` as configurations of the space: "claim" is the study file's own value of every searched
+    parameter (those the space holds) with each [ablation.factors] parameter at the claim's value."""
+    out: dict[str, dict[str, object]] = {}
+    by_name = {p.name: p for p in params}
+    for label in labels:  # "claim", the only one (settings.ENQUEUE)
+        if design is None:
+            raise UserError("[tune] enqueue = [\"claim\"] needs an [ablation] table with the claim's factors")
+        values = dict(own)
+        for f in design.factors:
+            if f.name not in by_name:
+                raise UserError(f"[tune] enqueue claim: [ablation.factors] {f.name} is not searched, so the claim is "
+                                "not a point of [search]; add it to [search] or drop enqueue")
+            if not contains(by_name[f.name], f.claim):
+                raise UserError(f"[tune] enqueue claim: the claim's {f.name} = {json.dumps(f.claim)} is outside its "
+                                "[search] range; widen the range or drop enqueue")
+            values[f.name] = f.claim
+        out[label] = values
+    return out
 
 
 def redacted_command(argv: Sequence[str], storage_url: str | None) -> list[str]:
