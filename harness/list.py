@@ -1,6 +1,8 @@
 """python -m harness.list: every experiment in studies/, with its env, algorithm and budget."""
 from __future__ import annotations
 
+import sys
+
 from harness.common.cli import ArgumentParser, cli, console
 
 
@@ -16,7 +18,9 @@ def main(argv: list[str] | None = None) -> int:
     out = console()
     table, broken = experiments_table(out.width)
     out.print(table)
-    return 1 if broken else 0
+    for reason in broken:  # the whole reason, however narrow the terminal: the table's column cuts it
+        print(f"invalid: {reason}", file=sys.stderr)
+    return 2 if broken else 0  # a broken study file is bad input
 
 
 if __name__ == "__main__":

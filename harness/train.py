@@ -49,9 +49,10 @@ def main(argv: list[str] | None = None) -> int:
                            check_env=True, algo=args.algo, notes=notes)
     results = results_dir(args.results, args.published)
     console = make_console()
+    from harness.experiment.algorithms import trains
     from harness.experiment.evaluations import too_few_evaluations
 
-    short = too_few_evaluations(exp)
+    short = too_few_evaluations(exp) if trains(exp.algo) else None  # a planner or random agent has no curve to show
     if short:
         notes.append(f"warning: {short}; the learning curve will barely show learning")
     for note in notes:

@@ -42,6 +42,23 @@ def test_list_shows_every_experiment():
         line = next(x for x in proc.stdout.splitlines() if x.split() and x.split()[0] == name)
         assert env in line and algo in line
     assert "1,000,000" in proc.stdout  # LunarLander PPO's budget
+    random_row = next(x for x in proc.stdout.splitlines() if x.split() and x.split()[0] == "rooms_random")
+    assert [c.strip() for c in random_row.split("│")][3] == "none"  # takes no training steps: its file's total_timesteps is a placeholder
+
+
+def test_list_with_a_broken_study_file_says_which_file_line_and_why_under_the_table(tmp_path, monkeypatch, capsys):
+    from harness import list as list_cli
+    from harness.experiment import listing
+
+    (tmp_path / "good.toml").write_text((ROOT / "studies" / "rooms_qlearning.toml").read_text())
+    (tmp_path / "broken.toml").write_text('[experiment]\nenv_id = "CartPole-v1"\nalgo = dqn\n')
+    monkeypatch.setattr(listing, "STUDIES_DIR", tmp_path)
+    assert list_cli.main([]) == 2
+    out, err = capsys.readouterr()
+    assert "good" in out and "invalid (below)" in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("invalid: ") and "studies/broken.toml" in lines[0] and "line 3" in lines[0], lines[0]
 
 
 @pytest.mark.slow

@@ -90,6 +90,16 @@ def family(algo: str) -> str:
         return "custom"
 
 
+UNTRAINED_FAMILIES = ("planner", "random")
+"""Families that take no training steps: a planner solves the model, the random agent acts at random; for them
+`total_timesteps` is a placeholder and only the evaluations run."""
+
+
+def trains(algo: str) -> bool:
+    """Whether the algorithm learns from env steps (False for value iteration and the random agent)."""
+    return family(algo) not in UNTRAINED_FAMILIES
+
+
 def _import_algo(name: str) -> AlgoSpec:
     module_name, _, class_name = name.partition(":")
     if not module_name or not class_name.isidentifier():

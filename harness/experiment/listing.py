@@ -1,25 +1,34 @@
 """The table `harness.list` prints: every experiment file in studies/, with its env, algorithm and budget."""
 from __future__ import annotations
 
+from pathlib import Path
+
 from rich.table import Table
 
 from harness.common.errors import UserError
-from harness.experiment.files import experiment_names, load_experiment_file
+from harness.experiment.algorithms import trains
+from harness.experiment.files import STUDIES_DIR, experiment_names, load_experiment_file
 
 
-def experiments_table(width: int = 200) -> tuple[Table, int]:
-    """(the table, how many files are invalid); an invalid file is a row saying what is wrong with it. One line
-    per experiment at any `width`: descriptions are cut to fit, and left out when fewer than 30 columns remain."""
+def experiments_table(width: int = 200, studies_dir: Path | None = None) -> tuple[Table, list[str]]:
+    """(the table, what is wrong with each invalid file: "studies/NAME.toml: reason", to print under it); an
+    invalid file is also a row marked invalid. One line per experiment at any `width`: descriptions are cut to
+    fit, and left out when fewer than 30 columns remain. Algorithms that take no training steps (planners, the
+    random agent) show `none` for timesteps, which their study files hold only as a placeholder."""
     rows: list[tuple[str, ...]] = []
-    broken = 0
-    for name in experiment_names():
+    broken: list[str] = []
+    studies_dir = STUDIES_DIR if studies_dir is None else studies_dir
+    for name in experiment_names(studies_dir):
         try:
-            exp, _ = load_experiment_file(name)
+            exp, _ = load_experiment_file(name, studies_dir)
         except UserError as exc:
-            broken += 1
-            rows.append((name, "invalid", "", "", "", str(exc)))
+            path, short = str(studies_dir / f"{name}.toml"), f"studies/{name}.toml"
+            reason = str(exc).replace(path, short)
+            broken.append(reason if short in reason else f"{short}: {reason}")
+            rows.append((name, "invalid (below)", "", "", "", reason))
             continue
-        rows.append((name, exp.env_id, exp.algo, f"{exp.total_timesteps:,}", str(exp.n_envs), exp.description))
+        budget = f"{exp.total_timesteps:,}" if trains(exp.algo) else "none"
+        rows.append((name, exp.env_id, exp.algo, budget, str(exp.n_envs), exp.description))
     fixed = ("name", "env", "algo", "timesteps", "n_envs")
     widths = [max([len(col)] + [len(r[i]) for r in rows]) for i, col in enumerate(fixed)]
     room = width - sum(widths) - 3 * len(fixed)  # a box column costs its width, two of padding and a separator

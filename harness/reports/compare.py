@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from harness.common.errors import UserError
+from harness.common.errors import UserError, suggest
 from harness.experiment.files import own_config_id
 from harness.reports.rows import Group, Warn, collect, compute_rows, score
 from harness.reports.stats import probability_of_improvement, probability_of_improvement_ci, welch_p
@@ -26,6 +26,12 @@ def select(groups: list[Group], spec: str, results: Path, notes: list[str] | Non
     name, _, config = spec.partition("@")
     mine = [g for g in groups if g.name == name and g.runs]
     if not mine:
+        from harness.experiment.files import experiment_names
+
+        known = set(experiment_names()) | {g.name for g in groups}
+        if name not in known:
+            raise UserError(f"no experiment {name!r}{suggest(name, sorted(known))}: neither a study file in "
+                            f"studies/ nor runs under {results}/runs (python -m harness.list shows them)")
         raise UserError(f"no complete runs of {name} under {results}/runs "
                         f"(train with python -m harness.train {name} --seeds 0-4)")
     ids = ", ".join(f"{name}@{g.config_id}" for g in mine)

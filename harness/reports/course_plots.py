@@ -127,7 +127,7 @@ def regret_curves(groups: list[Group]) -> dict[str, tuple[np.ndarray, np.ndarray
         if per_seed:
             end = min(x[-1] for x, _ in per_seed)
             grid = np.linspace(0, end, 101)
-            out[f"{g.name} [{g.config_id[:6]}]"] = (grid, np.array([np.interp(grid, x, y) for x, y in per_seed]))
+            out[f"{g.name} [{g.config_id}]"] = (grid, np.array([np.interp(grid, x, y) for x, y in per_seed]))
     return out
 
 

@@ -8,8 +8,14 @@ import pandas as pd
 
 from harness.reports import course_plots
 from harness.reports.aggregate import Aggregates
-from harness.reports.plots import aggregate_intervals, interval_plot, learning_curves, performance_profile
-from harness.reports.rows import Group, curves, untrained
+from harness.reports.plots import (
+    aggregate_intervals,
+    interval_plot,
+    learning_curve_panels,
+    learning_curves,
+    performance_profile,
+)
+from harness.reports.rows import Group, curve_label, curves, legend_label, untrained
 
 
 def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -> list[tuple[str, Path]]:
@@ -17,12 +23,12 @@ def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -
     the learned policies beside the DP optimum (grid worlds) or the regret while learning (the bandit)."""
     slug = re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower()
     ref = rows["reference"].dropna()
-    out = [(f"learning curves on {label}", learning_curves(curves(gs), label, plots / f"curves_{slug}.png",
-                                                          ref.iloc[0] if len(ref) else None, untrained(gs))),
+    out = [(f"learning curves on {label}", curve_picture(label, rows, gs, plots / f"curves_{slug}.png",
+                                                        ref.iloc[0] if len(ref) else None)),
            (f"final scores on {label}", interval_plot(rows, label, plots / f"intervals_{slug}.png"))]
     exp = next(r.experiment for g in gs for r in g.runs)
     if course_plots.is_grid_world(exp.env_id, exp.env_kwargs):
-        learned = {f"{g.name} [{g.config_id[:6]}]": [r.final["exact"]["greedy_actions"] for r in g.runs]
+        learned = {f"{g.name} [{g.config_id}]": [r.final["exact"]["greedy_actions"] for r in g.runs]
                    for g in gs if g.runs and all("greedy_actions" in r.final.get("exact", {}) for r in g.runs)}
         out.append((f"greedy policies on {label}", course_plots.grid_policies(
             exp.env_id, exp.env_kwargs, dict(sorted(learned.items())[:8]), label, plots / f"policies_{slug}.png")))
@@ -37,6 +43,34 @@ def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -
         out.append(("the 10-armed testbed, Sutton & Barto's Figure 2.2 (python -m harness.benchmark testbed; its "
                     "numbers: testbed/plots/testbed.csv)", testbed))
     return out
+
+
+PANEL_RATIO = 5
+"""Budgets of one env's trained rows that differ by this factor or more are drawn in one panel per algorithm."""
+
+
+def curve_picture(label: str, rows: pd.DataFrame, gs: list[Group], path: Path, reference: float | None) -> Path:
+    """The learning curves of one env: one axis, or one panel per algorithm when the trained rows' budgets differ
+    by PANEL_RATIO or more (a 50k-step curve squeezed into a 500k axis is a vertical line) or when there are more
+    than six of them. Legends name each row by what its configuration is (harness.reports.rows.legend_label)."""
+    levels = untrained(gs)
+    names = {curve_label(g): g.name if curve_label(g) in levels else legend_label(g.name, g.config_id, what)
+             for g in gs for what in rows.loc[(rows["experiment"] == g.name) & (rows["config"] == g.config_id),
+                                             "configuration"]}
+    all_curves = curves(gs)
+    trained = [g for g in gs if curve_label(g) in all_curves and curve_label(g) not in levels]
+    budgets = [g.runs[0].experiment.total_timesteps for g in trained]
+    algos = sorted({g.algo for g in trained})
+    if len(algos) > 1 and (max(budgets) >= PANEL_RATIO * min(budgets) or len(trained) > 6):
+        panels = {}
+        for algo in algos:
+            mine = [g for g in trained if g.algo == algo]
+            steps = sorted({g.runs[0].experiment.total_timesteps for g in mine})
+            panels[f"{algo.upper() if ':' not in algo else algo} ({', '.join(f'{s:,}' for s in steps)} steps)"] = {
+                curve_label(g): all_curves[curve_label(g)] for g in mine}
+        shared = {k: v for k, v in all_curves.items() if k in levels}
+        return learning_curve_panels(panels, label, path, reference, levels, names, shared)
+    return learning_curves(all_curves, label, path, reference, levels, labels=names)
 
 
 def overall_pictures(agg: Aggregates, plots: Path) -> list[tuple[str, Path]]:

@@ -1,7 +1,7 @@
 """Report pictures (matplotlib, Agg): made in the report step only, never while training."""
 from __future__ import annotations
 
-from collections.abc import Collection
+from collections.abc import Mapping
 from pathlib import Path
 
 import matplotlib
@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from numpy.typing import ArrayLike  # noqa: E402
 
@@ -17,31 +18,70 @@ from harness.reports.stats import bootstrap_ci, iqm  # noqa: E402
 
 
 def learning_curves(curves: dict[str, pd.DataFrame], title: str, path: Path, reference: float | None = None,
-                    untrained: Collection[str] = ()) -> Path:
-    """IQM across seeds at each evaluation with its 95% bootstrap band, one line per row, x = env steps. Rows in
-    `untrained` (planners, the random agent) are one level across the plot, labelled "no training"."""
+                    untrained: Mapping[str, float] | None = None, labels: Mapping[str, str] | None = None) -> Path:
+    """IQM across seeds at each evaluation with its 95% bootstrap band, one line per row, x = env steps, written
+    to `path` (see draw_curves)."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    draw_curves(ax, curves, title, reference, untrained, labels)
+    return _save(fig, path)
+
+
+def draw_curves(ax: Axes, curves: dict[str, pd.DataFrame], title: str = "", reference: float | None = None,
+                untrained: Mapping[str, float] | None = None, labels: Mapping[str, str] | None = None,
+                colours: Mapping[str, str] | None = None) -> None:
+    """The learning curves on `ax`. Rows in `untrained` (planners, the random agent: label -> their score, the
+    exact return where the env has a model) are a dotted level across the whole axis at that score, labelled "no
+    training", so the picture shows the number the tables show. `labels` renames rows in the legend."""
+    untrained = untrained or {}
+    labels = labels or {}
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (label, frame) in enumerate(curves.items()):
-        colour = colours[i % len(colours)]
+        colour = (colours or {}).get(label, cycle[i % len(cycle)])
         if frame.empty:
             continue
+        shown = labels.get(label, label)
         x = frame.index.to_numpy()
         mid = np.array([iqm(row) for row in frame.to_numpy()])
-        if len(x) == 1:  # one evaluation, drawn as a level across the plot
+        if label in untrained or len(x) == 1:  # one level across the plot
             what = "no training" if label in untrained else f"evaluated only at step {int(x[0]):,}"
-            ax.axhline(mid[0], linestyle=":", linewidth=1.5, color=colour, label=f"{label} (n={frame.shape[1]}, {what})")
+            level = untrained.get(label, mid[0])
+            ax.axhline(level, linestyle=":", linewidth=2, color=colour,
+                       label=f"{shown} (n={frame.shape[1]}, {what}: {level:.4g})")
             continue
         band = np.array([bootstrap_ci(row, statistic=iqm, n_resamples=2000) for row in frame.to_numpy()])
-        ax.plot(x, mid, color=colour, label=f"{label} (n={frame.shape[1]})")
+        ax.plot(x, mid, color=colour, label=f"{shown} (n={frame.shape[1]})")
         ax.fill_between(x, band[:, 0], band[:, 1], color=colour, alpha=0.2)
     if reference is not None:
         ax.axhline(reference, color="grey", linestyle="--", linewidth=1, label="reference")
     ax.set_xlabel("env steps")
     ax.set_ylabel("evaluation return (IQM over seeds, 95% CI)")
-    ax.set_title(title)
+    if title:
+        ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
+
+
+def learning_curve_panels(panels: dict[str, dict[str, pd.DataFrame]], title: str, path: Path,
+                          reference: float | None = None, untrained: Mapping[str, float] | None = None,
+                          labels: Mapping[str, str] | None = None,
+                          shared: dict[str, pd.DataFrame] | None = None) -> Path:
+    """One panel of learning curves per group of rows (an algorithm), side by side, each with its own axes: where
+    budgets differ by 10x, or one algorithm's dip would flatten the rest, every curve keeps its shape. `shared`
+    rows (those that take no training, `untrained`: label -> score) are drawn in every panel."""
+    levels = shared or {}
+    n = len(panels)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.9 * rows), squeeze=False)
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    everyone = [k for panel in panels.values() for k in panel] + list(levels)
+    colours = {k: cycle[i % len(cycle)] for i, k in enumerate(everyone)}  # a row keeps its colour in every panel
+    for ax, (name, curves) in zip(axes.flat, panels.items()):
+        draw_curves(ax, {**curves, **levels}, name, reference, untrained, labels, colours)
+        ax.legend(fontsize=7, loc="best")
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.suptitle(title)
     return _save(fig, path)
 
 
@@ -62,7 +102,7 @@ def interval_plot(rows: pd.DataFrame, title: str, path: Path, xlabel: str = "fin
         ax.plot([r.iqm_low, r.iqm_high], [y, y], color="tab:blue", linewidth=2.5, solid_capstyle="butt")
         ax.plot([r.iqm], [y], marker="|", markersize=14, color="black")
         ax.scatter(r.scores, np.full(len(r.scores), y) + 0.22, s=10, color="tab:orange", alpha=0.8, zorder=3)
-    ax.set_yticks(range(len(rows)), [f"{r.experiment} [{r.config[:6]}] (n={r.seeds})" for r in rows.itertuples()],
+    ax.set_yticks(range(len(rows)), [f"{r.experiment} [{r.config}] (n={r.seeds})" for r in rows.itertuples()],
                   fontsize=8)
     ax.set_xlabel(f"{xlabel}: IQM (|) with 95% bootstrap CI (bar), seeds (dots)")
     ax.set_title(title)

@@ -4,7 +4,8 @@ Reports read run folders only; they never train. A folder without its `complete`
 incomplete; a corrupt folder is skipped with a warning naming it.
 
 Per seed, the score is the final evaluation's mean return (`final.json`, the last policy, `final_eval_episodes`
-deterministic episodes). Rows give mean +- std over seeds and the IQM (25% trimmed mean, as rliable) with a 95%
+deterministic episodes), or where the env has a model the policy's exact expected return: one number per run, which
+every column, picture and test uses. Rows give mean +- std over seeds and the IQM (25% trimmed mean, as rliable) with a 95%
 bootstrap CI. The normalised score is (score - random) / (reference - random): reference = the DP optimum within
 the time limit where the env has an exact model (its exact return is used for the score too: no sampling noise),
 else the env's `spec.reward_threshold`; random = the exact uniform-random return, else the mean score of that
@@ -195,8 +196,7 @@ def compute_rows(groups: dict[tuple[str, str, str], Group], env: str | None = No
         for g in gs:
             if len(g.runs) < min_seeds:
                 continue
-            scores = np.array([score(r) for r in g.runs])
-            sampled = np.array([r.final["mean_return"] for r in g.runs])
+            scores = np.array([score(r) for r in g.runs])  # one number per run, in every column that follows
             lo, hi = bootstrap_ci(scores, statistic=iqm)
             norm = None
             if reference is not None and random is not None and abs(reference - random) > 1e-12:
@@ -211,7 +211,7 @@ def compute_rows(groups: dict[tuple[str, str, str], Group], env: str | None = No
                 "env": label, "experiment": g.name, "config": g.config_id, "configuration": what_differs(g),
                 "algo": g.algo, "family": family(g.algo),
                 "seeds": len(g.runs), "incomplete": g.incomplete,
-                "mean": float(sampled.mean()), "std": float(sampled.std(ddof=1)) if len(sampled) > 1 else 0.0,
+                "mean": float(scores.mean()), "std": float(scores.std(ddof=1)) if len(scores) > 1 else 0.0,
                 "iqm": iqm(scores), "iqm_low": lo, "iqm_high": hi,
                 "score_is_exact": bool(g.runs[0].final.get("exact")),
                 "normalised_iqm": iqm(norm) if norm is not None else None,
@@ -254,6 +254,10 @@ def slm_lab_metrics(g: Group, random: float | None) -> dict[str, float | None]:
     names = ("strength", "sample_efficiency", "training_efficiency", "stability", "consistency")
     if random is None:
         return dict.fromkeys(names)
+    if not any(r.meta.get("timesteps") for r in g.runs):  # no training: no curve, its runs' scores are all it has
+        level: dict[str, float | None] = dict.fromkeys(names)  # the random agent's strength is 0: it is the baseline
+        level["strength"] = 0.0 if g.algo == "random" else float(np.mean([score(r) for r in g.runs])) - random
+        return level
     per_seed: dict[str, list[float]] = {k: [] for k in names[:4]}
     for r in g.runs:
         c = r.evaluations()
@@ -322,8 +326,22 @@ def what_differs(g: Group) -> str:
     return "; ".join(parts) or "differs from the study file"
 
 
+def legend_label(name: str, config: str, configuration: str) -> str:
+    """A row as a legend names it: the experiment, then its configuration in a few words ("shipped", "tuned,
+    20,000 steps", "eval_envs 1") and, for any but the shipped one, its config-id, so configurations of one
+    experiment are told apart by what they are, not only by a hash."""
+    if configuration == "shipped" or not configuration:
+        return f"{name} (shipped)"
+    parts = configuration.split("; ")
+    if parts[0].startswith("tuned"):
+        words = ["tuned"] + [p.split(" (")[0] for p in parts[1:2] if p.endswith(")") and "steps" in p]
+    else:
+        words = [parts[0] if len(parts[0]) <= 28 else parts[0][:27] + "…"]
+    return f"{name} ({', '.join(words)}, {config})"
+
+
 def curve_label(g: Group) -> str:
-    return f"{g.name} [{g.config_id[:6]}]"
+    return f"{g.name} [{g.config_id}]"
 
 
 def curves(groups: list[Group]) -> dict[str, pd.DataFrame]:
@@ -337,7 +355,9 @@ def curves(groups: list[Group]) -> dict[str, pd.DataFrame]:
     return out
 
 
-def untrained(groups: list[Group]) -> set[str]:
-    """Curve labels of rows that take no training steps (planners, the random agent): one evaluation is all
-    they have. A learner evaluated only at step 0 is not one of them."""
-    return {curve_label(g) for g in groups if g.runs and all(not r.meta.get("timesteps") for r in g.runs)}
+def untrained(groups: list[Group]) -> dict[str, float]:
+    """Curve label -> score (the IQM of its runs' scores: the exact return where the env has a model) of the rows
+    that take no training steps (planners, the random agent): one evaluation is all they have, and their score is
+    the level a picture draws. A learner evaluated only at step 0 is not one of them."""
+    return {curve_label(g): iqm(np.array([score(r) for r in g.runs])) for g in groups
+            if g.runs and all(not r.meta.get("timesteps") for r in g.runs)}

@@ -13,6 +13,6 @@ def best_rows(df: pd.DataFrame) -> Table:
     for env, rows in df.groupby("env", sort=True):
         r = rows.iloc[0]
         norm = "" if r["normalised_iqm"] is None or r["normalised_iqm"] != r["normalised_iqm"] else f"{r['normalised_iqm']:.3f}"
-        table.add_row(env, r["experiment"], r["config"][:6], f"{r['iqm']:.2f} [{r['iqm_low']:.2f}, {r['iqm_high']:.2f}]",
+        table.add_row(env, r["experiment"], r["config"], f"{r['iqm']:.2f} [{r['iqm_low']:.2f}, {r['iqm_high']:.2f}]",
                       norm, str(r["seeds"]))
     return table

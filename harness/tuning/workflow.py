@@ -17,6 +17,7 @@ from rich.table import Table
 
 from harness.common.errors import UserError
 from harness.common.fileio import write_json
+from harness.experiment.algorithms import trains
 from harness.experiment.evaluations import too_few_evaluations
 from harness.experiment.files import load_experiment_file
 from harness.experiment.overrides import build_experiment
@@ -55,11 +56,14 @@ def plan(name: str, results: Path, flags: dict[str, object], *, sets: Sequence[s
     _, others = load_experiment_file(name)
     s = resolve_settings(others.get("tune", {}), flags)
     sets = [*(f"{k}={json.dumps(v)}" for k, v in s.experiment.items()), *sets]  # [tune] experiment, then --set
+    params = parse_space(others.get("search", {}))  # first: a file with nothing to tune says so, whatever else
     base = build_experiment(name, timesteps=s.timesteps, sets=sets, check_env=True)
+    if not trains(base.algo):
+        raise UserError(f"cannot tune {base.name}: {base.algo} takes no training steps, so no hyperparameter "
+                        "changes what it learns")
     short = too_few_evaluations(base)
     if short:  # every trial's value would be an untrained policy's score
         raise UserError(f"cannot tune {base.name}: {short}")
-    params = parse_space(others.get("search", {}))
     check_space(base, params)
     own, outside = baseline_values(base, params)  # trial 0 is the study file's own configuration, where it can be
     objective = parse_objective(others.get("objective"))
