@@ -7,6 +7,7 @@
     api.train("cartpole_ppo", seeds=[0, 1], timesteps=20_000, sets={"learning_rate": 1e-3})
     api.runs(name="rooms_qlearning")                     # every run folder: one row each, with its score
     api.curves(name="rooms_qlearning")                   # every evaluation of every run (long format)
+    api.plot_curves(env="course/Rooms-v0")               # the leaderboard's learning-curve picture, on a matplotlib Axes
     api.leaderboard()                                    # the leaderboard rows (IQM with 95% CI, ...)
     api.compare("rooms_qlearning", "rooms_dqn")          # pairwise tests; .lines to print, .df the rows
     api.solve("course/GridWorld-v0", layout="six_state") # V*, Q*, the optimal policy (harness.solve)
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
     from harness.experiment.experiment import Experiment
     from harness.reports.compare import Comparison
 
-__all__ = ["experiment", "experiments", "train", "runs", "curves", "leaderboard", "compare", "solve"]
+__all__ = ["experiment", "experiments", "train", "runs", "curves", "plot_curves", "leaderboard", "compare", "solve"]
 
 
 def _root(results: str | Path | None) -> Path:
@@ -69,7 +70,8 @@ def train(name: str | Experiment, seeds: int | Iterable[int] = 0, *, timesteps: 
           tensorboard: bool = False) -> pd.DataFrame:
     """Train an experiment (a name, as in `experiment`, or an Experiment) on `seeds`, as `harness.train` does:
     each seed a run folder, complete ones skipped unless `force`. `workers` > 1 trains seeds in parallel processes.
-    Returns one row per seed: seed, final_return, final_std, wall_seconds, fps, skipped, path. A failed seed
+    Returns one row per seed: seed, score (the exact return where the env has a model, else final_return),
+    final_return, final_std, wall_seconds, fps, skipped, path. A failed seed
     raises RuntimeError after the others finish."""
     from harness.experiment.experiment import Experiment
     from harness.training.pool import run_many
@@ -90,7 +92,8 @@ def train(name: str | Experiment, seeds: int | Iterable[int] = 0, *, timesteps: 
     failed = [o for o in outcomes if not o.ok]
     if failed:
         raise RuntimeError("; ".join(f"seed {o.seed}: {o.error}" for o in failed))
-    return pd.DataFrame([{"seed": o.seed, "final_return": o.result.final_mean, "final_std": o.result.final_std,
+    return pd.DataFrame([{"seed": o.seed, "score": o.result.final_mean if o.result.exact is None else o.result.exact,
+                          "final_return": o.result.final_mean, "final_std": o.result.final_std,
                           "wall_seconds": o.result.wall_seconds, "fps": o.result.fps, "skipped": o.result.skipped,
                           "path": o.result.path} for o in sorted(outcomes, key=lambda o: o.seed) if o.result])
 
@@ -135,6 +138,38 @@ def curves(results: str | Path | None = None, name: str | None = None) -> pd.Dat
                                 seed=run.seed))
     columns = ["experiment", "config", "seed", "timesteps", "mean_return", "std_return"]
     return pd.concat(frames, ignore_index=True)[columns] if frames else pd.DataFrame(columns=columns)
+
+
+def plot_curves(results: str | Path | None = None, env: str | None = None, names: Iterable[str] | None = None,
+                ax: Any = None) -> Any:
+    """The learning curves the leaderboard draws, on a matplotlib Axes (a new figure's when `ax` is None), and
+    that Axes: the IQM over seeds at each evaluation with its 95% bootstrap band, per configuration; agents that
+    take no training (the random agent, planners) a dotted level across the axis at their score (the exact return
+    where the env has a model, the number the tables show); the env's reference dashed. `env`: which env (needed
+    when the runs cover several); `names`: only these experiments."""
+    import matplotlib.pyplot as plt
+
+    from harness.reports.plots import draw_curves
+    from harness.reports.rows import curves, legend_labels, load_board, untrained
+
+    board = load_board(_root(results), env, warn=lambda m: None)
+    envs = sorted(set(board.df["env"]))
+    if len(envs) > 1:
+        raise UserError(f"the runs cover {len(envs)} envs ({', '.join(envs)}); say which with env=")
+    gs = board.groups_of(envs[0])
+    if names is not None:
+        wanted = set(names)
+        gs = [g for g in gs if g.name in wanted]
+        if not gs:
+            raise UserError(f"no runs of {', '.join(sorted(wanted))} on {envs[0]}")
+    rows = board.df[board.df["env"] == envs[0]]
+    levels = untrained(gs)
+    labels = legend_labels(gs, rows)
+    ref = rows["reference"].dropna()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 4))
+    draw_curves(ax, curves(gs), envs[0], ref.iloc[0] if len(ref) else None, levels, labels)
+    return ax
 
 
 def leaderboard(results: str | Path | None = None, env: str | None = None, min_seeds: int = 1) -> pd.DataFrame:

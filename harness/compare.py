@@ -7,10 +7,14 @@ from __future__ import annotations
 
 import re
 import sys
+from typing import TYPE_CHECKING
 
 from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
 from harness.common.paths import describe, results_dir
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def make_parser() -> ArgumentParser:
@@ -18,6 +22,8 @@ def make_parser() -> ArgumentParser:
     p.add_argument("names", nargs="+", metavar="NAME[@CONFIG]",
                    help="experiments (two or more) with runs on the same env: NAME is the study file's own "
                         "configuration, NAME@CONFIG another one (e.g. a tuned configuration's config-id)")
+    p.add_argument("--wide", action="store_true",
+                   help="every column of the rows (mean, std, steps to the reference, wall time, fps, ...)")
     add_results_flags(p, "the run folders compared")
     return p
 
@@ -34,9 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     results = results_dir(args.results, args.published)
     print(f"comparing runs of {describe(results)}")
     c = compare(results, args.names, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
-    cols = ["experiment", "config", "algo", "family", "seeds", "mean", "std", "iqm", "iqm_low", "iqm_high",
-            "normalised_iqm", "steps_to_reference", "never_reached", "wall_s", "fps"]
-    print(c.df[cols].to_markdown(index=False, floatfmt=".2f"))
+    if args.wide:
+        cols = ["experiment", "config", "algo", "family", "seeds", "mean", "std", "iqm", "iqm_low", "iqm_high",
+                "normalised_iqm", "steps_to_reference", "never_reached", "wall_s", "fps"]
+        print(c.df[cols].to_markdown(index=False, floatfmt=".2f"))
+    else:
+        print(compact_table(c.df))
     for line in c.lines:
         print(line)
     slug = re.sub(r"[^A-Za-z0-9_]+", "_", "_vs_".join(args.names))[:120]
@@ -45,6 +54,24 @@ def main(argv: list[str] | None = None) -> int:
     path = learning_curves(curves(c.groups), f"{c.env}", out / f"compare_{slug}.png", ref, untrained(c.groups))
     print(f"learning curves: {path}")
     return 0
+
+
+def compact_table(df: pd.DataFrame) -> str:
+    """The rows in a few columns that fit 80 characters: score IQM with its CI and every seed's score (one number
+    per run: the exact return where the env has a model, marked *)."""
+    lines = []
+    for r in df.itertuples():
+        exact = "*" if r.score_is_exact else ""
+        lines.append(f"{r.experiment}@{r.config} ({r.algo}, {r.seeds} seeds): IQM {r.iqm:.4g}{exact} "
+                     f"[{r.iqm_low:.4g}, {r.iqm_high:.4g}]"
+                     + (f", normalised {r.normalised_iqm:.2f}" if r.normalised_iqm == r.normalised_iqm
+                        and r.normalised_iqm is not None else ""))
+        lines.append("  per seed: " + ", ".join(f"{x:.4g}" for x in r.scores))
+    if df["score_is_exact"].any():
+        lines.append("(* = exact expected return from the env's model; --wide for every column)")
+    else:
+        lines.append("(--wide for every column)")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

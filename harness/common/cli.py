@@ -65,7 +65,8 @@ def _silence_stdout() -> None:
 
 def console(**kwargs: object) -> Console:
     """The rich Console commands print with: on a closed pipe it raises BrokenPipeError (ended quietly by `cli`)
-    where rich's own exits with status 1; to a file or pipe it is 100 columns wide (or $COLUMNS), not rich's 80."""
+    where rich's own exits with status 1; to a file or pipe its tables are 100 columns wide (or $COLUMNS), not rich's 80, and lines of text are never
+    broken (soft wrap), so a log holds each line whole."""
     from rich.console import Console as RichConsole
 
     class _Console(RichConsole):
@@ -75,8 +76,10 @@ def console(**kwargs: object) -> Console:
 
     import os
 
-    if "width" not in kwargs and not sys.stdout.isatty() and "COLUMNS" not in os.environ:
-        kwargs["width"] = 100
+    if not sys.stdout.isatty():
+        if "width" not in kwargs and "COLUMNS" not in os.environ:
+            kwargs["width"] = 100  # tables
+        kwargs.setdefault("soft_wrap", True)  # lines of text stay whole: a pipe or a log is not a terminal to fit
     return _Console(**kwargs)  # type: ignore[arg-type]
 
 

@@ -15,7 +15,7 @@ from harness.reports.plots import (
     learning_curves,
     performance_profile,
 )
-from harness.reports.rows import Group, curve_label, curves, legend_label, untrained
+from harness.reports.rows import Group, curve_label, curves, legend_labels, untrained
 
 
 def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -> list[tuple[str, Path]]:
@@ -54,9 +54,7 @@ def curve_picture(label: str, rows: pd.DataFrame, gs: list[Group], path: Path, r
     by PANEL_RATIO or more (a 50k-step curve squeezed into a 500k axis is a vertical line) or when there are more
     than six of them. Legends name each row by what its configuration is (harness.reports.rows.legend_label)."""
     levels = untrained(gs)
-    names = {curve_label(g): g.name if curve_label(g) in levels else legend_label(g.name, g.config_id, what)
-             for g in gs for what in rows.loc[(rows["experiment"] == g.name) & (rows["config"] == g.config_id),
-                                             "configuration"]}
+    names = legend_labels(gs, rows)
     all_curves = curves(gs)
     trained = [g for g in gs if curve_label(g) in all_curves and curve_label(g) not in levels]
     budgets = [g.runs[0].experiment.total_timesteps for g in trained]

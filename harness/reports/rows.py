@@ -340,6 +340,15 @@ def legend_label(name: str, config: str, configuration: str) -> str:
     return f"{name} ({', '.join(words)}, {config})"
 
 
+def legend_labels(gs: list[Group], rows: pd.DataFrame) -> dict[str, str]:
+    """Curve label -> what a legend calls the row (legend_label; the bare name for an agent that takes no
+    training), from the rows' `configuration` column."""
+    configuration = {(r.experiment, r.config): r.configuration for r in rows.itertuples()}
+    levels = untrained(gs)
+    return {curve_label(g): g.name if curve_label(g) in levels else
+            legend_label(g.name, g.config_id, configuration.get(g.key, "")) for g in gs}
+
+
 def curve_label(g: Group) -> str:
     return f"{g.name} [{g.config_id}]"
 

@@ -22,7 +22,7 @@ def train_seeds(exp: Experiment, seeds: list[int], results: Path, *, workers: in
             r = o.result
             assert r is not None
             what = "already complete" if r.skipped else f"{r.wall_seconds:.1f} s, {_fps(r.fps)} fps"
-            console.print(f"  seed {o.seed}: final return {r.final_mean:.2f} ± {r.final_std:.2f} ({what})")
+            console.print(f"  seed {o.seed}: {r.score_text()} ({what})")
         else:
             console.print(f"  [red]seed {o.seed} failed[/]: {o.error}")
 
@@ -37,13 +37,16 @@ def _fps(fps: float) -> str:
 
 
 def summary_table(outcomes: list[Outcome], results: Path) -> Table:
-    table = Table(title=f"run folders under {results}", show_edge=False)
-    for col in ("seed", "final return", "wall s", "fps", "run folder"):
+    exact = any(o.result is not None and o.result.exact is not None for o in outcomes)
+    table = Table(title=f"run folders under {results}", show_edge=False,
+                  caption="* exact expected return of the policy (the env's model): the run's score" if exact else None)
+    for col in ("seed", "score" if exact else "final return", "wall s", "fps", "run folder"):
         table.add_column(col, justify="right" if col != "run folder" else "left")
     for o in sorted(outcomes, key=lambda o: o.seed):
         if o.result is not None:
             r = o.result
-            table.add_row(str(o.seed), f"{r.final_mean:.2f} ± {r.final_std:.2f}", f"{r.wall_seconds:.1f}",
+            shown = f"{r.exact:.2f}*" if r.exact is not None else f"{r.final_mean:.2f} ± {r.final_std:.2f}"
+            table.add_row(str(o.seed), shown, f"{r.wall_seconds:.1f}",
                           _fps(r.fps), str(r.path.relative_to(results)))
         else:
             table.add_row(str(o.seed), "[red]failed[/]", "", "", o.error or "")

@@ -40,6 +40,20 @@ class RunResult:
     final_std: float
     wall_seconds: float
     fps: float
+    exact: float | None = None
+    """The policy's exact expected return where the env has a model (the run's score), else None."""
+
+    def score_text(self) -> str:
+        """The run's one number as commands print it: the exact return where there is one (the sampled final
+        evaluation beside it), else the final evaluation's mean ± std."""
+        if self.exact is not None:
+            return f"score {self.exact:.2f} (exact; sampled {self.final_mean:.2f} ± {self.final_std:.2f})"
+        return f"final return {self.final_mean:.2f} ± {self.final_std:.2f}"
+
+
+def _exact(final: dict) -> float | None:
+    ex = final.get("exact")
+    return float(ex["policy_return"]) if ex else None
 
 
 def _now() -> str:
@@ -50,7 +64,8 @@ def read_result(path: Path, skipped: bool = True) -> RunResult:
     """The RunResult of a complete run folder."""
     run = runfolder.load_run(path)
     return RunResult(path=path, seed=run.seed, skipped=skipped, final_mean=run.final["mean_return"],
-                     final_std=run.final["std_return"], wall_seconds=run.meta["wall_seconds"], fps=run.meta["fps"])
+                     final_std=run.final["std_return"], wall_seconds=run.meta["wall_seconds"], fps=run.meta["fps"],
+                     exact=_exact(run.final))
 
 
 def run(
@@ -177,7 +192,8 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
         if logger is not None:
             logger.close()
     return RunResult(path=path, seed=seed, skipped=False, final_mean=final["mean_return"],
-                     final_std=final["std_return"], wall_seconds=meta["wall_seconds"], fps=meta["fps"])
+                     final_std=final["std_return"], wall_seconds=meta["wall_seconds"], fps=meta["fps"],
+                     exact=_exact(final))
 
 
 EVALUATION_HOW = ("deterministic policy; SB3 evaluate_policy over a DummyVecEnv of `envs` Monitor-wrapped envs, "

@@ -76,7 +76,7 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
             if not r.skipped:
                 job.update(worker=o.worker or "local", bytes_shipped=o.shipped)
             if not r.skipped and not quiet_runs:
-                console.print(f"[green]done[/] {o.exp.name} seed {o.seed}: final return {r.final_mean:.2f} "
+                console.print(f"[green]done[/] {o.exp.name} seed {o.seed}: {r.score_text()} "
                               f"({duration(r.wall_seconds)})  [dim]{tracker.line()}[/]")
         else:
             job.update(status="failed", error=o.error, worker=o.worker or "local")
