@@ -28,9 +28,12 @@ def usage() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0] in ("-h", "--help", "help"):
+    if argv and argv[0] in ("-h", "--help", "help"):
         print(usage())
         return 0
+    if not argv:  # as git does: a command is needed; the usage says which, and the status says it was missing
+        sys.stderr.write(usage() + "\n")
+        return 2
     name, rest = argv[0], argv[1:]
     if name not in COMMANDS:
         from harness.common.errors import suggest

@@ -62,6 +62,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"config {exp.config_id()}, seeds {args.seeds}, {min(workers, len(seeds))} worker(s)")
     outcomes = train_seeds(exp, seeds, results, workers=workers, force=args.force,
                            command=command_line("harness.train", argv), console=console)
+    skipped = [o.seed for o in outcomes if o.ok and o.result is not None and o.result.skipped]
+    if args.tensorboard and skipped:  # logs are written while training, and these seeds trained nothing now
+        console.print(f"note: --tensorboard wrote no logs for seed(s) {', '.join(map(str, skipped))}: they were already "
+                      "complete, and TensorBoard logs are written while training; --force retrains them with logs")
     return 0 if all(o.ok for o in outcomes) else 1
 
 

@@ -110,6 +110,12 @@ def test_enjoy_without_a_display_says_so_and_suggests_record(results, monkeypatc
     assert proc.returncode == 0, proc.stderr
     assert "no window can open here (no display: $DISPLAY is not set)" in proc.stdout
     assert "--record episodes.gif" in proc.stdout
+    gif = results / "cartpole.gif"  # a pygame env drawn off-screen: no error line on success (SDL's display noise)
+    monkeypatch.delenv("XDG_RUNTIME_DIR", raising=False)
+    monkeypatch.delenv("SDL_VIDEODRIVER", raising=False)
+    rec = run_cli("harness.enjoy", "cartpole_ppo", "--episodes", "1", "--record", str(gif), results=results)
+    assert rec.returncode == 0 and gif.is_file(), rec.stderr
+    assert "error" not in (rec.stdout + rec.stderr).lower(), rec.stderr
 
 
 @pytest.fixture(scope="module")

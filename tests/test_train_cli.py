@@ -1,6 +1,7 @@
 """`python -m harness.train` and `python -m harness.list` as a user runs them."""
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -115,6 +116,23 @@ def test_one_console_command_lists_and_dispatches_every_command():
     assert solved.returncode == 0 and "go to 4" in solved.stdout  # the same command as python -m harness.solve
     wrong = run_cli("harness", "trian")
     assert wrong.returncode == 2 and "unknown command 'trian' (did you mean: train" in wrong.stderr
+    bare = run_cli("harness")  # as git does: no command is a usage error
+    assert bare.returncode == 2 and "usage: harness COMMAND" in bare.stderr and not bare.stdout
+
+
+@pytest.mark.parametrize("env", ["course/Rooms-v0", "course/GridWorld-v0"])
+def test_solve_headers_sit_over_their_values(env):
+    import gymnasium as gym
+
+    import envs  # noqa: F401  (registers the course envs)
+    from harness.api import solve
+    from harness.course.solution import format_text
+
+    text = format_text(gym.make(env), solve(env)).splitlines()
+    header = next(i for i, line in enumerate(text) if line.startswith("state "))
+    heads = [m.end() for m in re.finditer(r"V\*|Q\*\([^)]*\)", text[header])]
+    values = [m.end() for m in re.finditer(r"-?\d+\.\d+", text[header + 1])]
+    assert len(heads) >= 3 and heads == values, (text[header], text[header + 1])
 
 
 
@@ -141,3 +159,21 @@ def test_list_to_a_pipe_is_100_columns_one_line_per_experiment():
     assert max(len(line) for line in lines) <= 100
     names = {p.stem for p in (ROOT / "studies").glob("*.toml")}
     assert sum(1 for line in lines if line.split()[:1] and line.split()[0] in names) == len(names)
+
+
+def test_advice_points_the_right_way(results):
+    """The random agent takes no training: no "raise --timesteps" advice, and tune says what is missing; a
+    misspelt experiment in compare is named as such, with the one meant; --tensorboard on complete runs says why
+    it wrote nothing."""
+    random = run_cli("harness.train", "rooms_random", "--seeds", "0-1", results=results)
+    assert random.returncode == 0, random.stderr
+    assert "timesteps" not in random.stdout + random.stderr and "no training steps" in random.stdout
+    assert "score 64.40 (exact; sampled" in random.stdout  # its one number, the exact expected return
+    tune = run_cli("harness.tune", "rooms_random", results=results)
+    assert tune.returncode == 2 and "has no [search] table" in tune.stderr and "timesteps" not in tune.stderr
+    typo = run_cli("harness.compare", "rooms_random", "rooms_randm", results=results)
+    assert typo.returncode == 2 and "no experiment 'rooms_randm' (did you mean: rooms_random" in typo.stderr
+    assert "harness.train rooms_randm" not in typo.stderr
+    again = run_cli("harness.train", "rooms_random", "--seeds", "0-1", "--tensorboard", results=results)
+    assert again.returncode == 0 and "--tensorboard wrote no logs for seed(s) 0, 1: they were already complete" \
+        in again.stdout, again.stdout

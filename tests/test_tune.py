@@ -85,6 +85,7 @@ def finished(study):
 def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, results=results, timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Warning" not in proc.stdout + proc.stderr  # Optuna's importance caveats go into report.md
     out = results / "studies" / "cartpole_dqn"
     for name in ("best.toml", "trials.csv", "report.md", "journal.log", "optimization_history.png"):
         assert (out / name).is_file(), name

@@ -106,7 +106,7 @@ def format_text(env: gym.Env, result: dict[str, Any]) -> str:
     picture = policy_picture(env, policy)
     if picture:
         lines += ["optimal policy:", picture, ""]
-    width = max(len(label) for label in labels)
+    width = max(len("state"), *(len(label) for label in labels))  # the header's own width counts too
     lines.append(f"{'state':<{width}}  {'V*':>10}  " + "  ".join(f"{'Q*(' + n + ')':>12}" for n in names)
                  + "  policy")
     for label in labels:

@@ -60,6 +60,8 @@ def play(path: Path, episodes: int, record: Path | None, seed: int = 0) -> list[
     exp = run.experiment
     model = get_algo(exp.algo).cls.load(path / runfolder.MODEL, device="cpu")
     mode = render_mode(exp.env_id, record is not None)
+    if mode == "rgb_array":  # frames drawn off-screen: no window, and none of SDL's complaints about a display
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     env = gym.make(exp.env_id, render_mode=mode, **resolve_env_kwargs(exp.env_kwargs, run.seed))
     if mode is None:
         why = "no display: $DISPLAY is not set" if not os.environ.get("DISPLAY") else "the env cannot draw one"

@@ -106,7 +106,10 @@ def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None =
     html_parts = []
     for name, mpl_plot, plotly_plot in plots:
         try:
-            ax = mpl_plot(study)
+            with warnings.catch_warnings():  # Optuna's caveats on the importances: report.md states them
+                warnings.simplefilter("ignore", UserWarning)
+                ax = mpl_plot(study)
+                html = plotly_plot(study).to_html(full_html=False, include_plotlyjs=not html_parts)
         except (ValueError, RuntimeError) as exc:  # e.g. importances need variance
             print(f"note: no {name} plot ({exc})")
             continue
@@ -116,7 +119,7 @@ def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None =
         fig.savefig(out_dir / f"{name}.png", dpi=100)
         plt.close(fig)
         made.append(f"{name}.png")
-        html_parts.append(plotly_plot(study).to_html(full_html=False, include_plotlyjs=not html_parts))
+        html_parts.append(html)
     if html_parts:
         write_text(out_dir / "plots.html", "<!doctype html><html><head><meta charset='utf-8'><title>"
                    f"{study.study_name}</title></head><body>" + "\n".join(html_parts) + "</body></html>")

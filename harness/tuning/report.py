@@ -3,6 +3,7 @@ importances, failed trials, the claim of lecture notes 004 where the space allow
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import optuna
@@ -102,7 +103,7 @@ def race_lines(race: Race, cfg: TuneConfig) -> list[str]:
 
 
 MIN_IMPORTANCE_TRIALS = 30
-"""Fewer complete trials than this: the fANOVA ranking is printed with a caveat (it is fitted to noisy values of few
+"""Fewer complete trials than this: the PED-ANOVA ranking is printed with a caveat (it is fitted to noisy values of few
 adaptively sampled points, and designed effects come from the ablation)."""
 
 
@@ -235,8 +236,12 @@ def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: li
     lines.append("")
     if len(complete) >= 3:
         try:
-            imp = optuna.importance.get_param_importances(study)
-            lines += ["## Parameter importances (fANOVA, complete trials)", ""]
+            with warnings.catch_warnings(record=True) as said:  # Optuna's own caveats go into the report, not
+                warnings.simplefilter("always")                # onto the command's output
+                imp = optuna.importance.get_param_importances(study)  # PED-ANOVA: Optuna 5's default evaluator
+            lines += ["## Parameter importances (PED-ANOVA, Optuna's default evaluator; complete trials)", ""]
+            lines += [f"Optuna: {w.message}" for w in said if issubclass(w.category, UserWarning)] + (
+                [""] if said else [])
             if len(complete) < MIN_IMPORTANCE_TRIALS:
                 lines += [f"**Caveat: {len(complete)} complete trials are too few to rank parameters** (fewer than "
                           f"{MIN_IMPORTANCE_TRIALS}; each trial's value is a noisy score from {cfg.seeds_per_trial} seed"
