@@ -73,3 +73,20 @@ def test_legend_labels():
     assert legend_label("cartpole_dqn", "06a1645c25", "tuned by harness.tune cartpole_dqn; 20,000 steps (study file "
                         "50,000); batch_size=32") == "cartpole_dqn (tuned, 20,000 steps, 06a1645c25)"
     assert legend_label("cartpole_ppo", "51c0de5c7d", "eval_envs 1") == "cartpole_ppo (eval_envs 1, 51c0de5c7d)"
+
+
+def test_an_interval_of_zero_width_is_still_drawn(tmp_path, monkeypatch):
+    import pandas as pd
+
+    from harness.reports import plots
+
+    seen = {}
+    monkeypatch.setattr(plots, "_save", lambda fig, path: seen.setdefault("fig", fig) and path)
+    rows = pd.DataFrame({"algo": ["qlearning", "random"], "envs": [1, 1], "runs": [5, 5],
+                         "normalised IQM": [1.0, 0.0], "CI low": [1.0, 0.0], "CI high": [1.0, 0.0]})
+    plots.aggregate_intervals(rows, tmp_path / "a.png")
+    ax = seen["fig"].axes[0]
+    dots = [ln for ln in ax.get_lines() if ln.get_marker() == "o" and ln.get_markersize() >= 5]
+    assert sorted(float(d.get_xdata()[0]) for d in dots) == [0.0, 1.0]
+    assert {t.get_text() for t in ax.texts} == {"1.00 [1.00, 1.00]", "0.00 [0.00, 0.00]"}
+    plt.close(seen["fig"])

@@ -118,11 +118,15 @@ def aggregate_intervals(by_algo: pd.DataFrame, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7, 0.45 * len(by_algo) + 1.4))
     for y, r in by_algo.iterrows():
         ax.plot([r["CI low"], r["CI high"]], [y, y], color="tab:blue", linewidth=6, alpha=0.6, solid_capstyle="butt")
-        ax.plot([r["normalised IQM"]], [y], marker="|", markersize=16, color="black")
+        # a dot as well as the tick: an interval of zero width (every run at the reference) is still seen
+        ax.plot([r["normalised IQM"]], [y], marker="o", markersize=7, color="black", zorder=3)
+        ax.annotate(f"{r['normalised IQM']:.2f} [{r['CI low']:.2f}, {r['CI high']:.2f}]", (r["normalised IQM"], y),
+                    xytext=(0, 7), textcoords="offset points", ha="center", fontsize=7)
     ax.set_yticks(range(len(by_algo)), [f"{r['algo']} ({r['envs']} envs, {r['runs']} runs)"
                                         for _, r in by_algo.iterrows()], fontsize=8)
-    ax.axvline(0, color="grey", linewidth=0.8)
-    ax.axvline(1, color="grey", linestyle="--", linewidth=0.8)
+    ax.axvline(0, color="grey", linewidth=0.8, zorder=1)
+    ax.axvline(1, color="grey", linestyle="--", linewidth=0.8, zorder=1)
+    ax.set_ylim(-0.6, len(by_algo) - 0.3)
     ax.set_xlabel("normalised IQM (0 = random, 1 = reference), 95% stratified bootstrap CI")
     ax.set_title("Across envs: normalised IQM per algorithm")
     ax.grid(axis="x", alpha=0.3)
