@@ -19,7 +19,7 @@ OVERALL = ""
 
 COLUMNS = {"experiment": "experiment", "config": "config", "configuration": "configuration (against the study file)",
            "algo": "algo", "family": "family", "seeds": "seeds",
-           "incomplete": "incomplete", "mean_std": "final return, mean ± std", "iqm_ci": "IQM [95% CI]",
+           "incomplete": "incomplete", "mean_std": "score, mean ± std", "iqm_ci": "IQM [95% CI]",
            "normalised_iqm": "normalised IQM", "steps": "steps to reference (median; never)",
            "wall_s": "wall s (median)", "fps": "FPS (median)", "strength": "strength",
            "sample_efficiency": "sample eff.", "training_efficiency": "training eff.", "stability": "stability",
