@@ -24,6 +24,9 @@ PRESETS = {
     "russell_norvig": {"layout": ". . . +1 / . # . -1 / S . . .", "noise": 0.2, "living_reward": -0.04},
     # Lecture notes 002: S1 S2 S3 / S4 S5 S6, +100 at S6, deterministic moves, no living reward; episodes start in S1.
     "six_state": {"layout": "S . . / . . +100", "noise": 0.0, "living_reward": 0.0},
+    # Lecture notes 002's "another grid world": the flag (+1) top-right, the fire (-1) below it, on the 4x3 grid of
+    # the CS188 gridworld.py its run command uses; moves as in its worked updates (deterministic), step penalty 0.
+    "flag_fire": {"layout": ". . . +1 / . # . -1 / S . . .", "noise": 0.0, "living_reward": 0.0},
 }
 
 
@@ -60,8 +63,9 @@ class GridWorldEnv(TabularEnv):
         if not 0.0 <= noise <= 1.0:
             raise ValueError(f"noise must be in [0, 1], got {noise}")
         self.grid, self.noise, self.living_reward = grid, noise, living_reward
-        # the discount each preset is taught with: Russell & Norvig use 1, lecture notes 002's six-state grid 0.5
-        self.default_gamma = {"russell_norvig": 1.0, "six_state": 0.5}.get(layout, 0.99)
+        # the discount each preset is taught with: Russell & Norvig use 1, lecture notes 002's six-state grid 0.5 and
+        # its flag-and-fire grid 0.9
+        self.default_gamma = {"russell_norvig": 1.0, "six_state": 0.5, "flag_fire": 0.9}.get(layout, 0.99)
         self.nrow, self.ncol = len(grid), len(grid[0])
         self.cells = [(r, c) for r in range(self.nrow) for c in range(self.ncol) if grid[r][c] != "#"]
         self.index = {rc: i for i, rc in enumerate(self.cells)}

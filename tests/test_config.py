@@ -132,7 +132,7 @@ def test_study_file_errors(tmp_path):
     with pytest.raises(UserError, match="not valid TOML"):
         load_experiment_file(str(bad))
     bad.write_text('[experiment]\nenv_id = "CartPole-v1"\n')
-    with pytest.raises(UserError, match="needs algo, total_timesteps"):
+    with pytest.raises(UserError, match="needs algo"):
         load_experiment_file(str(bad))
 
 

@@ -341,10 +341,12 @@ def test_every_learnable_experiment_ships_a_valid_search_space():
     from harness.experiment import experiment_names, load_experiment_file
 
     learnable = {"dqn", "a2c", "ppo", "qlearning", "epsilon_greedy"}
+    # a lecture's run as written: the values it gives are the point, not a search around them
+    as_written = {"cartpole_dqn_book", "flagfire_qlearning", "flagfire_qlearning_cs188", "mountaincar_qlearning_notes"}
     checked = 0
     for name in experiment_names():
         exp, others = load_experiment_file(name)
-        if exp.algo not in learnable or name == "cartpole_dqn_book":
+        if exp.algo not in learnable or name in as_written:
             continue
         assert "search" in others, name
         check_space(exp, parse_space(others["search"]))

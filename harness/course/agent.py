@@ -52,6 +52,8 @@ class Agent:
             self.action_space.seed(seed)
         self.num_timesteps = 0
         self.total_timesteps = 0
+        self.num_episodes = 0
+        """Episodes finished while learning (per-episode schedules count these)."""
         self.logger = Logger(folder=None, output_formats=[])
 
     def set_logger(self, logger: Logger) -> None:
@@ -81,6 +83,24 @@ class Agent:
         best = [a for a, v in enumerate(vals) if v == top]
         return best[0] if len(best) == 1 else int(self.rng.choice(best))
 
+    def per_episode(self, start: float, end: float, decay_episodes: list[int] | None,
+                    decay_rate: float | None) -> float | None:
+        """A value that changes once per finished episode, as lecture notes 002 write epsilon's decay, or None when
+        neither schedule is given. `decay_episodes = [first, last]`: after each finished episode e (counted from 0)
+        with first <= e <= last, the value moves (start - end) / (last - first) towards `end` (MountainCar's
+        START_EPS_DECAY = 1, END_EPS_DECAY = EPISODES // 2); `decay_rate`: multiplied by the rate after every
+        episode. Either way it never passes `end`."""
+        k = self.num_episodes
+        if decay_episodes is not None:
+            first, last = decay_episodes
+            done = max(0, min(k - 1, last) - first + 1)  # decays applied after episodes 0 .. k-1
+            value = start + (end - start) * done / max(last - first, 1)
+        elif decay_rate is not None:
+            value = start * decay_rate ** k
+        else:
+            return None
+        return max(value, end) if start >= end else min(value, end)
+
     def linear(self, start: float, end: float, fraction: float) -> float:
         """A value going linearly from start to end over the first `fraction` of training, then staying at end."""
         if fraction <= 0:
@@ -98,7 +118,7 @@ class Agent:
         """Step the env `total_timesteps` times (summed over its copies), choosing with `choose` and learning with
         `update`; SB3 callbacks see every step and may stop training by returning False."""
         if reset_num_timesteps:
-            self.num_timesteps = 0
+            self.num_timesteps = self.num_episodes = 0
         self.total_timesteps = total_timesteps
         callback = self._setup_callback(callback, progress_bar)
         callback.on_training_start(locals(), globals())
@@ -112,6 +132,7 @@ class Agent:
             actions = np.array([self.choose(_scalar(o)) for o in obs])
             new_obs, rewards, dones, infos = env.step(actions)
             self.num_timesteps += env.num_envs
+            self.num_episodes += int(np.sum(dones))
             for i in range(env.num_envs):
                 truncated = bool(infos[i].get("TimeLimit.truncated", False))
                 next_obs = infos[i]["terminal_observation"] if dones[i] else new_obs[i]
@@ -143,6 +164,7 @@ class Agent:
                 new_obs = next_obs
             self.num_timesteps += 1
             self.update(o, int(action), float(reward32), _scalar(next_obs), bool(terminated))
+            self.num_episodes += done  # after the update: the episode's last step still used its epsilon
             # the names a callback may read, as SB3's own loops and DummyVecEnv have them
             actions, rewards, dones, infos = np.array([action]), np.array([reward32]), np.array([done]), [info]
             callback.update_locals({"actions": actions, "rewards": rewards, "dones": dones, "infos": infos,

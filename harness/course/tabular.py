@@ -15,16 +15,35 @@ def _n_states(agent: Agent, name: str) -> int:
     return int(agent.observation_space.n)
 
 
+def check_episode_schedule(decay_episodes: list[int] | None, decay_rate: float | None) -> None:
+    if decay_episodes is not None and decay_rate is not None:
+        raise ValueError("give epsilon_decay_episodes (linear per episode) or epsilon_decay_rate (multiplicative "
+                         "per episode), not both")
+    if decay_episodes is not None and (not isinstance(decay_episodes, (list, tuple)) or len(decay_episodes) != 2
+                                       or not all(isinstance(e, int) and e >= 0 for e in decay_episodes)
+                                       or decay_episodes[1] < decay_episodes[0]):
+        raise ValueError(f"epsilon_decay_episodes must be [first, last] episodes (0 <= first <= last), got "
+                         f"{decay_episodes!r}")
+    if decay_rate is not None and not 0.0 < decay_rate <= 1.0:
+        raise ValueError(f"epsilon_decay_rate must be in (0, 1], got {decay_rate!r}")
+
+
 class QLearning(Agent):
-    """Tabular Q-learning with the seeds' update, q <- (1 - alpha) q + alpha (r + gamma max_a' q(s', a')), and
-    epsilon-greedy exploration decaying linearly from `exploration_initial_eps` to `exploration_final_eps` over
-    the first `exploration_fraction` of training (SB3 DQN's names and schedule). Greedy ties are broken at random
+    """Tabular Q-learning with the lecture notes' update, q <- (1 - alpha) q + alpha (r + gamma max_a' q(s', a')),
+    and epsilon-greedy exploration from `exploration_initial_eps` to `exploration_final_eps`: by default linearly
+    over the first `exploration_fraction` of the step budget (SB3 DQN's names and schedule); per episode, as
+    lecture notes 002 write it, with `epsilon_decay_episodes = [first, last]` (linear, after each of those
+    episodes) or `epsilon_decay_rate` (multiplied after every episode), when exploration_fraction is unused. Greedy ties are broken at random
     while learning (lecture notes 000) and towards the lowest action when evaluated, so evaluations are deterministic."""
 
     def __init__(self, policy, env, seed: int | None = None, device: str = "cpu", verbose: int = 0,
                  learning_rate: float = 0.1, gamma: float = 0.99, exploration_initial_eps: float = 1.0,
-                 exploration_final_eps: float = 0.05, exploration_fraction: float = 0.5, q_init: float = 0.0):
+                 exploration_final_eps: float = 0.05, exploration_fraction: float = 0.5, q_init: float = 0.0,
+                 epsilon_decay_episodes: list[int] | None = None, epsilon_decay_rate: float | None = None):
         super().__init__(policy, env, seed=seed)
+        check_episode_schedule(epsilon_decay_episodes, epsilon_decay_rate)
+        self.epsilon_decay_episodes = None if epsilon_decay_episodes is None else [int(e) for e in epsilon_decay_episodes]
+        self.epsilon_decay_rate = epsilon_decay_rate
         for name, v in (("learning_rate", learning_rate), ("gamma", gamma), ("exploration_initial_eps",
                         exploration_initial_eps), ("exploration_final_eps", exploration_final_eps),
                         ("exploration_fraction", exploration_fraction)):
@@ -39,6 +58,10 @@ class QLearning(Agent):
 
     @property
     def epsilon(self) -> float:
+        per_episode = self.per_episode(self.exploration_initial_eps, self.exploration_final_eps,
+                                       self.epsilon_decay_episodes, self.epsilon_decay_rate)
+        if per_episode is not None:
+            return per_episode
         return self.linear(self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction)
 
     def choose(self, obs: int) -> int:
@@ -57,14 +80,18 @@ class QLearning(Agent):
 class EpsilonGreedy(Agent):
     """Lecture notes 000's bandit agent: sample-average value estimates per (state, arm), exploring with probability
     `epsilon` (constant, or decaying linearly to `exploration_final_eps` over `exploration_fraction` of training
-    when that is given). No bootstrapping: meant for bandits, where there is one state."""
+    when that is given, or per episode with `epsilon_decay_episodes` / `epsilon_decay_rate` as QLearning). No bootstrapping: meant for bandits, where there is one state."""
 
     saved_arrays = ("q", "n")
 
     def __init__(self, policy, env, seed: int | None = None, device: str = "cpu", verbose: int = 0,
                  epsilon: float = 0.1, exploration_final_eps: float | None = None, exploration_fraction: float = 1.0,
-                 q_init: float = 0.0):
+                 q_init: float = 0.0, epsilon_decay_episodes: list[int] | None = None,
+                 epsilon_decay_rate: float | None = None):
         super().__init__(policy, env, seed=seed)
+        check_episode_schedule(epsilon_decay_episodes, epsilon_decay_rate)
+        self.epsilon_decay_episodes = None if epsilon_decay_episodes is None else [int(e) for e in epsilon_decay_episodes]
+        self.epsilon_decay_rate = epsilon_decay_rate
         if not 0.0 <= epsilon <= 1.0:
             raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
         self.epsilon, self.q_init = epsilon, q_init
@@ -75,6 +102,11 @@ class EpsilonGreedy(Agent):
             self.q, self.n = np.full(shape, float(q_init)), np.zeros(shape)
 
     def current_epsilon(self) -> float:
+        per_episode = self.per_episode(self.epsilon, 0.0 if self.exploration_final_eps is None
+                                       else self.exploration_final_eps, self.epsilon_decay_episodes,
+                                       self.epsilon_decay_rate)
+        if per_episode is not None:
+            return per_episode
         if self.exploration_final_eps is None:
             return self.epsilon
         return self.linear(self.epsilon, self.exploration_final_eps, self.exploration_fraction)

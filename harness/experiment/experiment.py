@@ -31,7 +31,8 @@ class Experiment:
     """Algorithm: `dqn`, `a2c`, `ppo` (SB3), `qlearning`, `epsilon_greedy`, `value_iteration`, `random` (the
     course's), or `package.module:ClassName` for your own `harness.course.Agent` subclass."""
     total_timesteps: int
-    """Training budget in env steps, summed over the `n_envs` parallel envs."""
+    """Training budget in env steps, summed over the `n_envs` parallel envs. With `total_episodes` it is derived,
+    not given: the step cap `total_episodes x the env's time limit`, which no run can exceed."""
     hyperparams: dict[str, Any] = field(default_factory=dict)
     """The algorithm's constructor arguments under SB3's names, as plain values (names for activations and
     optimizers, `{linear = [start, end]}` for schedules); checked against the constructor's signature."""
@@ -56,12 +57,22 @@ class Experiment:
     eval seed + i. 1 (the default, and how every run before it was made) plays the episodes one after another on
     one env; more gives the same number of episodes from different start states, much faster for a neural policy.
     Capped at the number of episodes."""
+    total_episodes: int = 0
+    """Training budget in episodes instead of env steps (0: the budget is `total_timesteps`), as lecture notes 000
+    and 002 count training. The course agents only (they stop after that many finished episodes, through SB3's own
+    `StopTrainingOnMaxEpisodes`); SB3's algorithms are refused, as their schedules (exploration_fraction, learning
+    rate, PPO's rollouts) are fractions of a step budget. The env must have a time limit: `total_timesteps`
+    becomes the cap `total_episodes x max_episode_steps`."""
     description: str = ""
     """One line saying what the experiment is and where its values come from (not part of the config-id)."""
     tensorboard: bool = False
     """Also write TensorBoard event files (SB3's training logs and every evaluation) to the run folder's
     `tensorboard/` (`tensorboard --logdir results/runs`). Needs `pip install -e .[tensorboard]`; changes nothing
     a run computes, so it is not part of the config-id either."""
+
+    def budget(self) -> str:
+        """The budget as a reader wants it: "80 episodes" or "50,000 steps"."""
+        return f"{self.total_episodes:,} episodes" if self.total_episodes else f"{self.total_timesteps:,} steps"
 
     # ---- identity -------------------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -100,12 +111,14 @@ class Experiment:
 
 NOT_IN_CONFIG_ID = ("name", "description", "tensorboard")
 """Fields that change nothing a run computes: equal configurations share run folders whatever these say."""
-ADDED_FIELDS: dict[str, Any] = {"eval_envs": 1}
+ADDED_FIELDS: dict[str, Any] = {"eval_envs": 1, "total_episodes": 0}
 """Fields added after runs were published, with the value that reproduces those runs: at that value a field is
 left out of the config-id, so every configuration made before it keeps its id and its run folders."""
 EXPERIMENT_FIELDS = [f.name for f in dataclasses.fields(Experiment) if f.name not in ("name", "hyperparams")]
 """Keys an `[experiment]` table may hold (and `--set` keys that set a field rather than a hyperparameter)."""
-REQUIRED_FIELDS = ("env_id", "algo", "total_timesteps")
+REQUIRED_FIELDS = ("env_id", "algo")
+"""Besides exactly one budget: total_timesteps or total_episodes."""
+BUDGET_FIELDS = ("total_timesteps", "total_episodes")
 PARAMS_EXPERIMENT_FIELDS = ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes",
                             "eval_envs")
 """Fields a `--params` file's `[experiment]` table may set: the budget and evaluation schedule it was tuned with."""

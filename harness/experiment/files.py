@@ -22,7 +22,7 @@ from typing import Any
 
 from harness.common.errors import UserError, suggest
 from harness.common.paths import STUDIES_DIR
-from harness.experiment.experiment import EXPERIMENT_FIELDS, REQUIRED_FIELDS, Experiment
+from harness.experiment.experiment import BUDGET_FIELDS, EXPERIMENT_FIELDS, REQUIRED_FIELDS, Experiment
 
 OTHER_TABLES = ("search", "objective", "tune", "ablation")
 """Top-level tables a file may hold besides [experiment] and [hyperparams], read by the tuning room."""
@@ -84,6 +84,12 @@ def load_experiment_file(name: str, studies_dir: Path = STUDIES_DIR) -> tuple[Ex
     missing = [k for k in REQUIRED_FIELDS if k not in exp_table]
     if missing:
         raise UserError(f"{path}: [experiment] needs {', '.join(missing)}")
+    budgets = [k for k in BUDGET_FIELDS if k in exp_table]
+    if len(budgets) != 1:
+        raise UserError(f"{path}: [experiment] needs exactly one budget, total_timesteps (env steps) or "
+                        f"total_episodes (episodes), got {' and '.join(budgets) if budgets else 'neither'}")
+    if "total_episodes" in exp_table:
+        exp_table = {**exp_table, "total_timesteps": 0}  # the cap is derived from the env's time limit (validate)
     exp = Experiment(
         name=path.stem,
         description=str(data.get("description", "")),

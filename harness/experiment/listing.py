@@ -27,14 +27,19 @@ def experiments_table(width: int = 200, studies_dir: Path | None = None) -> tupl
             broken.append(reason if short in reason else f"{short}: {reason}")
             rows.append((name, "invalid (below)", "", "", "", reason))
             continue
-        budget = f"{exp.total_timesteps:,}" if trains(exp.algo) else "none"
+        budget = (f"{exp.total_episodes:,} episodes" if exp.total_episodes else f"{exp.total_timesteps:,}") \
+            if trains(exp.algo) else "none"
         rows.append((name, exp.env_id, exp.algo, budget, str(exp.n_envs), exp.description))
-    fixed = ("name", "env", "algo", "timesteps", "n_envs")
+    fixed = ("name", "env", "algo", "budget (steps)", "n_envs")
     widths = [max([len(col)] + [len(r[i]) for r in rows]) for i, col in enumerate(fixed)]
     room = width - sum(widths) - 3 * len(fixed)  # a box column costs its width, two of padding and a separator
+    if room < 0:  # too narrow for every column whole: the env ids give way (ellipsis), never the names
+        widths[1] = max(12, widths[1] + room)
+        room = width - sum(widths) - 3 * len(fixed)
     table = Table(show_edge=False, caption=None if room >= 30 else "(descriptions: a wider terminal shows them)")
     for col, w in zip(fixed, widths):  # never cut: names are what a user looks up
-        table.add_column(col, justify="right" if col in ("timesteps", "n_envs") else "left", no_wrap=True, width=w)
+        table.add_column(col, justify="right" if col in ("budget (steps)", "n_envs") else "left", no_wrap=True, width=w,
+                         overflow="ellipsis")
     if room >= 30:
         table.add_column("description", no_wrap=True, overflow="ellipsis", width=room - 2)
     for row in rows:

@@ -142,8 +142,8 @@ def build_experiment(
         exp.hyperparams = merge(exp.hyperparams, params)
         for key, value in fields.items():
             setattr(exp, key, value)
-    if timesteps is not None:
-        exp.total_timesteps = timesteps
+    if timesteps is not None:  # a step budget, in place of an episode budget the file may give
+        exp.total_timesteps, exp.total_episodes = timesteps, 0
     exp = validate(apply_sets(exp, parsed_sets))
     if check_env:
         from harness.experiment.envs import check_env_kwargs

@@ -17,6 +17,43 @@ def positive_int(value: Any, what: str, minimum: int = 1) -> int:
     return value
 
 
+def time_limit(env_id: str, env_kwargs: dict[str, Any]) -> int | None:
+    """The env's max_episode_steps: its registered limit, else a TimeLimit wrapped inside (MountainCar-v0 under
+    the tabular discretiser, the bandit's pulls), else None."""
+    import gymnasium as gym
+    from gymnasium.wrappers import TimeLimit
+
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        e: Any = env
+        while e is not None:
+            if isinstance(e, TimeLimit):
+                return int(e._max_episode_steps)
+            e = getattr(e, "env", None)
+        return None
+    finally:
+        env.close()
+
+
+def episode_step_cap(exp: Experiment, spec: Any) -> int:
+    """The step cap of an episode budget (total_episodes x the env's time limit), or the one line that says why
+    this experiment cannot have one."""
+    from harness.course.agent import Agent
+
+    if not (isinstance(spec.cls, type) and issubclass(spec.cls, Agent)):
+        raise UserError(f"total_episodes: {exp.algo} is an SB3 algorithm, whose schedules (exploration_fraction, "
+                        "learning-rate schedules, rollouts) are fractions of a step budget; give total_timesteps "
+                        "(episode budgets are for the course agents)")
+    try:
+        limit = time_limit(exp.env_id, exp.env_kwargs)
+    except Exception as exc:  # noqa: BLE001 - a bad env kwarg is reported where the env is checked
+        raise UserError(f"total_episodes: cannot make {exp.env_id} to read its time limit: {exc}") from None
+    if not limit:
+        raise UserError(f"total_episodes: {exp.env_id} has no time limit, so an episode budget has no step cap; "
+                        "give total_timesteps")
+    return positive_int(exp.total_episodes, "total_episodes") * limit
+
+
 def validate(exp: Experiment) -> Experiment:
     """Check every field; return a copy with numbers normalised (so equal configurations get equal ids)."""
     from harness.experiment import algorithms, hyperparams
@@ -38,6 +75,9 @@ def validate(exp: Experiment) -> Experiment:
     elif exp.policy not in policies:
         raise UserError(f"unknown policy {exp.policy!r} for {exp.algo}{suggest(exp.policy, policies)}; "
                         f"allowed: {', '.join(policies)}")
+    exp.total_episodes = positive_int(exp.total_episodes, "total_episodes", minimum=0)
+    if exp.total_episodes:
+        exp.total_timesteps = episode_step_cap(exp, spec)
     exp.total_timesteps = positive_int(exp.total_timesteps, "total_timesteps")
     exp.n_envs = positive_int(exp.n_envs, "n_envs")
     exp.eval_freq = positive_int(exp.eval_freq, "eval_freq", minimum=0)

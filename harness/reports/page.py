@@ -18,7 +18,7 @@ OVERALL = ""
 """The pictures key of the across-envs section."""
 
 COLUMNS = {"experiment": "experiment", "config": "config", "configuration": "configuration (against the study file)",
-           "algo": "algo", "family": "family", "seeds": "seeds",
+           "algo": "algo", "family": "family", "budget": "budget", "seeds": "seeds",
            "incomplete": "incomplete", "mean_std": "score, mean ± std", "iqm_ci": "IQM [95% CI]",
            "normalised_iqm": "normalised IQM", "steps": "steps to reference (median; never)",
            "wall_s": "wall s (median)", "fps": "FPS (median)", "strength": "strength",
@@ -53,7 +53,7 @@ def fmt(x: object, spec: str = ".2f") -> str:
 def display(df: pd.DataFrame) -> pd.DataFrame:
     out = pd.DataFrame({
         "experiment": df["experiment"], "config": df["config"], "configuration": df["configuration"],
-        "algo": df["algo"], "family": df["family"],
+        "algo": df["algo"], "family": df["family"], "budget": df["budget"],
         "seeds": df["seeds"], "incomplete": df["incomplete"],
         "mean_std": [f"{m:.2f} ± {s:.2f}" for m, s in zip(df["mean"], df["std"])],
         "iqm_ci": [f"{i:.2f} [{lo:.2f}, {hi:.2f}]" + ("*" if ex else "")

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from harness.common.errors import UserError
-from harness.experiment.algorithms import family
+from harness.experiment.algorithms import family, trains
 from harness.reports import slm_metrics
 from harness.reports.stats import bootstrap_ci, iqm
 from harness.training import runfolder
@@ -225,6 +225,7 @@ def compute_rows(groups: dict[tuple[str, str, str], Group], env: str | None = No
                 "wall_s": float(np.median([r.meta["wall_seconds"] for r in g.runs])),
                 "fps": float(np.median([r.meta["fps"] for r in g.runs])),
                 "timesteps": int(g.runs[0].experiment.total_timesteps),
+                "budget": g.runs[0].experiment.budget() if trains(g.algo) else "none",
                 "commits": commits(g.runs),
                 **slm,
             })

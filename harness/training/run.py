@@ -139,6 +139,10 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
             callbacks.append(evaluator)
         if exp.env_id in STEP_FLAGS:
             callbacks.append(RecordSteps(path / runfolder.STEPS, STEP_FLAGS[exp.env_id]))
+        if exp.total_episodes:  # an episode budget: SB3's own stop, within the step cap (total_timesteps)
+            from stable_baselines3.common.callbacks import StopTrainingOnMaxEpisodes
+
+            callbacks.append(StopTrainingOnMaxEpisodes(max_episodes=exp.total_episodes))
         callback = callbacks[0] if len(callbacks) == 1 else (callbacks or None)  # a list: SB3 makes a CallbackList
         learn_start = time.perf_counter()
         model.learn(total_timesteps=exp.total_timesteps, callback=callback, progress_bar=progress_bar)
@@ -175,6 +179,8 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
                         "final_envs": eval_envs(exp, exp.final_eval_episodes),
                         "how": EVALUATION_HOW},
             timesteps=int(model.num_timesteps), fps=round(model.num_timesteps / train_seconds, 1),
+            training_episodes=training_episodes(path),  # Monitor's count: what an episode budget spent
+            budget=exp.budget(),
             stopped_early=recorder.stopped,  # an evaluation hook said stop
         )
         write_json(path / runfolder.META, meta, durable=False)
@@ -194,6 +200,11 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
     return RunResult(path=path, seed=seed, skipped=False, final_mean=final["mean_return"],
                      final_std=final["std_return"], wall_seconds=meta["wall_seconds"], fps=meta["fps"],
                      exact=_exact(final))
+
+
+def training_episodes(path: Path) -> int:
+    """Episodes finished while training: the lines of the training envs' Monitor files (two header lines each)."""
+    return sum(max(len(f.read_text().splitlines()) - 2, 0) for f in (path / runfolder.MONITOR_DIR).glob("*.monitor.csv"))
 
 
 EVALUATION_HOW = ("deterministic policy; SB3 evaluate_policy over a DummyVecEnv of `envs` Monitor-wrapped envs, "
