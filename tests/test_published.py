@@ -105,3 +105,18 @@ def test_a_finite_horizon_reference_no_stationary_policy_reaches_says_its_cap(tm
     row = load_board(tmp_path, warn=pytest.fail).df.iloc[0]
     assert row["reference"] == pytest.approx(154.43, abs=0.01)
     assert "the best stationary policy gets 154.2" in row["reference_kind"] and "stop at 0.9967" in row["reference_kind"]
+
+
+def test_two_shipped_experiments_of_one_kind_share_a_cell_each_named_with_its_budget(tmp_path):
+    """mountaincar_qlearning (400,000 steps) and mountaincar_qlearning_notes (80 episodes, lecture notes 002 as
+    written) are both tabular Q-learning on one env: the README's cell shows both, not whichever came last; and a
+    DP optimum below 0 is judged by the way from random to it, not by a ratio that a worse score makes > 100%."""
+    for name in ("mountaincar_qlearning", "mountaincar_qlearning_notes", "flagfire_qlearning_cs188"):
+        shutil.copytree(PUBLISHED / name, tmp_path / "runs" / name)
+    df = load_board(tmp_path, warn=pytest.fail).df
+    table = readme_block.summary_table(df)
+    row = next(line for line in table.splitlines() if "MountainCarTabular" in line)
+    assert "(mountaincar_qlearning, 400,000 steps)" in row and "(mountaincar_qlearning_notes, 80 episodes)" in row
+    assert "-200 [-200, -200]" in row  # 80 episodes never reach the flag
+    target = next(t for t in readme_block.targets(df) if "living_reward=-0.3" in t)
+    assert "99% of the way from random to the DP optimum" in target and "= 99.96% | yes |" in target

@@ -29,7 +29,7 @@ RL_ZOO = {"lunarlander_dqn": (154.0, 100_000), "lunarlander_a2c": (156.0, 200_00
 
 def summary_table(df: pd.DataFrame) -> str:
     rows = shipped(df)
-    cells: dict[str, dict[str, str]] = {}
+    cells: dict[str, dict[str, list[tuple[str, str]]]] = {}
     for r in rows.itertuples():
         text = f"{r.iqm:.4g} [{r.iqm_low:.4g}, {r.iqm_high:.4g}]"
         if r.normalised_iqm is not None and r.normalised_iqm == r.normalised_iqm:
@@ -38,9 +38,14 @@ def summary_table(df: pd.DataFrame) -> str:
             text += f" n={r.seeds}"
         col = (r.algo.upper() if r.family in ("value-based", "policy-gradient")
                else "random" if r.family == "random" else f"{r.family} ({r.algo})")
-        cells.setdefault(r.env, {})[col] = text
+        cells.setdefault(r.env, {}).setdefault(col, []).append((f"{r.experiment}, {r.budget}", text))
     columns = sorted({c for v in cells.values() for c in v}, key=_column_order)
-    table = pd.DataFrame([{"env": env, **{c: v.get(c, "") for c in columns}} for env, v in sorted(cells.items())])
+
+    def cell(entries: list[tuple[str, str]]) -> str:  # two shipped experiments of one kind: both, each named
+        return entries[0][1] if len(entries) == 1 else "; ".join(f"{t} ({who})" for who, t in entries)
+
+    table = pd.DataFrame([{"env": env, **{c: cell(v[c]) if c in v else "" for c in columns}}
+                          for env, v in sorted(cells.items())])
     return table.to_markdown(index=False)
 
 
@@ -79,9 +84,15 @@ def targets(df: pd.DataFrame) -> list[str]:
                     & (rows["reference_kind"].fillna("").str.startswith("DP optimum"))]
     for env, g in learners.groupby("env", sort=True):
         best = g.sort_values("iqm", ascending=False).iloc[0]
-        frac = best["iqm"] / best["reference"] if best["reference"] else float("nan")
-        out.append(f"| {env}: best learner >= 99% of the DP optimum ({best['reference']:.4g}) | {best['experiment']} "
-                   f"{best['iqm']:.4g} = {100 * frac:.2f}% | {'yes' if frac >= 0.99 else 'no'} |")
+        if best["reference"] > 0:
+            frac = best["iqm"] / best["reference"]
+            out.append(f"| {env}: best learner >= 99% of the DP optimum ({best['reference']:.4g}) | "
+                       f"{best['experiment']} {best['iqm']:.4g} = {100 * frac:.2f}% | {'yes' if frac >= 0.99 else 'no'} |")
+        else:  # a ratio to an optimum <= 0 says nothing (-0.97 / -0.96 > 1): the way from random to it instead
+            frac = best["normalised_iqm"]
+            out.append(f"| {env}: best learner >= 99% of the way from random to the DP optimum "
+                       f"({best['reference']:.4g}) | {best['experiment']} {best['iqm']:.4g} = {100 * frac:.2f}% | "
+                       f"{'yes' if frac >= 0.99 else 'no'} |")
     return out
 
 
