@@ -93,6 +93,9 @@ def test_the_flag_and_fire_run_is_400_episodes_and_its_greedy_policy_is_the_exac
         if s not in u.terminal_reward:
             assert Q[s, greedy[s]] == pytest.approx(Q[s].max()), u.state_label(s)
     assert final["exact"]["policy_return"] == pytest.approx(final["exact"]["optimal_return"]) == pytest.approx(1.0)
+    learned = QLearning.load(res.path / "model.zip").q  # and its values are the ones harness.solve prints
+    live = [s for s in range(len(greedy)) if s not in u.terminal_reward]
+    np.testing.assert_allclose(learned[live].max(axis=1), Q[live].max(axis=1), atol=1e-3)
 
 
 @pytest.mark.slow
