@@ -62,11 +62,11 @@ def compact_table(df: pd.DataFrame) -> str:
     lines = []
     for r in df.itertuples():
         exact = "*" if r.score_is_exact else ""
-        lines.append(f"{r.experiment}@{r.config} ({r.algo}, {r.seeds} seeds): IQM {r.iqm:.4g}{exact} "
-                     f"[{r.iqm_low:.4g}, {r.iqm_high:.4g}]"
-                     + (f", normalised {r.normalised_iqm:.2f}" if r.normalised_iqm == r.normalised_iqm
-                        and r.normalised_iqm is not None else ""))
-        lines.append("  per seed: " + ", ".join(f"{x:.4g}" for x in r.scores))
+        normalised = (f", normalised {r.normalised_iqm:.2f}" if r.normalised_iqm is not None
+                      and r.normalised_iqm == r.normalised_iqm else "")
+        lines.append(f"{r.experiment}@{r.config} ({r.algo}, {r.seeds} seeds)")
+        lines.append(f"  IQM {r.iqm:.4g}{exact} [{r.iqm_low:.4g}, {r.iqm_high:.4g}]{normalised}; per seed: "
+                     + ", ".join(f"{x:.4g}" for x in r.scores))
     if df["score_is_exact"].any():
         lines.append("(* = exact expected return from the env's model; --wide for every column)")
     else:

@@ -169,11 +169,26 @@ def test_advice_points_the_right_way(results):
     assert random.returncode == 0, random.stderr
     assert "timesteps" not in random.stdout + random.stderr and "no training steps" in random.stdout
     assert "score 64.40 (exact; sampled" in random.stdout  # its one number, the exact expected return
+    header = next(line for line in random.stdout.splitlines() if line.startswith("rooms_random: random on"))
+    assert header.endswith("seeds 0-1, 2 worker(s)"), header  # piped: a line stays whole, however long
     tune = run_cli("harness.tune", "rooms_random", results=results)
     assert tune.returncode == 2 and "has no [search] table" in tune.stderr and "timesteps" not in tune.stderr
     typo = run_cli("harness.compare", "rooms_random", "rooms_randm", results=results)
     assert typo.returncode == 2 and "no experiment 'rooms_randm' (did you mean: rooms_random" in typo.stderr
     assert "harness.train rooms_randm" not in typo.stderr
+    compared = run_cli("harness.compare", "rooms_random@", "rooms_random", results=results)
+    assert compared.returncode == 2  # the same configuration twice
+    learned = run_cli("harness.train", "rooms_qlearning", "--seeds", "0-1", results=results)
+    assert learned.returncode == 0, learned.stderr
+    both = run_cli("harness.compare", "rooms_qlearning", "rooms_random", results=results)
+    assert both.returncode == 0, both.stderr
+    out = both.stdout.splitlines()
+    table = out[1:next(i for i, line in enumerate(out) if line.startswith("(* = exact")) + 1]  # compact by default:
+    # it fits 80 columns and gives every seed's score
+    assert all(len(line) <= 80 for line in table), table
+    assert "  IQM 64.4* [64.4, 64.4], normalised 0.00; per seed: 64.4, 64.4" in table
+    wide = run_cli("harness.compare", "rooms_qlearning", "rooms_random", "--wide", results=results)
+    assert "steps_to_reference" in wide.stdout and "steps_to_reference" not in both.stdout
     again = run_cli("harness.train", "rooms_random", "--seeds", "0-1", "--tensorboard", results=results)
     assert again.returncode == 0 and "--tensorboard wrote no logs for seed(s) 0, 1: they were already complete" \
         in again.stdout, again.stdout
