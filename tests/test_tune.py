@@ -383,3 +383,19 @@ def test_enqueue_claim_is_trial_1_and_must_be_a_point_of_the_space(tmp_path):
         path.write_text(text.replace(old, new))
         with pytest.raises(UserError, match=re.escape(message)):
             workflow.plan(str(path), tmp_path, {})
+
+
+def test_a_study_made_before_a_field_was_added_is_joined_not_refused(tmp_path):
+    """A study stored before `total_episodes` existed (its base experiment has no such key) is the same experiment
+    at the field's old value: resuming it or `--report` works; a real difference is still refused."""
+    from harness.tuning import workflow
+
+    plan = workflow.plan("cartpole_dqn", tmp_path, {})
+    study = open_study(plan.cfg)
+    base = json.loads(study.user_attrs["base_experiment"])
+    assert base.pop("total_episodes") == 0
+    study.set_user_attr("base_experiment", json.dumps(base, sort_keys=True))
+    open_study(plan.cfg)  # joined
+    study.set_user_attr("base_experiment", json.dumps({**base, "eval_episodes": 3}, sort_keys=True))
+    with pytest.raises(UserError, match="different base experiment"):
+        open_study(plan.cfg)

@@ -174,9 +174,26 @@ def check_same_study(study: optuna.Study, cfg: TuneConfig) -> None:
                         f"{cfg.objective.direction}; use --fresh to start over or --study-name for a new study")
     stored = study.user_attrs
     for key, value in cfg.attributes().items():
-        if key in stored and stored[key] != value:
+        if key in stored and not same_attribute(key, stored[key], value):
             raise UserError(f"study {cfg.study_name!r} was created with a different {key.replace('_', ' ')}; "
                             "refusing to mix them (use --fresh, or --study-name for a new study)")
+
+
+def same_attribute(key: str, stored: str, now: str) -> bool:
+    """Whether a stored study attribute says what this command's does. A base experiment stored before a field
+    was added (harness.experiment.experiment.ADDED_FIELDS) is the same experiment when the field is at the value
+    that reproduces it: a study made before `total_episodes` existed is resumed, not refused."""
+    if stored == now:
+        return True
+    if key != "base_experiment":
+        return False
+    from harness.experiment.experiment import ADDED_FIELDS
+
+    old, new = json.loads(stored), json.loads(now)
+    for field_name, default in ADDED_FIELDS.items():
+        old.setdefault(field_name, default)
+        new.setdefault(field_name, default)
+    return bool(old == new)
 
 
 def delete_study(cfg: TuneConfig) -> None:
