@@ -75,7 +75,7 @@ def test_compare_line_and_refusals(course_results):
     mixed = run_cli("harness.compare", "rooms_qlearning", "knapsack_qlearning", results=course_results)
     assert mixed.returncode == 2 and "refusing to compare different envs" in mixed.stderr
     unknown = run_cli("harness.compare", "rooms_qlearning", "nope", results=course_results)
-    assert unknown.returncode == 2 and "no complete runs of nope" in unknown.stderr
+    assert unknown.returncode == 2 and "no experiment 'nope'" in unknown.stderr
 
 
 def test_no_runs_is_a_clear_error(tmp_path):
@@ -146,7 +146,7 @@ def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results):
     assert all(a in (1, 2) for a in vi.runs[0].final["exact"]["greedy_actions"][:5])
     bandit = [g for g in groups.values() if g.env == "course/Bandit-v0"]
     curves = regret_curves(bandit)
-    assert list(curves) == [f"bandit_epsilon_greedy [{next(g.config_id for g in bandit if g.algo != 'random')[:6]}]"]
+    assert list(curves) == [f"bandit_epsilon_greedy [{next(g.config_id for g in bandit if g.algo != 'random')}]"]
     (x, ys), = curves.values()
     assert x[0] == 0 and x[-1] == 600 and ys.shape == (2, 101)
     assert (ys[:, 0] == 0).all() and (np.diff(ys, axis=1) >= -1e-12).all()  # regret accumulates, never shrinks
@@ -173,4 +173,4 @@ def test_compare_picks_a_configuration_by_config_id_when_a_name_has_several(pict
                    results=picture_results)
     assert proc.returncode == 0, proc.stderr
     assert f"sixstate_qlearning@{long_run.config_id}" in proc.stdout
-    assert proc.stdout.count("| sixstate_qlearning ") == 1  # the table has the chosen configuration only
+    assert sum(line.startswith("sixstate_qlearning@") for line in proc.stdout.splitlines()) == 1  # the chosen one only
