@@ -161,6 +161,7 @@ def test_list_to_a_pipe_is_100_columns_one_line_per_experiment():
     assert sum(1 for line in lines if line.split()[:1] and line.split()[0] in names) == len(names)
 
 
+@pytest.mark.slow
 def test_advice_points_the_right_way(results):
     """The random agent takes no training: no "raise --timesteps" advice, and tune says what is missing; a
     misspelt experiment in compare is named as such, with the one meant; --tensorboard on complete runs says why
