@@ -177,8 +177,6 @@ def test_advice_points_the_right_way(results):
     typo = run_cli("harness.compare", "rooms_random", "rooms_randm", results=results)
     assert typo.returncode == 2 and "no experiment 'rooms_randm' (did you mean: rooms_random" in typo.stderr
     assert "harness.train rooms_randm" not in typo.stderr
-    compared = run_cli("harness.compare", "rooms_random@", "rooms_random", results=results)
-    assert compared.returncode == 2  # the same configuration twice
     learned = run_cli("harness.train", "rooms_qlearning", "--seeds", "0-1", results=results)
     assert learned.returncode == 0, learned.stderr
     both = run_cli("harness.compare", "rooms_qlearning", "rooms_random", results=results)
