@@ -255,7 +255,7 @@ def slm_lab_metrics(g: Group, random: float | None) -> dict[str, float | None]:
     names = ("strength", "sample_efficiency", "training_efficiency", "stability", "consistency")
     if random is None:
         return dict.fromkeys(names)
-    if not any(r.meta.get("timesteps") for r in g.runs):  # no training: no curve, its runs' scores are all it has
+    if takes_no_training(g):  # no curve: its runs' scores are all it has
         level: dict[str, float | None] = dict.fromkeys(names)  # the random agent's strength is 0: it is the baseline
         level["strength"] = 0.0 if g.algo == "random" else float(np.mean([score(r) for r in g.runs])) - random
         return level
@@ -369,5 +369,10 @@ def untrained(groups: list[Group]) -> dict[str, float]:
     """Curve label -> score (the IQM of its runs' scores: the exact return where the env has a model) of the rows
     that take no training steps (planners, the random agent): one evaluation is all they have, and their score is
     the level a picture draws. A learner evaluated only at step 0 is not one of them."""
-    return {curve_label(g): iqm(np.array([score(r) for r in g.runs])) for g in groups
-            if g.runs and all(not r.meta.get("timesteps") for r in g.runs)}
+    return {curve_label(g): iqm(np.array([score(r) for r in g.runs])) for g in groups if takes_no_training(g)}
+
+
+def takes_no_training(g: Group) -> bool:
+    """Whether a row's runs took no training steps (planners, the random agent; not a learner evaluated only at
+    step 0, whose budget was not 0)."""
+    return bool(g.runs) and all(not r.meta.get("timesteps") for r in g.runs)
