@@ -1,0 +1,239 @@
+"""The classic rows beside RL Zoo's own code, re-run here (`python -m harness.bench zoo`).
+
+For each classic row (CartPole-v1 and LunarLander-v3 x DQN, A2C, PPO: our study files, which carry RL Zoo's
+hyperparameters) and each seed, RL Zoo trains with its own command, `python -m rl_zoo3.train` (its hyperparams/*.yml,
+its env construction, its seeding), at our study file's budget, no evaluation during training and one torch thread.
+Its final model is then scored by *our* final evaluation: the same number of deterministic episodes, on the same
+evaluation seeds (final_eval_seed(seed) + i), on the same number of envs, as our run of that seed. Our side is our
+own run folder for (study file, seed), trained when missing. The six rows use no VecNormalize or other wrapper, so
+the model zip is all there is to evaluate.
+
+An RL Zoo run is a folder `<results>/zoo/<row>/seed_<k>/` with RL Zoo's log folder (`rl_zoo/`: its model zip,
+Monitor file and the config.yml it trained with), our final.json and meta.json, and a `complete` marker written last:
+a complete folder is read back, anything else is wiped and retrained (resumable, like our run folders).
+"""
+from __future__ import annotations
+
+import json
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from harness.common.errors import UserError
+from harness.common.fileio import write_json, write_text
+from harness.experiment.experiment import Experiment
+
+ROWS = ("cartpole_dqn", "cartpole_a2c", "cartpole_ppo", "lunarlander_dqn", "lunarlander_a2c", "lunarlander_ppo")
+"""The classic rows: study files whose [hyperparams] are RL Zoo's for that (algo, env)."""
+ZOO_DIR = "zoo"
+RL_ZOO_LOGS = "rl_zoo"
+COMPLETE = "complete"
+
+
+@dataclass
+class ZooRun:
+    """One RL Zoo run scored by our final evaluation."""
+
+    row: str
+    seed: int
+    path: Path
+    score: float
+    """The mean return of our final evaluation of RL Zoo's final model."""
+    wall_seconds: float
+    skipped: bool
+
+
+def zoo_available() -> bool:
+    try:
+        import rl_zoo3  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def require_zoo() -> None:
+    if not zoo_available():
+        raise UserError("the zoo section needs RL Zoo: pip install -e '.[zoo]' (rl_zoo3)")
+
+
+def experiment(row: str, timesteps: int | None = None) -> Experiment:
+    """Our experiment of a classic row, at `timesteps` when given (both sides then train that budget)."""
+    from harness.experiment.files import load_experiment_file
+    from harness.experiment.overrides import apply_sets
+
+    if row not in ROWS:
+        raise UserError(f"unknown row {row!r}; allowed: {', '.join(ROWS)}")
+    exp = load_experiment_file(row)[0]
+    return apply_sets(exp, [("total_timesteps", timesteps)]) if timesteps else exp
+
+
+def zoo_dir(results: Path, row: str, seed: int, timesteps: int | None = None) -> Path:
+    """An RL Zoo run's folder; a run at another budget than the study file's gets a folder of its own."""
+    name = row if not timesteps else f"{row}@{timesteps}"
+    return Path(results) / ZOO_DIR / name / f"seed_{seed}"
+
+
+def zoo_command(exp: Experiment, seed: int, log_folder: Path) -> list[str]:
+    """RL Zoo's own training command for `exp`'s (algo, env) at `exp`'s budget: its hyperparameters, no evaluation
+    or checkpoints while training, one torch thread."""
+    return [sys.executable, "-m", "rl_zoo3.train", "--algo", exp.algo, "--env", exp.env_id, "--seed", str(seed),
+            "-n", str(exp.total_timesteps), "-f", str(log_folder), "--eval-freq", "-1", "--save-freq", "-1",
+            "--num-threads", "1", "--device", "cpu", "--vec-env", "dummy", "--verbose", "0"]
+
+
+def read_zoo_run(path: Path, row: str, seed: int) -> ZooRun:
+    final = json.loads((path / "final.json").read_text())
+    meta = json.loads((path / "meta.json").read_text())
+    return ZooRun(row=row, seed=seed, path=path, score=float(final["mean_return"]),
+                  wall_seconds=float(meta["wall_seconds"]), skipped=True)
+
+
+def run_zoo(row: str, seed: int, results: Path, timesteps: int | None = None, force: bool = False) -> ZooRun:
+    """RL Zoo's training of `row` with `seed`, then our final evaluation of its final model (see the module)."""
+    from harness.training import runfolder
+
+    path = zoo_dir(results, row, seed, timesteps)
+    if (path / COMPLETE).is_file() and not force:
+        return read_zoo_run(path, row, seed)
+    require_zoo()
+    exp = experiment(row, timesteps)
+    with runfolder.lock(path):
+        runfolder.reset(path)
+        cmd = zoo_command(exp, seed, path / RL_ZOO_LOGS)
+        meta: dict[str, Any] = {"row": row, "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
+                                "total_timesteps": exp.total_timesteps, "command": shlex.join(cmd[1:]),
+                                "started_at": _now(), "status": "running", "packages": _versions()}
+        write_json(path / "meta.json", meta, durable=False)
+        start = time.perf_counter()
+        with open(path / "train.log", "w") as log:
+            done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
+        train_seconds = time.perf_counter() - start
+        if done.returncode != 0:
+            meta.update(status="failed", error=f"rl_zoo3.train exited {done.returncode} (see train.log)")
+            write_json(path / "meta.json", meta, durable=False)
+            tail = (path / "train.log").read_text().strip().splitlines()[-1:] or ["(no output)"]
+            raise RuntimeError(f"RL Zoo's training of {row} seed {seed} failed: {tail[0]} ({path / 'train.log'})")
+        model_path = path / RL_ZOO_LOGS / exp.algo / f"{exp.env_id}_1" / f"{exp.env_id}.zip"
+        final, timesteps_done = evaluate_zoo_model(exp, seed, model_path)
+        config = model_path.parent / exp.env_id / "config.yml"
+        if config.is_file():  # the hyperparameters RL Zoo trained with, beside the result (small text)
+            shutil.copyfile(config, path / "zoo_config.yml")
+        meta.update(status="complete", ended_at=_now(), train_seconds=round(train_seconds, 3),
+                    wall_seconds=round(time.perf_counter() - start, 3), timesteps=timesteps_done,
+                    final_eval_seed=final["final_eval_seed"], final_envs=final["envs"])
+        write_json(path / "final.json", final, durable=False)
+        write_json(path / "meta.json", meta, durable=False)
+        write_text(path / COMPLETE, _now() + "\n")
+    return ZooRun(row=row, seed=seed, path=path, score=final["mean_return"], wall_seconds=meta["wall_seconds"],
+                  skipped=False)
+
+
+def evaluate_zoo_model(exp: Experiment, seed: int, model_path: Path) -> tuple[dict[str, Any], int]:
+    """Our final evaluation (harness.training.run) of the model RL Zoo saved: `exp`'s final episodes on
+    final_eval_seed(seed), on as many envs as our run of that seed plays them."""
+    import numpy as np
+    import torch
+
+    from harness.experiment.algorithms import get_algo
+    from harness.experiment.envs import make_envs
+    from harness.experiment.seeds import final_eval_seed
+    from harness.training.run import eval_envs, evaluate
+
+    torch.set_num_threads(1)
+    model = get_algo(exp.algo).cls.load(model_path, device="cpu")
+    n = eval_envs(exp, exp.final_eval_episodes)
+    env = make_envs(exp.env_id, {}, n, final_eval_seed(seed))
+    try:
+        returns, lengths = evaluate(model, env, exp.final_eval_episodes)
+    finally:
+        env.close()
+    rets, lens = np.asarray(returns, float), np.asarray(lengths, float)
+    return ({"timesteps": int(model.num_timesteps), "episodes": len(rets), "mean_return": float(rets.mean()),
+             "std_return": float(rets.std()), "mean_length": float(lens.mean()), "returns": rets.tolist(),
+             "lengths": lens.astype(int).tolist(), "final_eval_seed": final_eval_seed(seed), "envs": n},
+            int(model.num_timesteps))
+
+
+def run_ours(row: str, seed: int, results: Path, timesteps: int | None = None) -> tuple[float, float, bool]:
+    """Our run of (row, seed): its final evaluation's mean return, its wall seconds, and whether it was there."""
+    from harness.training.run import run
+
+    r = run(experiment(row, timesteps), seed, results, command=f"python -m harness.bench zoo ({row}, seed {seed})")
+    return r.final_mean, r.wall_seconds, r.skipped
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import version
+
+    from harness.training.provenance import package_versions
+
+    return {**package_versions(), "rl_zoo3": version("rl_zoo3"), "sb3_contrib": version("sb3_contrib")}
+
+
+Job = tuple[str, str, int]
+"""(side, row, seed): side is "zoo" or "ours"."""
+
+
+def _do(job: Job, results: str, timesteps: int | None) -> tuple[Job, float, float, bool]:
+    side, row, seed = job
+    if side == "zoo":
+        z = run_zoo(row, seed, Path(results), timesteps)
+        return job, z.score, z.wall_seconds, z.skipped
+    score, wall, skipped = run_ours(row, seed, Path(results), timesteps)
+    return job, score, wall, skipped
+
+
+def run_jobs(jobs: list[Job], results: Path, timesteps: int | None, workers: int,
+             emit: Callable[[str], None]) -> dict[Job, float]:
+    """Every job's score, running the missing ones `workers` at a time (one process each), with progress and an
+    ETA from the budgets left (env steps) at the pace of the runs done so far."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    steps = {job: experiment(job[1], timesteps).total_timesteps for job in jobs}
+    scores: dict[Job, float] = {}
+    todo = []
+    for job in jobs:
+        done = _read_done(job, results, timesteps)
+        if done is None:
+            todo.append(job)
+        else:
+            scores[job] = done
+    if not todo:
+        return scores
+    emit(f"{len(jobs) - len(todo)} of {len(jobs)} runs already complete; training {len(todo)} "
+         f"({sum(steps[j] for j in todo):,} env steps) with {workers} worker(s)")
+    start, steps_done = time.perf_counter(), 0
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_do, job, str(results), timesteps) for job in todo]
+        for k, fut in enumerate(as_completed(futures), 1):
+            job, score, wall, _ = fut.result()
+            scores[job] = score
+            steps_done += steps[job]
+            left = sum(steps[j] for j in todo) - steps_done
+            eta = (time.perf_counter() - start) / steps_done * left
+            emit(f"  [{k}/{len(todo)}] {job[0]:4s} {job[1]} seed {job[2]}: {score:.1f} ({wall / 60:.1f} min); "
+                 f"ETA {eta / 60:.0f} min")
+    return scores
+
+
+def _read_done(job: Job, results: Path, timesteps: int | None) -> float | None:
+    side, row, seed = job
+    if side == "zoo":
+        path = zoo_dir(results, row, seed, timesteps)
+        return read_zoo_run(path, row, seed).score if (path / COMPLETE).is_file() else None
+    from harness.training import runfolder
+    from harness.training.run import read_result
+
+    path = runfolder.run_dir(results, experiment(row, timesteps), seed)
+    return read_result(path).final_mean if runfolder.is_complete(path) else None
