@@ -42,6 +42,14 @@ tuning-power: make run's protocol (`harness.tune cartpole_dqn`: trials, race, va
           verdict, tuned and baseline validated scores, the difference with its CI, wall time and env steps; the
           same for round 2's protocol (--protocols current,round2). Resumable: finished studies in --power-dir
           (default results/tuning-power/) are read back. Not part of the default set (about 30 min per study).
+zoo:      the classic rows (CartPole-v1 and LunarLander-v3 x DQN, A2C, PPO) beside RL Zoo's own code re-run here
+          (harness.perf.zoo; needs pip install -e '.[zoo]'): per row and seed, `python -m rl_zoo3.train` with its
+          own hyperparameters at the study file's budget, its final model scored by our final evaluation (same
+          episodes, same evaluation seeds), beside our run of that seed (trained when missing); per row the IQM
+          and CI of each side, the difference with its CI, Welch's p, and RL Zoo's reported figure. --rows, --seeds
+          (default: each row's seeds in the classic suite), --timesteps (both sides, a quick check), --workers.
+          Resumable: RL Zoo's runs are folders under <results>/zoo/ with a `complete` marker. Not part of the
+          default set (about 6 CPU-hours for the published seeds).
 
 Sections are kept between runs: `python -m harness.bench solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
@@ -59,7 +67,9 @@ from harness.common.fileio import write_text
 from harness.common.paths import results_dir
 
 SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study", "tuning-power")
+            "study", "tuning-power", "zoo")
+LONG = ("tuning-power", "zoo")
+"""Sections only run when named: they train for hours."""
 
 
 def make_parser() -> ArgumentParser:
@@ -82,7 +92,14 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--power-dir", default=None, metavar="DIR",
                    help="tuning-power: where its studies go and are resumed from (default results/tuning-power)")
     p.add_argument("--no-run", action="store_true",
-                   help="tuning-power: only read back the finished studies in --power-dir; run nothing")
+                   help="tuning-power, zoo: only read back the finished runs; run nothing")
+    p.add_argument("--rows", default=None, help="zoo: classic rows, comma-separated (default all six)")
+    p.add_argument("--seeds", default=None,
+                   help="zoo: seeds for every row (default: each row's in the classic suite: 0-9 for "
+                        "lunarlander_dqn, 0-4 for the others)")
+    p.add_argument("--timesteps", type=int, default=None,
+                   help="zoo: train both sides at this budget instead of the study files' (a quick check)")
+    p.add_argument("--workers", type=int, default=2, help="zoo: runs at once (default 2)")
     p.add_argument("--testbed-seeds", default="0-1999",
                    help="seeds of the smallruns section (default 0-1999: the whole testbed, 6000 runs)")
     add_results_flags(p, "where bench.md goes")
@@ -116,13 +133,22 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"unknown section {unknown[0]!r}; allowed: {', '.join(SECTIONS)}")
     if args.repeats < 1:
         raise UserError(f"--repeats must be >= 1, got {args.repeats}")
-    from harness.experiment.seeds import parse_seeds
+    from harness.experiment.seeds import parse_reporting_seeds, parse_seeds
     from harness.perf.power import PROTOCOLS
 
     sampler_seeds = parse_seeds(args.sampler_seeds)
     protocols = [p.strip() for p in args.protocols.split(",") if p.strip()]
     if not protocols or any(p not in PROTOCOLS for p in protocols):
         raise UserError(f"bad --protocols {args.protocols!r}; allowed: {', '.join(PROTOCOLS)}")
+    from harness.perf.zoo import ZooOptions, parse_rows
+
+    if args.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {args.workers}")
+    if args.timesteps is not None and args.timesteps < 1:
+        raise UserError(f"--timesteps must be >= 1, got {args.timesteps}")
+    zoo = ZooOptions(results=results_dir(args.results, args.published), rows=parse_rows(args.rows),
+                     seeds=parse_reporting_seeds(args.seeds) if args.seeds else None, timesteps=args.timesteps,
+                     workers=args.workers, run=not args.no_run)
     from harness.perf.sections import measure
     from harness.training.provenance import git_state, machine, package_versions
 
@@ -134,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
               "Made by `python -m harness.bench` (see its --help for what each section measures and how); each "
               "section says when and on what it was measured.", ""]
     new: dict[str, list[str]] = {}
-    for name in args.sections or [s for s in SECTIONS if s != "tuning-power"]:
+    for name in args.sections or [s for s in SECTIONS if s not in LONG]:
         lines = new[name] = ["", stamp, ""]
 
         def emit(line: str, lines: list[str] = lines) -> None:
@@ -145,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
                 sampler_seeds=sampler_seeds, protocols=protocols,
-                power_dir=Path(args.power_dir) if args.power_dir else None, power_run=not args.no_run)
+                power_dir=Path(args.power_dir) if args.power_dir else None, power_run=not args.no_run, zoo=zoo)
         emit("")
     out = results_dir(args.results, args.published) / "bench.md"
     old = out.read_text() if out.is_file() else ""

@@ -20,7 +20,8 @@ def make_parser() -> ArgumentParser:
     p.add_argument("suite", nargs="?", help="suite name (see --list)")
     p.add_argument("--list", action="store_true", help="list the suites and exit")
     p.add_argument("--seeds", default=None,
-                   help="seeds for every experiment (default: the suite's own, else 0-4), e.g. 0-4 or 0,3,7")
+                   help="seeds for every experiment, replacing the suite's and its entries' own (default: theirs, else "
+                        "0-4), e.g. 0-4 or 0,3,7")
     p.add_argument("--workers", type=int, default=None,
                    help=f"runs at a time, one process each (default: the number of cores, {default_workers()})")
     add_results_flags(p, "where the runs go")
@@ -53,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.suite:
         raise UserError(f"name a suite ({', '.join(suites.suite_names())}) or use --list")
     suite = suites.load_suite(args.suite)
-    seeds = parse_seeds(args.seeds if args.seeds is not None else suite.seeds)
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else None  # None: the suite's own (and its entries')
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")

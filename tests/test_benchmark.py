@@ -38,6 +38,19 @@ def test_a_suite_entry_takes_the_same_overrides_as_train(tmp_path):
     assert exp.config_id() == same.config_id() and exp.hyperparams["n_steps"] == 64
 
 
+def test_a_suite_entry_may_have_its_own_seeds_and_seeds_on_the_command_line_replace_them_all(tmp_path):
+    path = write(tmp_path, "mine", 'experiments = ["cartpole_ppo"]\nseeds = "0-1"\n'
+                                   '[[runs]]\nexperiment = "cartpole_dqn"\nseeds = "0-3"\n'
+                                   '[[runs]]\nexperiment = "cartpole_dqn"\nseeds = "7"\n')
+    suite = suites.load_suite(str(path))
+    own = {exp.name: seeds for exp, seeds in suites.experiments_with_seeds(suite)}
+    assert own == {"cartpole_ppo": [0, 1], "cartpole_dqn": [0, 1, 2, 3, 7]}  # listed twice: the union, run once
+    given = {exp.name: seeds for exp, seeds in suites.experiments_with_seeds(suite, [5])}
+    assert given == {"cartpole_ppo": [5], "cartpole_dqn": [5]}
+    classic = {exp.name: seeds for exp, seeds in suites.experiments_with_seeds(suites.load_suite("classic"))}
+    assert classic["lunarlander_dqn"] == list(range(10)) and classic["lunarlander_ppo"] == list(range(5))
+
+
 @pytest.mark.parametrize("text, message", [
     ('experiments = ["cartpole_ppo"]\nworkers = 3\n', "unknown key(s) workers"),
     ('experiments = "cartpole_ppo"\n', "experiments must be a list of strings"),
@@ -48,6 +61,7 @@ def test_a_suite_entry_takes_the_same_overrides_as_train(tmp_path):
     ('[[runs]]\nexperiment = "cartpole_ppo"\ntimesteps = -5\n', "timesteps must be an integer >= 1"),
     ('experiments = ["cartpole_ppo"]\nresults = "../elsewhere"\n', "relative folder name"),
     ('experiments = ["cartpole_ppo"]\nseeds = "4-0"\n', "reversed"),
+    ('[[runs]]\nexperiment = "cartpole_ppo"\nseeds = "x"\n', "].seeds: bad seeds"),
 ])
 def test_bad_suite_files_are_refused_with_the_reason(tmp_path, text, message):
     with pytest.raises(UserError, match=message.replace("(", r"\(").replace(")", r"\)")):

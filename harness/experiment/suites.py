@@ -10,6 +10,9 @@
     experiment = "cartpole_dqn"
     timesteps = 2_000                      # like --timesteps
     set = ["eval_freq=1000"]               # like --set, one string per override
+    seeds = "0-9"                          # optional: this experiment's own seeds (else the suite's)
+
+`--seeds` on the command line replaces every seed spec of the suite, its default and the entries' own.
 """
 from __future__ import annotations
 
@@ -28,7 +31,7 @@ SUITE_KEYS = {"description", "include", "experiments", "runs", "results", "seeds
 FIGURES = ("testbed",)
 """Pictures a suite may draw when it finishes (`figure = "testbed"`: Sutton & Barto's Figure 2.2)."""
 DEFAULT_SEEDS = "0-4"
-RUN_KEYS = {"experiment", "timesteps", "set"}
+RUN_KEYS = {"experiment", "timesteps", "set", "seeds"}
 
 
 @dataclass
@@ -41,6 +44,8 @@ class Entry:
     """Like --timesteps: the budget in env steps (None: the study file's)."""
     sets: list[str] = field(default_factory=list)
     """Like --set, one "key=value" string per override."""
+    seeds: str | None = None
+    """This entry's own seed spec (None: the suite's)."""
 
 
 @dataclass
@@ -95,7 +100,14 @@ def load_suite(name: str, suites_dir: Path = SUITES_DIR, _stack: tuple[str, ...]
         steps = r.get("timesteps")
         if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps < 1):
             raise UserError(f"{where}: runs[{i}].timesteps must be an integer >= 1, got {steps!r}")
-        entries.append(Entry(str(r["experiment"]), steps, _str_list(r.get("set", []), f"{where}: runs[{i}].set")))
+        own = r.get("seeds")
+        if own is not None:
+            try:
+                parse_seeds(str(own))
+            except UserError as exc:
+                raise UserError(f"{where}: runs[{i}].seeds: {exc}") from None
+        entries.append(Entry(str(r["experiment"]), steps, _str_list(r.get("set", []), f"{where}: runs[{i}].set"),
+                             None if own is None else str(own)))
     if not entries:
         raise UserError(f"{where} lists no experiments")
     results = data.get("results")
@@ -121,11 +133,18 @@ def _str_list(value: object, what: str) -> list[str]:
 
 def experiments(suite: Suite) -> list[Experiment]:
     """Every entry resolved and validated (env kwargs checked by building the env once), duplicates dropped."""
-    out: dict[tuple[str, str], Experiment] = {}
+    return [exp for exp, _ in experiments_with_seeds(suite)]
+
+
+def experiments_with_seeds(suite: Suite, seeds: list[int] | None = None) -> list[tuple[Experiment, list[int]]]:
+    """Every entry resolved and validated, with the seeds it runs: `seeds` (--seeds) when given, else the entry's
+    own, else the suite's. An experiment listed twice runs the union of its seeds once."""
+    out: dict[tuple[str, str], tuple[Experiment, set[int]]] = {}
     for e in suite.entries:
         try:
             exp = build_experiment(e.experiment, timesteps=e.timesteps, sets=e.sets, check_env=True)
         except UserError as exc:
             raise UserError(f"suite {suite.name}, experiment {e.experiment}: {exc}") from None
-        out.setdefault((exp.name, exp.config_id()), exp)
-    return list(out.values())
+        own = seeds if seeds is not None else parse_seeds(e.seeds or suite.seeds)
+        out.setdefault((exp.name, exp.config_id()), (exp, set()))[1].update(own)
+    return [(exp, sorted(s)) for exp, s in out.values()]

@@ -29,12 +29,11 @@ from typing import Any
 from harness.common.errors import UserError
 from harness.common.fileio import write_json, write_text
 from harness.experiment.experiment import Experiment
+from harness.reports.zoo import COMPLETE, REPORTED, compare, reported_text, zoo_dir, zoo_scores
 
-ROWS = ("cartpole_dqn", "cartpole_a2c", "cartpole_ppo", "lunarlander_dqn", "lunarlander_a2c", "lunarlander_ppo")
+ROWS = tuple(REPORTED)
 """The classic rows: study files whose [hyperparams] are RL Zoo's for that (algo, env)."""
-ZOO_DIR = "zoo"
 RL_ZOO_LOGS = "rl_zoo"
-COMPLETE = "complete"
 
 
 @dataclass
@@ -74,12 +73,6 @@ def experiment(row: str, timesteps: int | None = None) -> Experiment:
     return apply_sets(exp, [("total_timesteps", timesteps)]) if timesteps else exp
 
 
-def zoo_dir(results: Path, row: str, seed: int, timesteps: int | None = None) -> Path:
-    """An RL Zoo run's folder; a run at another budget than the study file's gets a folder of its own."""
-    name = row if not timesteps else f"{row}@{timesteps}"
-    return Path(results) / ZOO_DIR / name / f"seed_{seed}"
-
-
 def zoo_command(exp: Experiment, seed: int, log_folder: Path) -> list[str]:
     """RL Zoo's own training command for `exp`'s (algo, env) at `exp`'s budget: its hyperparameters, no evaluation
     or checkpoints while training, one torch thread."""
@@ -89,6 +82,7 @@ def zoo_command(exp: Experiment, seed: int, log_folder: Path) -> list[str]:
 
 
 def read_zoo_run(path: Path, row: str, seed: int) -> ZooRun:
+    """A complete RL Zoo run folder read back."""
     final = json.loads((path / "final.json").read_text())
     meta = json.loads((path / "meta.json").read_text())
     return ZooRun(row=row, seed=seed, path=path, score=float(final["mean_return"]),
@@ -197,10 +191,15 @@ def _do(job: Job, results: str, timesteps: int | None) -> tuple[Job, float, floa
 def run_jobs(jobs: list[Job], results: Path, timesteps: int | None, workers: int,
              emit: Callable[[str], None]) -> dict[Job, float]:
     """Every job's score, running the missing ones `workers` at a time (one process each), with progress and an
-    ETA from the budgets left (env steps) at the pace of the runs done so far."""
+    ETA: each job's expected time from our past runs of the same configuration (harness.training.progress; RL
+    Zoo's run trains the same thing), at the pace the runs done so far kept against that expectation."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    steps = {job: experiment(job[1], timesteps).total_timesteps for job in jobs}
+    from harness.training.progress import estimate, past_runs
+
+    past = past_runs(results)
+    exps = {job: experiment(job[1], timesteps) for job in jobs}
+    expected = {job: estimate(exps[job], past) or exps[job].total_timesteps / 1000 for job in jobs}
     scores: dict[Job, float] = {}
     todo = []
     for job in jobs:
@@ -210,18 +209,20 @@ def run_jobs(jobs: list[Job], results: Path, timesteps: int | None, workers: int
         else:
             scores[job] = done
     if not todo:
+        emit(f"all {len(jobs)} runs already complete (read back; nothing trained)")
         return scores
+    todo.sort(key=lambda j: -expected[j])  # longest first: the last minutes are not one long run on one core
     emit(f"{len(jobs) - len(todo)} of {len(jobs)} runs already complete; training {len(todo)} "
-         f"({sum(steps[j] for j in todo):,} env steps) with {workers} worker(s)")
-    start, steps_done = time.perf_counter(), 0
+         f"(about {sum(expected[j] for j in todo) / 60 / workers:.0f} min with {workers} worker(s))")
+    start, expected_done = time.perf_counter(), 0.0
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = [pool.submit(_do, job, str(results), timesteps) for job in todo]
         for k, fut in enumerate(as_completed(futures), 1):
             job, score, wall, _ = fut.result()
             scores[job] = score
-            steps_done += steps[job]
-            left = sum(steps[j] for j in todo) - steps_done
-            eta = (time.perf_counter() - start) / steps_done * left
+            expected_done += expected[job]
+            left = sum(expected[j] for j in todo) - expected_done
+            eta = (time.perf_counter() - start) / expected_done * left
             emit(f"  [{k}/{len(todo)}] {job[0]:4s} {job[1]} seed {job[2]}: {score:.1f} ({wall / 60:.1f} min); "
                  f"ETA {eta / 60:.0f} min")
     return scores
@@ -237,3 +238,100 @@ def _read_done(job: Job, results: Path, timesteps: int | None) -> float | None:
 
     path = runfolder.run_dir(results, experiment(row, timesteps), seed)
     return read_result(path).final_mean if runfolder.is_complete(path) else None
+
+
+@dataclass
+class ZooOptions:
+    """The zoo section's flags."""
+
+    results: Path
+    """Where both sides' runs are (and go): <results>/zoo/ and <results>/runs/."""
+    rows: list[str]
+    seeds: list[int] | None = None
+    """--seeds for every row; None: each row's seeds in the classic suite (lunarlander_dqn 0-9, the others 0-4)."""
+    timesteps: int | None = None
+    """--zoo-timesteps: both sides at this budget instead of the study files' (a quick check)."""
+    workers: int = 2
+    run: bool = True
+    """False (--no-run): read back what is there, train nothing."""
+
+
+def parse_rows(text: str | None) -> list[str]:
+    if not text:
+        return list(ROWS)
+    rows = [r.strip() for r in text.split(",") if r.strip()]
+    bad = [r for r in rows if r not in ROWS]
+    if bad or not rows:
+        raise UserError(f"bad --rows {text!r}: {bad[0] if bad else 'empty'}; allowed: {', '.join(ROWS)}")
+    return rows
+
+
+def planned_seeds(rows: list[str], seeds: list[int] | None) -> dict[str, list[int]]:
+    """Each row's seeds: --seeds, else the row's seeds in the classic suite (the published benchmark's)."""
+    if seeds is not None:
+        return {row: list(seeds) for row in rows}
+    from harness.experiment.suites import experiments_with_seeds, load_suite
+
+    own = {exp.name: s for exp, s in experiments_with_seeds(load_suite("classic"))}
+    return {row: own.get(row, [0, 1, 2, 3, 4]) for row in rows}
+
+
+def ours_scores(results: Path, row: str, seeds: list[int], timesteps: int | None = None) -> dict[int, float]:
+    """seed -> score of our complete runs of `row` (its shipped configuration, at `timesteps` when given)."""
+    return {s: v for s in seeds if (v := _read_done(("ours", row, s), results, timesteps)) is not None}
+
+
+def _minutes(paths: list[Path]) -> float:
+    return sum(json.loads((p / "meta.json").read_text()).get("wall_seconds", 0.0) for p in paths) / 60
+
+
+def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
+    from harness.training import runfolder
+
+    plan = planned_seeds(opts.rows, opts.seeds)
+    if opts.run:
+        require_zoo()
+        jobs = [(side, row, s) for row in opts.rows for s in plan[row] for side in ("zoo", "ours")]
+        run_jobs(jobs, opts.results, opts.timesteps, opts.workers, emit)
+    emit("## The classic rows beside RL Zoo's own code, re-run here")
+    emit("")
+    emit("RL Zoo: `python -m rl_zoo3.train` with its own hyperparameters (hyperparams/*.yml), at the study file's "
+         "budget, no evaluation while training, one torch thread; its final model scored by our final evaluation. "
+         "Ours: the shipped study file's run of the same seed. Both sides: the mean return of the same "
+         "deterministic final episodes on the same evaluation seeds. IQM with a 95% bootstrap CI; the difference of "
+         "the means (ours - RL Zoo) with its bootstrap CI and Welch's p, over the seeds both sides have.")
+    emit("")
+    emit("| row | budget | seeds | RL Zoo re-run here | ours | ours - RL Zoo [95% CI] | Welch p | verdict | "
+         "reported by RL Zoo |")
+    emit("|---|---|---|---|---|---|---|---|---|")
+    per_seed, minutes = [], []
+    for row in opts.rows:
+        exp = experiment(row, opts.timesteps)
+        c = compare(row, ours_scores(opts.results, row, plan[row], opts.timesteps),
+                    zoo_scores(opts.results, row, opts.timesteps))
+        d, lo, hi = c.difference
+        seeds = _seed_text(c.seeds) if c.seeds else "none"
+        emit(f"| {row} | {exp.total_timesteps:,} steps | {seeds} | {c.zoo.text()} | {c.ours.text()} | "
+             f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {c.welch:.2f} | {c.verdict} | {reported_text(row)} |")
+        per_seed.append(f"| {row} | {', '.join(f'{v:.1f}' for v in c.zoo.scores.values())} | "
+                        f"{', '.join(f'{v:.1f}' for v in c.ours.scores.values())} |")
+        zoo_paths = [zoo_dir(opts.results, row, s, opts.timesteps) for s in c.seeds]
+        our_paths = [runfolder.run_dir(opts.results, exp, s) for s in c.seeds]
+        minutes.append((row, _minutes(zoo_paths), _minutes(our_paths)))
+    emit("")
+    emit("Per seed (in seed order):")
+    emit("")
+    emit("| row | RL Zoo re-run here | ours |")
+    emit("|---|---|---|")
+    for line in per_seed:
+        emit(line)
+    emit("")
+    emit("The runs' own wall times, summed (one torch thread each; this machine runs two at a time): "
+         + "; ".join(f"{row} {z:.1f} min RL Zoo, {o:.1f} min ours" for row, z, o in minutes)
+         + f"; in all {sum(z for _, z, _ in minutes):.0f} min RL Zoo, {sum(o for _, _, o in minutes):.0f} min ours.")
+
+
+def _seed_text(seeds: list[int]) -> str:
+    if seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
+    return ",".join(map(str, seeds))

@@ -40,25 +40,28 @@ def _commit_of(run_path: Path) -> str | None:
         return None
 
 
-def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: int, force: bool = False,
+def run_suite(suite: suites.Suite, seeds: list[int] | None, results: Path, *, workers: int, force: bool = False,
               command: str | None = None, console: Console | None = None,
               tensorboard: bool = False, cluster: Any = None, address: str | None = None) -> dict[str, Any]:
-    """Run every (experiment, seed) of `suite` into `results`; return (and write) the suite's record.
+    """Run every (experiment, seed) of `suite` into `results`; return (and write) the suite's record. `seeds`
+    (--seeds) replaces the suite's seeds; None runs each experiment on its own (the entry's, else the suite's).
     `tensorboard` adds TensorBoard logs to the runs it trains (it changes no run's config-id). With `cluster` (a
     connected distributed.Client to the scheduler at `address`) the runs are made by its workers and brought
     home (harness.cluster.dask_pool); `workers` is then the cluster's thread count, for the ETA."""
     console = console or Console()
-    exps = suites.experiments(suite)  # every entry validated before anything starts
+    planned = suites.experiments_with_seeds(suite, seeds)  # every entry validated before anything starts
     if tensorboard:
-        exps = [validate(dataclasses.replace(e, tensorboard=True)) for e in exps]
+        planned = [(validate(dataclasses.replace(e, tensorboard=True)), s) for e, s in planned]
     past = past_runs(results)
     # longest expected first (unknown counts as long): the last minutes are not one long run on one busy core
-    exps = sorted(exps, key=lambda e: -(estimate(e, past) or float("inf")))
-    jobs = [(exp, seed) for exp in exps for seed in seeds]
+    planned = sorted(planned, key=lambda p: -(estimate(p[0], past) or float("inf")))
+    exps = [exp for exp, _ in planned]
+    jobs = [(exp, seed) for exp, own in planned for seed in own]
+    all_seeds = sorted({seed for _, own in planned for seed in own})
     tracker = Tracker(jobs, workers, past=past)
     # thousands of small runs (the testbed): the progress line and the record say it all, not a line per run
     quiet_runs = len(jobs) > QUIET_ABOVE
-    record: dict[str, Any] = {"suite": suite.name, "description": suite.description, "seeds": seeds, "workers": workers,
+    record: dict[str, Any] = {"suite": suite.name, "description": suite.description, "seeds": all_seeds, "workers": workers,
               "command": command, "started_at": _now(), "machine": machine_description(), "git": git_state(),
               "packages": package_versions(), "pool": f"dask {address}" if cluster is not None else "local",
               "jobs": []}
@@ -88,7 +91,9 @@ def run_suite(suite: suites.Suite, seeds: list[int], results: Path, *, workers: 
 
     where = f"on the Dask cluster at {address} ({workers} worker thread(s))" if cluster is not None else \
         f"{workers} worker(s)"
-    console.print(f"[bold]suite {suite.name}[/]: {len(exps)} experiments x {len(seeds)} seeds = {len(jobs)} runs, "
+    counts = sorted({len(own) for _, own in planned})
+    per = f"{counts[0]} seeds" if len(counts) == 1 else f"{counts[0]}-{counts[-1]} seeds each"
+    console.print(f"[bold]suite {suite.name}[/]: {len(exps)} experiments x {per} = {len(jobs)} runs, "
                   f"{where}, results in {results}")
     status = "interrupted"
     try:

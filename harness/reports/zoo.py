@@ -1,0 +1,97 @@
+"""The classic rows beside RL Zoo: its own code re-run here (`python -m harness.bench zoo`, run folders under
+`<results>/zoo/`) and the figure its benchmark.md reports. Reads folders only; never trains.
+
+A side's score per seed is the mean return of our final evaluation (the same episodes, evaluation seeds and envs on
+both sides); a side's summary is the IQM with its 95% bootstrap CI, as the leaderboard's rows; the two sides are
+compared by the difference of their means with its bootstrap CI and Welch's t-test, over the seeds both have.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from harness.reports.stats import bootstrap_ci, iqm, mean_difference_ci, welch_p
+
+ZOO_DIR = "zoo"
+COMPLETE = "complete"
+
+REPORTED = {  # rl-baselines3-zoo benchmark.md (at commit 0088472b8c): one run each, LunarLander as v2, evaluated
+    # over ~150,000 steps of the deterministic policy; row -> (mean reward, n_timesteps)
+    "cartpole_dqn": (500.0, 50_000), "cartpole_a2c": (500.0, 500_000), "cartpole_ppo": (500.0, 100_000),
+    "lunarlander_dqn": (154.382, 100_000), "lunarlander_a2c": (155.751, 200_000), "lunarlander_ppo": (242.119, 1_000_000),
+}
+"""What RL Zoo reports for each classic row: a single seed of older SB3 releases, never a result of ours."""
+
+
+def zoo_dir(results: Path, row: str, seed: int, timesteps: int | None = None) -> Path:
+    """An RL Zoo run's folder; a run at another budget than the study file's gets a folder of its own."""
+    name = row if not timesteps else f"{row}@{timesteps}"
+    return Path(results) / ZOO_DIR / name / f"seed_{seed}"
+
+
+def zoo_scores(results: Path, row: str, timesteps: int | None = None) -> dict[int, float]:
+    """seed -> score of every complete RL Zoo run of `row` under `results`."""
+    root = Path(results) / ZOO_DIR / (row if not timesteps else f"{row}@{timesteps}")
+    out = {}
+    for path in sorted(root.glob("seed_*")) if root.is_dir() else []:
+        if (path / COMPLETE).is_file():
+            out[int(path.name.removeprefix("seed_"))] = float(json.loads((path / "final.json").read_text())["mean_return"])
+    return dict(sorted(out.items()))
+
+
+@dataclass
+class Side:
+    scores: dict[int, float]
+
+    @property
+    def iqm(self) -> float:
+        return iqm(list(self.scores.values())) if self.scores else float("nan")
+
+    @property
+    def ci(self) -> tuple[float, float]:
+        return bootstrap_ci(list(self.scores.values()), iqm)
+
+    def text(self, digits: int = 1) -> str:
+        if not self.scores:
+            return "not run"
+        lo, hi = self.ci
+        return f"{self.iqm:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+@dataclass
+class Comparison:
+    """Ours against RL Zoo re-run here, on the seeds both sides have."""
+
+    row: str
+    ours: Side
+    zoo: Side
+    difference: tuple[float, float, float]
+    """mean(ours) - mean(zoo), CI low, CI high."""
+    welch: float
+
+    @property
+    def seeds(self) -> list[int]:
+        return sorted(set(self.ours.scores) & set(self.zoo.scores))
+
+    @property
+    def verdict(self) -> str:
+        """What the difference's CI allows: "above" / "below" when it excludes 0, else "cannot be told apart"."""
+        d, lo, hi = self.difference
+        if lo != lo or not self.seeds:  # nan: fewer than 2 seeds a side
+            return "too few seeds to tell"
+        return "above" if lo > 0 else "below" if hi < 0 else "cannot be told apart"
+
+
+def compare(row: str, ours: dict[int, float], zoo: dict[int, float]) -> Comparison:
+    both = sorted(set(ours) & set(zoo))
+    a, b = [ours[s] for s in both], [zoo[s] for s in both]
+    diff = mean_difference_ci(a, b) if both else (float("nan"),) * 3
+    p = welch_p(a, b) if len(both) >= 2 else float("nan")
+    return Comparison(row, Side({s: ours[s] for s in both}), Side({s: zoo[s] for s in both}), diff, p)
+
+
+def reported_text(row: str) -> str:
+    value, steps = REPORTED[row]
+    return f"{value:g} ({steps:,} steps; reported by RL Zoo, v2, 1 seed)" if "lunar" in row else \
+        f"{value:g} ({steps:,} steps; reported by RL Zoo, 1 seed)"

@@ -1,0 +1,61 @@
+"""The classic rows beside RL Zoo's own code (`python -m harness.bench zoo`): both sides trained and scored alike,
+resumable, the comparison's verdict, and what the leaderboard's targets say about it."""
+import json
+
+import pytest
+from conftest import run_cli
+
+from harness.reports.zoo import REPORTED, compare
+
+
+def test_the_verdict_says_what_the_difference_ci_allows():
+    ours = {s: 200.0 + s for s in range(5)}
+    assert compare("lunarlander_dqn", ours, {s: 100.0 + s for s in range(5)}).verdict == "above"
+    assert compare("lunarlander_dqn", ours, {s: 300.0 + s for s in range(5)}).verdict == "below"
+    wide = {0: 50.0, 1: 350.0, 2: 100.0, 3: 300.0, 4: 200.0}
+    c = compare("lunarlander_dqn", ours, wide)
+    assert c.verdict == "cannot be told apart" and 0.5 < c.welch <= 1.0
+    assert compare("lunarlander_dqn", {0: 1.0}, {0: 2.0}).verdict == "too few seeds to tell"
+    only_common = compare("lunarlander_dqn", {0: 1.0, 1: 2.0, 7: 9.0}, {0: 1.0, 1: 2.0, 3: 5.0})
+    assert only_common.seeds == [0, 1]  # pooled over the seeds both sides have, and it says which
+    assert set(REPORTED) == {f"{env}_{algo}" for env in ("cartpole", "lunarlander") for algo in ("dqn", "a2c", "ppo")}
+
+
+def test_bad_rows_are_refused_in_one_line(tmp_path):
+    res = run_cli("harness.bench", "zoo", "--rows", "cartpole_dqx", "--results", str(tmp_path))
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [
+        "error: bad --rows 'cartpole_dqx': cartpole_dqx; allowed: cartpole_dqn, cartpole_a2c, cartpole_ppo, "
+        "lunarlander_dqn, lunarlander_a2c, lunarlander_ppo"]
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path):
+    pytest.importorskip("rl_zoo3", reason="RL Zoo is not installed (pip install -e '.[zoo]')")
+    args = ("harness.bench", "zoo", "--rows", "cartpole_dqn", "--seeds", "0-1", "--timesteps", "2000",
+            "--results", str(tmp_path))
+    res = run_cli(*args)
+    assert res.returncode == 0, res.stderr
+    for seed in (0, 1):  # RL Zoo's run: its own command, its config, our final evaluation, the marker
+        run = tmp_path / "zoo" / "cartpole_dqn@2000" / f"seed_{seed}"
+        meta, final = json.loads((run / "meta.json").read_text()), json.loads((run / "final.json").read_text())
+        assert (run / "complete").is_file() and meta["status"] == "complete"
+        assert meta["command"].startswith(f"-m rl_zoo3.train --algo dqn --env CartPole-v1 --seed {seed} -n 2000")
+        assert "net_arch=[256, 256]" in (run / "zoo_config.yml").read_text()  # RL Zoo's own hyperparameters
+        assert final["episodes"] == 20 and final["final_eval_seed"] == 2_000_000 + seed
+        ours = next((tmp_path / "runs" / "cartpole_dqn").glob(f"*/seed_{seed}"))
+        assert json.loads((ours / "final.json").read_text())["episodes"] == 20
+    bench = (tmp_path / "bench.md").read_text()
+    row = next(line for line in bench.splitlines() if line.startswith("| cartpole_dqn | 2,000 steps | 0-1 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[3] != "not run" and cells[4] != "not run"  # both sides' IQM and CI
+    assert cells[-1] == "500 (50,000 steps; reported by RL Zoo, 1 seed)"
+    per_seed = next(line for line in bench.splitlines() if line.startswith("| cartpole_dqn | ") and line != row)
+    zoo_side, our_side = (c.strip().split(", ") for c in per_seed.strip("|").split("|")[1:3])
+    assert len(zoo_side) == len(our_side) == 2
+    # SB3's DQN through RL Zoo's code and through ours, same seed, same CPU: the same policy, the same score
+    assert zoo_side == our_side
+    again = run_cli(*args)  # resumable: complete folders on both sides are read back, nothing is trained
+    assert again.returncode == 0 and "all 4 runs already complete (read back; nothing trained)" in again.stdout
+    assert "[1/" not in again.stdout
