@@ -141,7 +141,8 @@ def evaluate_zoo_model(exp: Experiment, seed: int, model_path: Path) -> tuple[di
     from harness.training.run import eval_envs, evaluate
 
     torch.set_num_threads(1)
-    model = get_algo(exp.algo).cls.load(model_path, device="cpu")
+    cls: Any = get_algo(exp.algo).cls  # an SB3 algorithm class: the six rows are dqn, a2c, ppo
+    model = cls.load(model_path, device="cpu")
     n = eval_envs(exp, exp.final_eval_episodes)
     env = make_envs(exp.env_id, {}, n, final_eval_seed(seed))
     try:
@@ -312,7 +313,7 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
         d, lo, hi = c.difference
         seeds = _seed_text(c.seeds) if c.seeds else "none"
         emit(f"| {row} | {exp.total_timesteps:,} steps | {seeds} | {c.zoo.text()} | {c.ours.text()} | "
-             f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {c.welch:.2f} | {c.verdict} | {reported_text(row)} |")
+             f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {c.welch_text} | {c.verdict} | {reported_text(row)} |")
         per_seed.append(f"| {row} | {', '.join(f'{v:.1f}' for v in c.zoo.scores.values())} | "
                         f"{', '.join(f'{v:.1f}' for v in c.ours.scores.values())} |")
         zoo_paths = [zoo_dir(opts.results, row, s, opts.timesteps) for s in c.seeds]

@@ -176,6 +176,6 @@ def write_leaderboard(board: Board, results: Path) -> dict[str, Path]:
     out = {"md": results / "leaderboard.md", "csv": results / "leaderboard.csv", "html": results / "leaderboard.html"}
     write_text(out["md"], markdown(board.df, agg, {k: [(c, str(p.relative_to(results))) for c, p in v]
                                                    for k, v in pictures.items()}))
-    write_text(out["csv"], board.df.drop(columns=["normalised_scores", "scores"]).to_csv(index=False))
+    write_text(out["csv"], board.df.drop(columns=["normalised_scores", "scores", "run_seeds"]).to_csv(index=False))
     write_text(out["html"], html_page(board.df, agg, pictures))
     return out

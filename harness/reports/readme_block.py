@@ -17,14 +17,12 @@ from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.format import duration
 from harness.reports.rows import shipped
+from harness.reports.zoo import REPORTED, compare, zoo_line, zoo_scores
 from harness.training.provenance import describe_machine
 
 START, END = "<!-- published:start -->", "<!-- published:end -->"
 SOLVED = 475.0
 FAMILY_ORDER = ["value-based", "policy-gradient", "tabular", "planner", "random"]
-# RL Zoo's published one-seed scores at the same budgets (the issue's figures, from the rl-baselines3-zoo
-# benchmark table, LunarLander listed there as v2): what our five-seed IQMs are set beside, never a result of ours.
-RL_ZOO = {"lunarlander_dqn": (154.0, 100_000), "lunarlander_a2c": (156.0, 200_000), "lunarlander_ppo": (242.0, 1_000_000)}
 
 
 def summary_table(df: pd.DataFrame) -> str:
@@ -56,7 +54,9 @@ def _column_order(col: str) -> tuple[int, str]:
     return 3 + next((i for i, f in enumerate(FAMILY_ORDER) if col.startswith(f)), len(FAMILY_ORDER)), col
 
 
-def targets(df: pd.DataFrame) -> list[str]:
+def targets(df: pd.DataFrame, results: Path | None = None) -> list[str]:
+    """The published benchmark's targets, one table line each: CartPole solved, each classic row beside RL Zoo's
+    own code re-run here (RL Zoo's runs under `results`/zoo), each course world's best learner near the optimum."""
     rows = shipped(df)
     out = ["| target | ours | met? |", "|---|---|---|"]
     for name in ("cartpole_dqn", "cartpole_a2c", "cartpole_ppo"):
@@ -69,17 +69,8 @@ def targets(df: pd.DataFrame) -> list[str]:
         out.append(f"| CartPole-v1 {r['algo'].upper()}: final eval >= 475 in >= 4 of 5 seeds | {k} of {r['seeds']} "
                    f"seeds (IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}]) | "
                    f"{'yes' if k >= 4 and r['seeds'] >= 5 else 'no'} |")
-    for name, (zoo, steps) in RL_ZOO.items():
-        r = rows[rows["experiment"] == name]
-        if r.empty:
-            out.append(f"| LunarLander-v3 {name}: RL Zoo {zoo:g} ({steps:,} steps, 1 seed) | not run | - |")
-            continue
-        r = r.iloc[0]
-        verdict = ("above" if r["iqm_low"] > zoo else "below" if r["iqm_high"] < zoo
-                   else f"CI includes it; our IQM is {'lower' if r['iqm'] < zoo else 'higher'}")
-        out.append(f"| LunarLander-v3 {r['algo'].upper()}: beside RL Zoo's {zoo:g} ({steps:,} steps, 1 seed) | "
-                   f"IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} seeds | "
-                   f"{verdict} |")
+    for name in REPORTED:
+        out.append(zoo_target(rows, name, results))
     learners = rows[rows["family"].isin(["value-based", "policy-gradient", "tabular"])
                     & (rows["reference_kind"].fillna("").str.startswith("DP optimum"))]
     for env, g in learners.groupby("env", sort=True):
@@ -94,6 +85,34 @@ def targets(df: pd.DataFrame) -> list[str]:
                        f"({best['reference']:.4g}) | {best['experiment']} {best['iqm']:.4g} = {100 * frac:.2f}% | "
                        f"{'yes' if frac >= 0.99 else 'no'} |")
     return out
+
+
+def zoo_target(rows: pd.DataFrame, name: str, results: Path | None) -> str:
+    """A classic row beside RL Zoo re-run here, on the seeds both sides have (the difference's CI says whether they
+    can be told apart), with the figure RL Zoo's benchmark.md reports beside it."""
+    reported, steps = REPORTED[name]
+    env, algo = ("CartPole-v1" if name.startswith("cartpole") else "LunarLander-v3"), name.split("_")[1].upper()
+    where = "LunarLander-v2, " if env.startswith("Lunar") else ""
+    target = f"{env} {algo} ({steps:,} steps): beside RL Zoo's own code re-run here on the same seeds"
+    r = rows[rows["experiment"] == name]
+    if r.empty:
+        return f"| {target} | not run | - |"
+    r = r.iloc[0]
+    ours = dict(zip(r["run_seeds"], r["scores"], strict=True))
+    zoo = zoo_scores(results, name) if results is not None else {}
+    side = ("inside our CI" if r["iqm_low"] <= reported <= r["iqm_high"]
+            else "above our CI" if reported > r["iqm_high"] else "below our CI")
+    said = f"RL Zoo reports {reported:.1f} ({where}1 seed): {side}" if where else \
+        f"RL Zoo reports {reported:g} (1 seed): {side}"
+    c = compare(name, ours, zoo)
+    if not c.seeds:
+        return (f"| {target} | ours IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} "
+                f"seeds; RL Zoo not re-run here (python -m harness.bench zoo); {said} | - |")
+    d, lo, hi = c.difference
+    seeds = f"{c.seeds[0]}-{c.seeds[-1]}" if c.seeds == list(range(c.seeds[0], c.seeds[-1] + 1)) else \
+        ",".join(map(str, c.seeds))
+    return (f"| {target} | ours {c.ours.text()}, RL Zoo {c.zoo.text()} (IQM [95% CI], seeds {seeds}); ours - RL Zoo "
+            f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}], Welch p {c.welch_text}; {said} | {c.verdict} |")
 
 
 def suite_line(results: Path, suite: str = "full") -> str:
@@ -114,11 +133,11 @@ def suite_line(results: Path, suite: str = "full") -> str:
 def block(df: pd.DataFrame, results: Path, readme_dir: Path | None = None) -> str:
     lines = [START, "",
              "Shipped configurations only (each study file as it is; tuned ones are rows of the full leaderboard). "
-             "Cell: IQM over 5 seeds (n= where fewer) of the final score [95% bootstrap CI] (normalised: random 0, "
+             "Cell: IQM over 5 seeds (n= where not 5) of the final score [95% bootstrap CI] (normalised: random 0, "
              "reference 1; reference = DP optimum on the course worlds, else the env's reward threshold; on the "
              "course worlds the score is the policy's exact expected return).", "",
              summary_table(df), "", f"![CartPole-v1 learning curves]({_link(results, readme_dir)})", "",
-             "Targets:", "", *targets(df), "", suite_line(results), "", END]
+             "Targets:", "", *targets(df, results), "", suite_line(results), "", zoo_line(results), "", END]
     return "\n".join(lines)
 
 

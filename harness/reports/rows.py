@@ -217,6 +217,7 @@ def compute_rows(groups: dict[tuple[str, str, str], Group], env: str | None = No
                 "normalised_iqm": iqm(norm) if norm is not None else None,
                 "normalised_scores": [float(x) for x in norm] if norm is not None else None,
                 "scores": [float(x) for x in scores],
+                "run_seeds": [r.seed for r in g.runs],  # the seed of each score, in the same order
                 "reference": reference, "reference_kind": ref_kind if reference is not None else None,
                 "random": random,
                 "threshold": thr,

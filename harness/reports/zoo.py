@@ -75,6 +75,11 @@ class Comparison:
         return sorted(set(self.ours.scores) & set(self.zoo.scores))
 
     @property
+    def welch_text(self) -> str:
+        """Welch's p, or why there is none (no spread on either side: scipy's t-test is undefined)."""
+        return f"{self.welch:.2f}" if self.welch == self.welch else "- (no spread)"
+
+    @property
     def verdict(self) -> str:
         """What the difference's CI allows: "above" / "below" when it excludes 0, else "cannot be told apart"."""
         d, lo, hi = self.difference
@@ -93,5 +98,24 @@ def compare(row: str, ours: dict[int, float], zoo: dict[int, float]) -> Comparis
 
 def reported_text(row: str) -> str:
     value, steps = REPORTED[row]
-    return f"{value:g} ({steps:,} steps; reported by RL Zoo, v2, 1 seed)" if "lunar" in row else \
+    return f"{value:.1f} ({steps:,} steps; reported by RL Zoo, v2, 1 seed)" if "lunar" in row else \
         f"{value:g} ({steps:,} steps; reported by RL Zoo, 1 seed)"
+
+
+def zoo_line(results: Path) -> str:
+    """One sentence on RL Zoo's re-run under `results`: how many runs of which rows, what they cost, with what."""
+    from harness.common.format import duration
+
+    metas = [json.loads((p.parent / "meta.json").read_text())
+             for p in sorted((Path(results) / ZOO_DIR).glob("*/seed_*/complete"))]
+    if not metas:
+        return "RL Zoo not re-run here yet: `python -m harness.bench zoo --published` trains its side."
+    rows = sorted({m["row"] for m in metas}, key=list(REPORTED).index)
+    wall = sum(m["wall_seconds"] for m in metas)
+    versions = sorted({f"rl_zoo3 {m['packages'].get('rl_zoo3')}, SB3 {m['packages'].get('stable-baselines3')}"
+                       for m in metas})
+    days = sorted({m["ended_at"][:10] for m in metas})
+    return (f"RL Zoo re-run here (`python -m harness.bench zoo --published`, its table and per-seed scores in "
+            f"bench.md): {len(metas)} runs of {', '.join(rows)}; their own wall times add up to {duration(wall)} "
+            f"(two at a time on this machine's 2 cores); {'; '.join(versions)}; "
+            f"{days[0]}{' to ' + days[-1] if len(days) > 1 else ''}.")
