@@ -29,7 +29,7 @@ from typing import Any
 from harness.common.errors import UserError
 from harness.common.fileio import write_json, write_text
 from harness.experiment.experiment import Experiment
-from harness.reports.zoo import COMPLETE, REPORTED, compare, reported_text, zoo_dir, zoo_scores
+from harness.reports.zoo import COMPLETE, REPORTED, compare, reported_text, seed_text, zoo_dir, zoo_scores
 
 ROWS = tuple(REPORTED)
 """The classic rows: study files whose [hyperparams] are RL Zoo's for that (algo, env)."""
@@ -310,10 +310,9 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
         exp = experiment(row, opts.timesteps)
         c = compare(row, ours_scores(opts.results, row, plan[row], opts.timesteps),
                     zoo_scores(opts.results, row, opts.timesteps))
-        d, lo, hi = c.difference
-        seeds = _seed_text(c.seeds) if c.seeds else "none"
+        seeds = seed_text(c.seeds)
         emit(f"| {row} | {exp.total_timesteps:,} steps | {seeds} | {c.zoo.text()} | {c.ours.text()} | "
-             f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {c.welch_text} | {c.verdict} | {reported_text(row)} |")
+             f"{c.difference_text} | {c.welch_text} | {c.verdict} | {reported_text(row)} |")
         per_seed.append(f"| {row} | {', '.join(f'{v:.1f}' for v in c.zoo.scores.values())} | "
                         f"{', '.join(f'{v:.1f}' for v in c.ours.scores.values())} |")
         zoo_paths = [zoo_dir(opts.results, row, s, opts.timesteps) for s in c.seeds]
@@ -331,8 +330,3 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
          + "; ".join(f"{row} {z:.1f} min RL Zoo, {o:.1f} min ours" for row, z, o in minutes)
          + f"; in all {sum(z for _, z, _ in minutes):.0f} min RL Zoo, {sum(o for _, _, o in minutes):.0f} min ours.")
 
-
-def _seed_text(seeds: list[int]) -> str:
-    if seeds == list(range(seeds[0], seeds[-1] + 1)):
-        return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
-    return ",".join(map(str, seeds))

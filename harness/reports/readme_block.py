@@ -17,7 +17,7 @@ from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.format import duration
 from harness.reports.rows import shipped
-from harness.reports.zoo import REPORTED, compare, zoo_line, zoo_scores
+from harness.reports.zoo import REPORTED, compare, seed_text, zoo_line, zoo_scores
 from harness.training.provenance import describe_machine
 
 START, END = "<!-- published:start -->", "<!-- published:end -->"
@@ -102,17 +102,14 @@ def zoo_target(rows: pd.DataFrame, name: str, results: Path | None) -> str:
     zoo = zoo_scores(results, name) if results is not None else {}
     side = ("inside our CI" if r["iqm_low"] <= reported <= r["iqm_high"]
             else "above our CI" if reported > r["iqm_high"] else "below our CI")
-    said = f"RL Zoo reports {reported:.1f} ({where}1 seed): {side}" if where else \
-        f"RL Zoo reports {reported:g} (1 seed): {side}"
+    said = (f"reported by RL Zoo ({where}1 seed): {reported:.1f}" if where else
+            f"reported by RL Zoo (1 seed): {reported:g}") + f", {side}"
     c = compare(name, ours, zoo)
     if not c.seeds:
         return (f"| {target} | ours IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} "
                 f"seeds; RL Zoo not re-run here (python -m harness.bench zoo); {said} | - |")
-    d, lo, hi = c.difference
-    seeds = f"{c.seeds[0]}-{c.seeds[-1]}" if c.seeds == list(range(c.seeds[0], c.seeds[-1] + 1)) else \
-        ",".join(map(str, c.seeds))
-    return (f"| {target} | ours {c.ours.text()}, RL Zoo {c.zoo.text()} (IQM [95% CI], seeds {seeds}); ours - RL Zoo "
-            f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}], Welch p {c.welch_text}; {said} | {c.verdict} |")
+    return (f"| {target} | ours {c.ours.text()}, RL Zoo {c.zoo.text()} (IQM [95% CI], seeds {seed_text(c.seeds)}); "
+            f"ours - RL Zoo {c.difference_text}, Welch p {c.welch_text}; {said} | {c.verdict} |")
 
 
 def suite_line(results: Path, suite: str = "full") -> str:

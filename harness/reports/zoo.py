@@ -75,15 +75,26 @@ class Comparison:
         return sorted(set(self.ours.scores) & set(self.zoo.scores))
 
     @property
+    def difference_text(self) -> str:
+        d, lo, hi = self.difference
+        if d != d:
+            return "-"
+        return f"{d:+.1f}" if lo != lo else f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+
+    @property
     def welch_text(self) -> str:
         """Welch's p, or why there is none (no spread on either side: scipy's t-test is undefined)."""
-        return f"{self.welch:.2f}" if self.welch == self.welch else "- (no spread)"
+        if self.welch == self.welch:
+            return f"{self.welch:.2f}"
+        return "- (no spread)" if len(self.seeds) >= 2 else "-"
 
     @property
     def verdict(self) -> str:
         """What the difference's CI allows: "above" / "below" when it excludes 0, else "cannot be told apart"."""
         d, lo, hi = self.difference
-        if lo != lo or not self.seeds:  # nan: fewer than 2 seeds a side
+        if not self.seeds:
+            return "no seed run on both sides"
+        if lo != lo:  # nan: fewer than 2 seeds a side
             return "too few seeds to tell"
         return "above" if lo > 0 else "below" if hi < 0 else "cannot be told apart"
 
@@ -119,3 +130,12 @@ def zoo_line(results: Path) -> str:
             f"bench.md): {len(metas)} runs of {', '.join(rows)}; their own wall times add up to {duration(wall)} "
             f"(two at a time on this machine's 2 cores); {'; '.join(versions)}; "
             f"{days[0]}{' to ' + days[-1] if len(days) > 1 else ''}.")
+
+
+def seed_text(seeds: list[int]) -> str:
+    """0-4 for a range, 0,2,7 otherwise."""
+    if not seeds:
+        return "none"
+    if seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
+    return ",".join(map(str, seeds))
