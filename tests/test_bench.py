@@ -9,6 +9,8 @@ from harness.perf.plain_sb3 import CONFIGS
 def _plain(v):
     if isinstance(v, LinearSchedule):
         return ("linear", v.start, v.end, v.end_fraction)
+    if hasattr(v, "initial_value"):  # x * progress_remaining: the harness's LinearToZero and the script's own
+        return ("linear_to_zero", v.initial_value)
     return v
 
 

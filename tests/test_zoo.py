@@ -5,6 +5,10 @@ import json
 import pytest
 from conftest import run_cli
 
+from stable_baselines3.common.utils import LinearSchedule
+
+from harness.experiment import build_experiment
+from harness.experiment.hyperparams import LinearToZero
 from harness.reports.zoo import REPORTED, compare
 
 
@@ -21,6 +25,16 @@ def test_the_verdict_says_what_the_difference_ci_allows():
     assert set(REPORTED) == {f"{env}_{algo}" for env in ("cartpole", "lunarlander") for algo in ("dqn", "a2c", "ppo")}
 
 
+def test_rl_zoos_lin_x_is_x_times_the_progress_remaining_computed_as_rl_zoo_does():
+    exp = build_experiment("cartpole_ppo")
+    lr = exp.sb3_hyperparams()["learning_rate"]
+    assert isinstance(lr, LinearToZero) and lr(1.0) == 1e-3 and lr(0.0) == 0.0
+    progress = [1 - k / 3125 for k in range(3126)]  # PPO's updates over 100,000 steps of 8 x 32
+    assert all(lr(p) == p * 1e-3 for p in progress)  # rl_zoo3's SimpleLinearSchedule, bit for bit
+    sb3 = LinearSchedule(1e-3, 0.0, 1.0)  # what {linear = [1e-3, 0]} builds: the same line, other roundings
+    assert any(sb3(p) != lr(p) for p in progress)
+
+
 def test_bad_rows_are_refused_in_one_line(tmp_path):
     res = run_cli("harness.bench", "zoo", "--rows", "cartpole_dqx", "--results", str(tmp_path))
     assert res.returncode == 2
@@ -33,7 +47,7 @@ def test_bad_rows_are_refused_in_one_line(tmp_path):
 @pytest.mark.slow
 def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path):
     pytest.importorskip("rl_zoo3", reason="RL Zoo is not installed (pip install -e '.[zoo]')")
-    args = ("harness.bench", "zoo", "--rows", "cartpole_dqn", "--seeds", "0-1", "--timesteps", "2000",
+    args = ("harness.bench", "zoo", "--rows", "cartpole_dqn,cartpole_ppo", "--seeds", "0-1", "--timesteps", "2000",
             "--results", str(tmp_path))
     res = run_cli(*args)
     assert res.returncode == 0, res.stderr
@@ -51,11 +65,13 @@ def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path):
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[3] != "not run" and cells[4] != "not run"  # both sides' IQM and CI
     assert cells[-1] == "500 (50,000 steps; reported by RL Zoo, 1 seed)"
-    per_seed = next(line for line in bench.splitlines() if line.startswith("| cartpole_dqn | ") and line != row)
-    zoo_side, our_side = (c.strip().split(", ") for c in per_seed.strip("|").split("|")[1:3])
-    assert len(zoo_side) == len(our_side) == 2
-    # SB3's DQN through RL Zoo's code and through ours, same seed, same CPU: the same policy, the same score
-    assert zoo_side == our_side
+    for name in ("cartpole_dqn", "cartpole_ppo"):
+        per_seed = next(line for line in bench.splitlines() if line.startswith(f"| {name} | ") and "steps" not in line)
+        zoo_side, our_side = (c.strip().split(", ") for c in per_seed.strip("|").split("|")[1:3])
+        assert len(zoo_side) == len(our_side) == 2
+        # SB3 through RL Zoo's code and through ours, same seed, same CPU: the same policy, the same score (PPO's
+        # linear schedules included: {linear_to_zero = x} rounds as RL Zoo's lin_x does)
+        assert zoo_side == our_side, name
     again = run_cli(*args)  # resumable: complete folders on both sides are read back, nothing is trained
-    assert again.returncode == 0 and "all 4 runs already complete (read back; nothing trained)" in again.stdout
+    assert again.returncode == 0 and "all 8 runs already complete (read back; nothing trained)" in again.stdout
     assert "[1/" not in again.stdout

@@ -11,11 +11,11 @@ from typing import Any
 
 from harness.common.errors import UserError
 
-SCHEDULE_KINDS = ("linear", "constant")
+SCHEDULE_KINDS = ("linear", "linear_to_zero", "constant")
 
 
 def is_schedule(value: Any) -> bool:
-    """`{linear = [...]}` or `{constant = x}`: a table that is one hyperparameter value."""
+    """`{linear = [...]}`, `{linear_to_zero = x}` or `{constant = x}`: a table that is one hyperparameter value."""
     return isinstance(value, dict) and len(value) == 1 and next(iter(value)) in SCHEDULE_KINDS
 
 

@@ -5,6 +5,7 @@ Nothing is `eval`'d. Names become objects only through the small tables below:
   optimizers            "adam", "rmsprop", ...       (for any `type[torch.optim.Optimizer]` argument)
   schedules             {linear = [start, end]}      (SB3's LinearSchedule: `start` at the beginning of training,
                         {linear = [start, end, f]}    `end` after fraction `f` of it, default 1.0)
+                        {linear_to_zero = x}          (x * progress_remaining: RL Zoo's lin_x, as rl_zoo3 computes it)
                         {constant = value}
 Every value is then checked against the annotation of the SB3 constructor argument it is for, so
 `batch_size = "64"` fails before training starts, not halfway through it.
@@ -21,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import torch
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 
+from harness.common.dotted import SCHEDULE_KINDS
 from harness.common.errors import UserError, suggest
 
 if TYPE_CHECKING:
@@ -72,14 +74,31 @@ def _type_target(annotation: Any) -> type | None:
     return None
 
 
-def _schedule(value: dict[str, Any], where: str) -> ConstantSchedule | LinearSchedule:
-    if len(value) != 1 or next(iter(value)) not in ("linear", "constant"):
-        raise UserError(f"{where}: a schedule is {{linear = [start, end]}} or {{constant = value}}, got {value!r}")
+class LinearToZero:
+    """`x * progress_remaining`, from x at the start of training to 0 at its end: RL Zoo's `lin_x`, computed as
+    rl_zoo3 computes it. SB3's LinearSchedule(x, 0, 1) computes `x + (1 - progress_remaining) * (0 - x)`, which
+    rounds differently in the last bits: enough to change a run's trajectory, so a study file that says it has
+    RL Zoo's hyperparameters uses this one and trains exactly what RL Zoo trains."""
+
+    def __init__(self, initial_value: float) -> None:
+        self.initial_value = float(initial_value)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return progress_remaining * self.initial_value
+
+    def __repr__(self) -> str:
+        return f"LinearToZero(initial_value={self.initial_value})"
+
+
+def _schedule(value: dict[str, Any], where: str) -> ConstantSchedule | LinearSchedule | LinearToZero:
+    if len(value) != 1 or next(iter(value)) not in SCHEDULE_KINDS:
+        raise UserError(f"{where}: a schedule is {{linear = [start, end]}}, {{linear_to_zero = x}} or "
+                        f"{{constant = value}}, got {value!r}")
     kind, arg = next(iter(value.items()))
-    if kind == "constant":
+    if kind in ("constant", "linear_to_zero"):
         if not _is_number(arg):
-            raise UserError(f"{where}: {{constant = value}} needs a number, got {arg!r}")
-        return ConstantSchedule(float(arg))
+            raise UserError(f"{where}: {{{kind} = value}} needs a number, got {arg!r}")
+        return ConstantSchedule(float(arg)) if kind == "constant" else LinearToZero(float(arg))
     if not (isinstance(arg, list) and len(arg) in (2, 3) and all(_is_number(x) for x in arg)):
         raise UserError(f"{where}: {{linear = [start, end]}} (or [start, end, end_fraction]) needs numbers, got {arg!r}")
     start, end, *rest = (float(x) for x in arg)

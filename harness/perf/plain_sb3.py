@@ -9,7 +9,17 @@ import time
 import torch
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.utils import LinearSchedule
+
+
+class LinearToZero:
+    """x * progress_remaining: RL Zoo's lin_x, written out here too (no harness code on the training path)."""
+
+    def __init__(self, initial_value: float) -> None:
+        self.initial_value = initial_value
+
+    def __call__(self, progress_remaining: float) -> float:
+        return progress_remaining * self.initial_value
+
 
 CONFIGS = {
     "dqn": (DQN, 1, 50_000, dict(learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000,
@@ -17,7 +27,7 @@ CONFIGS = {
                                  exploration_fraction=0.16, exploration_final_eps=0.04,
                                  policy_kwargs=dict(net_arch=[256, 256]))),
     "ppo": (PPO, 8, 100_000, dict(n_steps=32, batch_size=256, gae_lambda=0.8, gamma=0.98, n_epochs=20, ent_coef=0.0,
-                                  learning_rate=LinearSchedule(1e-3, 0.0, 1.0), clip_range=LinearSchedule(0.2, 0.0, 1.0))),
+                                  learning_rate=LinearToZero(1e-3), clip_range=LinearToZero(0.2))),
 }
 
 if __name__ == "__main__":
