@@ -300,11 +300,13 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
          "budget, no evaluation while training, one torch thread; its final model scored by our final evaluation. "
          "Ours: the shipped study file's run of the same seed. Both sides: the mean return of the same "
          "deterministic final episodes on the same evaluation seeds. IQM with a 95% bootstrap CI; the difference of "
-         "the means (ours - RL Zoo) with its bootstrap CI and Welch's p, over the seeds both sides have.")
+         "the means (ours - RL Zoo) with its bootstrap CI and Welch's p, over the seeds both sides have (unpaired, as if "
+         "the two codes were unrelated); *same score*: the seeds on which both sides scored the same (to 1e-6), i.e. "
+         "trained the same policy.")
     emit("")
     emit("| row | budget | seeds | RL Zoo re-run here | ours | ours - RL Zoo [95% CI] | Welch p | verdict | "
-         "reported by RL Zoo |")
-    emit("|---|---|---|---|---|---|---|---|---|")
+         "same score | reported by RL Zoo |")
+    emit("|---|---|---|---|---|---|---|---|---|---|")
     per_seed, minutes = [], []
     for row in opts.rows:
         exp = experiment(row, opts.timesteps)
@@ -312,7 +314,7 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
                     zoo_scores(opts.results, row, opts.timesteps))
         seeds = seed_text(c.seeds)
         emit(f"| {row} | {exp.total_timesteps:,} steps | {seeds} | {c.zoo.text()} | {c.ours.text()} | "
-             f"{c.difference_text} | {c.welch_text} | {c.verdict} | {reported_text(row)} |")
+             f"{c.difference_text} | {c.welch_text} | {c.verdict} | {c.same_text} | {reported_text(row)} |")
         per_seed.append(f"| {row} | {', '.join(f'{v:.1f}' for v in c.zoo.scores.values())} | "
                         f"{', '.join(f'{v:.1f}' for v in c.ours.scores.values())} |")
         zoo_paths = [zoo_dir(opts.results, row, s, opts.timesteps) for s in c.seeds]

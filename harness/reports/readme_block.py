@@ -109,7 +109,8 @@ def zoo_target(rows: pd.DataFrame, name: str, results: Path | None) -> str:
         return (f"| {target} | ours IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} "
                 f"seeds; RL Zoo not re-run here (python -m harness.bench zoo); {said} | - |")
     return (f"| {target} | ours {c.ours.text()}, RL Zoo {c.zoo.text()} (IQM [95% CI], seeds {seed_text(c.seeds)}); "
-            f"ours - RL Zoo {c.difference_text}, Welch p {c.welch_text}; {said} | {c.verdict} |")
+            f"ours - RL Zoo {c.difference_text}, Welch p {c.welch_text}; the same score on {c.same_text} seeds; "
+            f"{said} | {c.verdict} |")
 
 
 def suite_line(results: Path, suite: str = "full") -> str:

@@ -75,6 +75,15 @@ class Comparison:
         return sorted(set(self.ours.scores) & set(self.zoo.scores))
 
     @property
+    def same(self) -> int:
+        """Seeds on which both sides scored the same (to 1e-6): RL Zoo's code and ours trained the same policy."""
+        return sum(abs(self.ours.scores[s] - self.zoo.scores[s]) <= 1e-6 for s in self.seeds)
+
+    @property
+    def same_text(self) -> str:
+        return f"{self.same} of {len(self.seeds)}"
+
+    @property
     def difference_text(self) -> str:
         d, lo, hi = self.difference
         if d != d:
