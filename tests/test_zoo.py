@@ -4,7 +4,6 @@ import json
 
 import pytest
 from conftest import run_cli
-
 from stable_baselines3.common.utils import LinearSchedule
 
 from harness.experiment import build_experiment

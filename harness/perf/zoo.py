@@ -282,8 +282,14 @@ def ours_scores(results: Path, row: str, seeds: list[int], timesteps: int | None
     return {s: v for s in seeds if (v := _read_done(("ours", row, s), results, timesteps)) is not None}
 
 
-def _minutes(paths: list[Path]) -> float:
-    return sum(json.loads((p / "meta.json").read_text()).get("wall_seconds", 0.0) for p in paths) / 60
+def _cost(paths: list[Path]) -> str:
+    """The runs' own wall minutes, summed, and the days they were made (another day may be another machine:
+    each meta.json names its own)."""
+    metas = [json.loads((p / "meta.json").read_text()) for p in paths]
+    if not metas:
+        return "none"
+    days = sorted({m.get("ended_at", "")[:10] for m in metas})
+    return f"{sum(m.get('wall_seconds', 0.0) for m in metas) / 60:.1f} min ({', '.join(days)})"
 
 
 def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
@@ -307,7 +313,8 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
     emit("| row | budget | seeds | RL Zoo re-run here | ours | ours - RL Zoo [95% CI] | Welch p | verdict | "
          "same score | reported by RL Zoo |")
     emit("|---|---|---|---|---|---|---|---|---|---|")
-    per_seed, minutes = [], []
+    per_seed: list[str] = []
+    minutes: list[str] = []
     for row in opts.rows:
         exp = experiment(row, opts.timesteps)
         c = compare(row, ours_scores(opts.results, row, plan[row], opts.timesteps),
@@ -319,7 +326,7 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
                         f"{', '.join(f'{v:.1f}' for v in c.ours.scores.values())} |")
         zoo_paths = [zoo_dir(opts.results, row, s, opts.timesteps) for s in c.seeds]
         our_paths = [runfolder.run_dir(opts.results, exp, s) for s in c.seeds]
-        minutes.append((row, _minutes(zoo_paths), _minutes(our_paths)))
+        minutes.append(f"{row}: RL Zoo {_cost(zoo_paths)}, ours {_cost(our_paths)}")
     emit("")
     emit("Per seed (in seed order):")
     emit("")
@@ -328,7 +335,9 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
     for line in per_seed:
         emit(line)
     emit("")
-    emit("The runs' own wall times, summed (one torch thread each; this machine runs two at a time): "
-         + "; ".join(f"{row} {z:.1f} min RL Zoo, {o:.1f} min ours" for row, z, o in minutes)
-         + f"; in all {sum(z for _, z, _ in minutes):.0f} min RL Zoo, {sum(o for _, _, o in minutes):.0f} min ours.")
+    emit("The runs' own wall times, summed (one torch thread each, two runs at a time on 2 cores), and the days they "
+         "were made; runs made on other days may come from another machine (each run's meta.json names its own):")
+    emit("")
+    for line in minutes:
+        emit(f"- {line}")
 
