@@ -1,8 +1,8 @@
 """The README's published block: the summary of shipped configurations and the benchmark targets, met or missed.
 
 The table comes from real run folders: a subset of the committed published runs, copied to a scratch results root
-(cartpole_ppo left out, so a target is "not run"). The figures expected are the ones the published README block
-states for the same runs.
+(cartpole_ppo left out, so a target is "not run"), with RL Zoo's re-run of the classic rows (results/published/zoo).
+The figures expected are the ones the published README block states for the same runs.
 """
 import shutil
 from pathlib import Path
@@ -23,7 +23,10 @@ def df(tmp_path_factory):
     results = tmp_path_factory.mktemp("published")
     for name in PICK:
         shutil.copytree(PUBLISHED / name, results / "runs" / name)
-    return load_board(results, warn=pytest.fail).df
+    shutil.copytree(PUBLISHED.parent / "zoo", results / "zoo")
+    board = load_board(results, warn=pytest.fail).df
+    board.attrs["results"] = results
+    return board
 
 
 def test_the_table_holds_tuned_configurations_beside_the_shipped_one(df):

@@ -22,6 +22,7 @@ def test_the_verdict_says_what_the_difference_ci_allows():
     only_common = compare("lunarlander_dqn", {0: 1.0, 1: 2.0, 7: 9.0}, {0: 1.0, 1: 2.0, 3: 5.0})
     assert only_common.seeds == [0, 1]  # pooled over the seeds both sides have, and it says which
     assert only_common.same_text == "2 of 2" and c.same == 0
+    assert only_common.verdict == "the same, seed for seed"  # stronger than any interval
     assert set(REPORTED) == {f"{env}_{algo}" for env in ("cartpole", "lunarlander") for algo in ("dqn", "a2c", "ppo")}
 
 

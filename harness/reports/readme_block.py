@@ -93,7 +93,7 @@ def zoo_target(rows: pd.DataFrame, name: str, results: Path | None) -> str:
     reported, steps = REPORTED[name]
     env, algo = ("CartPole-v1" if name.startswith("cartpole") else "LunarLander-v3"), name.split("_")[1].upper()
     where = "LunarLander-v2, " if env.startswith("Lunar") else ""
-    target = f"{env} {algo} ({steps:,} steps): beside RL Zoo's own code re-run here on the same seeds"
+    target = f"{env} {algo} ({steps:,} steps) beside RL Zoo's own code re-run here"
     r = rows[rows["experiment"] == name]
     if r.empty:
         return f"| {target} | not run | - |"
@@ -106,11 +106,11 @@ def zoo_target(rows: pd.DataFrame, name: str, results: Path | None) -> str:
             f"reported by RL Zoo (1 seed): {reported:g}") + f", {side}"
     c = compare(name, ours, zoo)
     if not c.seeds:
-        return (f"| {target} | ours IQM {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} "
+        return (f"| {target} | IQM ours {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} "
                 f"seeds; RL Zoo not re-run here (python -m harness.bench zoo); {said} | - |")
-    return (f"| {target} | ours {c.ours.text()}, RL Zoo {c.zoo.text()} (IQM [95% CI], seeds {seed_text(c.seeds)}); "
-            f"ours - RL Zoo {c.difference_text}, Welch p {c.welch_text}; the same score on {c.same_text} seeds; "
-            f"{said} | {c.verdict} |")
+    return (f"| {target}, seeds {seed_text(c.seeds)} | IQM ours {c.ours.text()}, RL Zoo {c.zoo.text()}; ours - RL Zoo "
+            f"{c.difference_text}, Welch p {c.welch_text}; the same score on {c.same_text} seeds; {said} | "
+            f"{c.verdict} |")
 
 
 def suite_line(results: Path, suite: str = "full") -> str:

@@ -99,10 +99,13 @@ class Comparison:
 
     @property
     def verdict(self) -> str:
-        """What the difference's CI allows: "above" / "below" when it excludes 0, else "cannot be told apart"."""
+        """What the difference's CI allows: "above" / "below" when it excludes 0, else "cannot be told apart"; and
+        where both codes scored the same on every seed, that (a stronger statement than any interval)."""
         d, lo, hi = self.difference
         if not self.seeds:
             return "no seed run on both sides"
+        if self.same == len(self.seeds):
+            return "the same, seed for seed"
         if lo != lo:  # nan: fewer than 2 seeds a side
             return "too few seeds to tell"
         return "above" if lo > 0 else "below" if hi < 0 else "cannot be told apart"
