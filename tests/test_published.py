@@ -35,21 +35,33 @@ def test_the_table_holds_tuned_configurations_beside_the_shipped_one(df):
 
 
 def test_targets_say_met_or_missed_with_the_figures(df):
-    lines = "\n".join(readme_block.targets(df))
+    lines = "\n".join(readme_block.targets(df, df.attrs["results"]))
     assert "| CartPole-v1 DQN: final eval >= 475 in >= 4 of 5 seeds | 4 of 5 seeds (IQM 500.0 [244.0, 500.0]) | yes |" \
         in lines
     assert "| CartPole-v1 A2C: final eval >= 475 in >= 4 of 5 seeds | 4 of 5 seeds (IQM 500.0 [347.9, 500.0]) | yes |" \
         in lines
     assert "| CartPole-v1 cartpole_ppo: final eval >= 475 in >= 4 of 5 seeds | not run | no |" in lines
-    assert ("| LunarLander-v3 DQN: beside RL Zoo's 154 (100,000 steps, 1 seed) | IQM 83.2 [-4.2, 210.9], 5 seeds | "
-            "CI includes it; our IQM is lower |") in lines
-    assert "| LunarLander-v3 A2C: beside RL Zoo's 156 (200,000 steps, 1 seed) | IQM 49.5 [19.7, 79.2], 5 seeds | below |" \
-        in lines
-    assert ("| LunarLander-v3 PPO: beside RL Zoo's 242 (1,000,000 steps, 1 seed) | IQM 264.2 [259.8, 267.9], 5 seeds "
-            "| above |") in lines
+    assert "| CartPole-v1 PPO (100,000 steps) beside RL Zoo's own code re-run here | not run | - |" in lines
+    assert ("| LunarLander-v3 PPO (1,000,000 steps) beside RL Zoo's own code re-run here, seeds 0-4 | IQM ours 264.2 "
+            "[259.8, 267.9], RL Zoo 264.2 [259.8, 267.9]; ours - RL Zoo +0.0 [-4.6, +4.6], Welch p 1.00; the same "
+            "score on 5 of 5 seeds; reported by RL Zoo (LunarLander-v2, 1 seed): 242.1, below our CI | "
+            "the same, seed for seed |") in lines
+    assert ("| LunarLander-v3 A2C (200,000 steps) beside RL Zoo's own code re-run here, seeds 0-4 | IQM ours 49.5 "
+            "[19.7, 79.2], RL Zoo 49.5 [19.7, 79.2];") in lines
+    assert "reported by RL Zoo (LunarLander-v2, 1 seed): 155.8, above our CI | the same, seed for seed |" in lines
+    assert "| LunarLander-v3 DQN (100,000 steps) beside RL Zoo's own code re-run here, seeds 0-9 | " in lines
+    assert "the same score on 10 of 10 seeds; reported by RL Zoo (LunarLander-v2, 1 seed): 154.4" in lines
     assert ("| course/GridWorld-v0 (layout=russell_norvig): best learner >= 99% of the DP optimum (0.7053) | "
             "gridworld_a2c 0.7053 = 100.00% | yes |") in lines
     assert "value_iteration" not in lines  # a planner is not a learner
+
+
+def test_a_target_without_rl_zoos_runs_says_so_and_keeps_its_reported_figure(df):
+    lines = readme_block.targets(df, df.attrs["results"] / "nowhere")
+    ppo = next(t for t in lines if t.startswith("| LunarLander-v3 PPO (1,000,000 steps) beside RL Zoo"))
+    assert ppo == ("| LunarLander-v3 PPO (1,000,000 steps) beside RL Zoo's own code re-run here | IQM ours 264.2 "
+                   "[259.8, 267.9], 5 seeds; RL Zoo not re-run here (python -m harness.bench zoo); reported by RL Zoo "
+                   "(LunarLander-v2, 1 seed): 242.1, below our CI | - |")
 
 
 def test_summary_shows_shipped_configurations_only(df):
