@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.timesteps is not None and args.timesteps < 1:
         raise UserError(f"--timesteps must be >= 1, got {args.timesteps}")
     zoo = ZooOptions(results=results_dir(args.results, args.published), rows=parse_rows(args.rows),
-                     seeds=parse_reporting_seeds(args.seeds) if args.seeds else None, timesteps=args.timesteps,
+                     seeds=parse_reporting_seeds(args.seeds, "--seeds") if args.seeds else None, timesteps=args.timesteps,
                      workers=args.workers, run=not args.no_run)
     from harness.perf.sections import measure
     from harness.training.provenance import git_state, machine, package_versions
