@@ -21,7 +21,7 @@ run: setup
 test: setup
 	$(PY) -m pytest -q --durations=10
 
-# the inner loop: everything but the tests marked slow (under three minutes on 2 cores: 2m42s for 256 tests on 2026-12-16)
+# the inner loop: everything but the tests marked slow (under three minutes on 2 cores: 2m49s for 261 tests on 2026-12-16)
 quick: setup
 	$(PY) -m pytest -q -m "not slow"
 
