@@ -29,7 +29,7 @@ from typing import Any
 from harness.common.errors import UserError
 from harness.common.fileio import write_json, write_text
 from harness.experiment.experiment import Experiment
-from harness.reports.zoo import COMPLETE, REPORTED, compare, reported_text, seed_text, zoo_dir, zoo_scores
+from harness.reports.zoo import COMPLETE, REPORTED, compare, reported_text, seed_text, zoo_dir, zoo_score, zoo_scores
 
 ROWS = tuple(REPORTED)
 """The classic rows: study files whose [hyperparams] are RL Zoo's for that (algo, env)."""
@@ -83,10 +83,10 @@ def zoo_command(exp: Experiment, seed: int, log_folder: Path) -> list[str]:
 
 def read_zoo_run(path: Path, row: str, seed: int) -> ZooRun:
     """A complete RL Zoo run folder read back."""
-    final = json.loads((path / "final.json").read_text())
+    score = zoo_score(path)
+    assert score is not None, path  # callers check `complete` first
     meta = json.loads((path / "meta.json").read_text())
-    return ZooRun(row=row, seed=seed, path=path, score=float(final["mean_return"]),
-                  wall_seconds=float(meta["wall_seconds"]), skipped=True)
+    return ZooRun(row=row, seed=seed, path=path, score=score, wall_seconds=float(meta["wall_seconds"]), skipped=True)
 
 
 def run_zoo(row: str, seed: int, results: Path, timesteps: int | None = None, force: bool = False) -> ZooRun:
@@ -232,8 +232,7 @@ def run_jobs(jobs: list[Job], results: Path, timesteps: int | None, workers: int
 def _read_done(job: Job, results: Path, timesteps: int | None) -> float | None:
     side, row, seed = job
     if side == "zoo":
-        path = zoo_dir(results, row, seed, timesteps)
-        return read_zoo_run(path, row, seed).score if (path / COMPLETE).is_file() else None
+        return zoo_score(zoo_dir(results, row, seed, timesteps))
     from harness.training import runfolder
     from harness.training.run import read_result
 

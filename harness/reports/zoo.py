@@ -26,18 +26,25 @@ REPORTED = {  # rl-baselines3-zoo benchmark.md (at commit 0088472b8c): one run e
 
 def zoo_dir(results: Path, row: str, seed: int, timesteps: int | None = None) -> Path:
     """An RL Zoo run's folder; a run at another budget than the study file's gets a folder of its own."""
-    name = row if not timesteps else f"{row}@{timesteps}"
-    return Path(results) / ZOO_DIR / name / f"seed_{seed}"
+    return _row_dir(results, row, timesteps) / f"seed_{seed}"
+
+
+def _row_dir(results: Path, row: str, timesteps: int | None) -> Path:
+    return Path(results) / ZOO_DIR / (row if not timesteps else f"{row}@{timesteps}")
+
+
+def zoo_score(path: Path) -> float | None:
+    """The score of the RL Zoo run in folder `path`, or None while it is not complete."""
+    if not (path / COMPLETE).is_file():
+        return None
+    return float(json.loads((path / "final.json").read_text())["mean_return"])
 
 
 def zoo_scores(results: Path, row: str, timesteps: int | None = None) -> dict[int, float]:
     """seed -> score of every complete RL Zoo run of `row` under `results`."""
-    root = Path(results) / ZOO_DIR / (row if not timesteps else f"{row}@{timesteps}")
-    out = {}
-    for path in sorted(root.glob("seed_*")) if root.is_dir() else []:
-        if (path / COMPLETE).is_file():
-            out[int(path.name.removeprefix("seed_"))] = float(json.loads((path / "final.json").read_text())["mean_return"])
-    return dict(sorted(out.items()))
+    root = _row_dir(results, row, timesteps)
+    found = {int(p.name.removeprefix("seed_")): zoo_score(p) for p in root.glob("seed_*")} if root.is_dir() else {}
+    return {seed: v for seed, v in sorted(found.items()) if v is not None}
 
 
 @dataclass
