@@ -25,6 +25,19 @@ def run_cli(module: str, *args: str, results: Path | None = None, timeout: float
                           text=True, timeout=timeout, **kw)
 
 
+def run_main(main, *args: str, results: Path | None = None, monkeypatch=None, capsys=None) -> tuple[int, str, str]:
+    """A command's `main(argv)` in this process, as `python -m` would run it: (exit status, stdout, stderr).
+    For argument and bad-input checks, which need no process of their own."""
+    if results is not None:
+        monkeypatch.setenv("HARNESS_RESULTS", str(results))
+    try:
+        code = main(list(args))
+    except SystemExit as exc:  # argparse's usage errors
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
 def files_under(path: Path) -> list[Path]:
     return sorted(p for p in Path(path).rglob("*") if p.is_file())
 

@@ -6,16 +6,17 @@ import re
 import optuna
 import pandas as pd
 import pytest
-from conftest import ROOT, run_cli
+from conftest import ROOT, run_cli, run_main
 from optuna.trial import TrialState
 
 from harness.common.dotted import nest
 from harness.common.errors import UserError
 from harness.experiment import build_experiment
 from harness.experiment.seeds import RACING_SEED_BASE, TUNING_SEED_BASE, trial_seeds
+from harness.tuning import config
 from harness.tuning.objective import Objective, parse_objective
 from harness.tuning.space import check_space, parse_space
-from harness.tuning.study import TuneConfig, open_study, recover_zombies
+from harness.tuning.study import open_study, recover_zombies
 
 TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
         "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
@@ -153,7 +154,7 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     # importances from a handful of trials carry their caveat
     assert "complete trials are too few to rank parameters" in report
 
-    # harness.bench tuning-power reads a finished study back (here this one, as sampler seed 0 of "current")
+    # harness.perf tuning-power reads a finished study back (here this one, as sampler seed 0 of "current")
     from harness.perf.power import power_section, study_folder
 
     power = tmp_path_factory_dir(results) / "power"
@@ -173,8 +174,10 @@ def tmp_path_factory_dir(results):
 
 def test_zombie_trials_are_failed_and_requeued(tmp_path):
     base = build_experiment("cartpole_dqn", timesteps=600)
-    cfg = TuneConfig(study_name="z", base=base, params=parse_space({"gamma": {"uniform": [0.9, 0.99]}}),
-                     objective=Objective(), study_dir=tmp_path, search_table={"gamma": {"uniform": [0.9, 0.99]}})
+    table = {"gamma": {"uniform": [0.9, 0.99]}}
+    spec = config.StudySpec(name="z", base=base, params=parse_space(table), search_table=table, objective=Objective(),
+                            baseline={}, baseline_note="", enqueued={}, file_budget=600, ablation=None)
+    cfg = config.TuneConfig(spec, config.TuneSettings(), study_dir=tmp_path)
     study = open_study(cfg)
     trial = study.ask()
     trial.suggest_float("gamma", 0.9, 0.99)
@@ -310,13 +313,15 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
     (["cartpole_dqn", "--validation-seeds", "10000000"], "validation seeds must be below"),
     (["cartpole_dqn", "--race-seeds", "1"], "--race-seeds must be an integer >= 2"),
     (["cartpole_dqn", "--race", "-1"], "--race must be an integer >= 0"),
-    (["cartpole_dqn", "--prune-warmup", "-5"], "prune_warmup must be an integer >= 0"),
+    (["cartpole_dqn", "--prune-warmup", "-5"], "--prune-warmup must be an integer >= 0"),
 ])
-@pytest.mark.slow
-def test_bad_tune_input(args, message, results):
-    proc = run_cli("harness.tune", *args, results=results, timeout=120)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+def test_bad_tune_input(args, message, results, monkeypatch, capsys):
+    from harness.tune import main
+
+    code, out, err = run_main(main, *args, results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2, out + err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not list(results.rglob("*.json")) and not list(results.rglob("report.md"))  # nothing written
 
 
 @pytest.mark.slow
@@ -357,18 +362,16 @@ def test_every_learnable_experiment_ships_a_valid_search_space():
 def test_enqueue_claim_is_trial_1_and_must_be_a_point_of_the_space(tmp_path):
     """[tune] enqueue = ["claim"]: trial 0 the study file's configuration, trial 1 the lecture notes' claim on top of
     it, both queued before the sampler draws; a claim the space cannot hold is refused in one line."""
-    from harness.tuning import workflow
-
-    plan = workflow.plan("cartpole_dqn", tmp_path, {})
-    assert plan.settings.enqueue == ["claim"]
-    study = open_study(plan.cfg)
+    cfg = config.load("cartpole_dqn", tmp_path, {})
+    assert cfg.settings.enqueue == ["claim"]
+    study = open_study(cfg)
     waiting = study.get_trials(states=(TrialState.WAITING,))
     assert [t.user_attrs for t in waiting] == [{"baseline": True}, {"enqueued": "claim"}]
     claim = waiting[1].system_attrs["fixed_params"]
     assert claim == {**waiting[0].system_attrs["fixed_params"], "policy_kwargs.net_arch": "[64]",
                      "policy_kwargs.activation_fn": "tanh", "learning_rate": 0.02, "exploration_fraction": 0.061}
     assert claim["batch_size"] == 64  # not a factor of the claim: the study file's own value
-    assert workflow.plan("cartpole_dqn", tmp_path, {"enqueue": []}).cfg.enqueued == {}
+    assert config.load("cartpole_dqn", tmp_path, {"enqueue": []}).spec.enqueued == {}
 
     text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
     for old, new, message in [
@@ -382,20 +385,62 @@ def test_enqueue_claim_is_trial_1_and_must_be_a_point_of_the_space(tmp_path):
         path = tmp_path / "enq.toml"
         path.write_text(text.replace(old, new))
         with pytest.raises(UserError, match=re.escape(message)):
-            workflow.plan(str(path), tmp_path, {})
+            config.load(str(path), tmp_path, {})
 
 
 def test_a_study_made_before_a_field_was_added_is_joined_not_refused(tmp_path):
     """A study stored before `total_episodes` existed (its base experiment has no such key) is the same experiment
     at the field's old value: resuming it or `--report` works; a real difference is still refused."""
-    from harness.tuning import workflow
-
-    plan = workflow.plan("cartpole_dqn", tmp_path, {})
-    study = open_study(plan.cfg)
+    cfg = config.load("cartpole_dqn", tmp_path, {})
+    study = open_study(cfg)
     base = json.loads(study.user_attrs["base_experiment"])
     assert base.pop("total_episodes") == 0
     study.set_user_attr("base_experiment", json.dumps(base, sort_keys=True))
-    open_study(plan.cfg)  # joined
+    open_study(cfg)  # joined
     study.set_user_attr("base_experiment", json.dumps({**base, "eval_episodes": 3}, sort_keys=True))
     with pytest.raises(UserError, match="different base experiment"):
-        open_study(plan.cfg)
+        open_study(cfg)
+
+
+def test_a_bad_tune_table_value_names_the_file_key_not_a_flag(tmp_path):
+    """A bad value in [tune] is blamed on the key that holds it; the same value given as a flag, on the flag."""
+    text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
+    path = tmp_path / "many.toml"
+    path.write_text(text.replace("trials = 32", 'trials = "many"'))
+    with pytest.raises(UserError, match=re.escape("[tune] trials must be an integer >= 1, got 'many'")):
+        config.load(str(path), tmp_path, {})
+    with pytest.raises(UserError, match=re.escape("--trials must be an integer >= 1, got 0")):
+        config.load("cartpole_dqn", tmp_path, {"trials": 0})
+
+
+def test_every_tune_flag_is_a_documented_settings_field():
+    """The flags are made from TuneSettings: each field's docstring is its --help, and each flag overrides its field."""
+    from harness.tune import make_parser
+
+    parser = make_parser()
+    docs = config.field_docs(config.TuneSettings)
+    flags = {a.dest: a for a in parser._actions}
+    for name in config.FIELDS:
+        if name == "experiment":
+            assert name not in flags  # set through --set, not a flag
+            continue
+        assert name in flags and docs[name] and flags[name].help.startswith(docs[name]), name
+    args = vars(parser.parse_args(["cartpole_dqn", "--seeds-per-trial", "2", "--no-ablation", "--enqueue", "none"]))
+    s = config.resolve_settings({"trials": 5}, args)
+    assert (s.seeds_per_trial, s.ablation, s.enqueue, s.trials) == (2, False, [], 5)
+
+
+@pytest.mark.slow
+def test_the_tiny_study_makes_the_pinned_numbers_digit_for_digit(tmp_path):
+    """A one-worker study's numbers depend on its seeds, not on the code's shape: every trial, race, validation and
+    ablation figure and report.md of the tiny study (tests/pinned.py) are those pinned in tests/data/tiny_study.json,
+    made before the tuning room was rebuilt (`python -m tests.pinned write` makes it again)."""
+    from pinned import DATA, run_tiny_study, study_numbers
+
+    results = tmp_path / "results"
+    results.mkdir()
+    got = study_numbers(run_tiny_study(results))
+    pinned = json.loads((DATA / "tiny_study.json").read_text())
+    for key in ("trials", "race", "validation", "ablation", "best"):
+        assert got[key] == pinned[key], key
+    assert got["report"] == pinned["report"]

@@ -7,8 +7,8 @@ import pytest
 from harness.experiment import build_experiment
 from harness.experiment.seeds import RACING_SEED_BASE, racing_seeds, trial_seeds
 from harness.tuning import ablation
+from harness.tuning.config import load as plan
 from harness.tuning.study import sampler_seed
-from harness.tuning.workflow import plan
 
 CLAIM_STUDY = """description = "a tiny DQN study with a claim-centred ablation, for the tests"
 [experiment]
@@ -69,9 +69,9 @@ def test_claim_centred_ablation_shares_cells_and_says_what_it_did_not_test(tmp_p
     study_file = tmp_path / "claimed.toml"
     study_file.write_text(CLAIM_STUDY)
     p = plan(str(study_file), tmp_path / "results", {})
-    assert p.ablation is not None and p.ablation.starts == ("claim",)
+    assert p.spec.ablation is not None and p.spec.ablation.starts == ("claim",)
     best = {"learning_rate": 0.003}
-    found = ablation.run_ablation(p.cfg, p.ablation, {"best": best}, workers=2, report=lambda line: None)
+    found = ablation.run_ablation(p, p.spec.ablation, {"best": best}, workers=2, report=lambda line: None)
     # the claim (best + every claimed value), and from it each factor alone at its alternative: 3 configurations
     assert {c.config_id for c in found.cells} == {c.config_id for c in found.cells if c.label != "the claim"} | {
         next(c.config_id for c in found.cells if c.label == "the claim")}
@@ -83,12 +83,15 @@ def test_claim_centred_ablation_shares_cells_and_says_what_it_did_not_test(tmp_p
     assert verdicts["exploration_fraction"].verdict == "not tested"
     assert verdicts["exploration_fraction"].with_claim.values == verdicts["exploration_fraction"].with_alternative.values
     assert verdicts["policy_kwargs.net_arch"].verdict in ("supported", "refuted", "inconclusive")
-    ablation.save(tmp_path / "ablation.json", found)
-    again = ablation.load(tmp_path / "ablation.json", p.ablation)
+    from harness.tuning import scoring
+
+    scoring.write(tmp_path / "ablation.json", ablation.encode(found))
+    again = ablation.decode(scoring.read(tmp_path / "ablation.json"), p.spec.ablation)
     assert again is not None and [v.verdict for v in again.factors] == [v.verdict for v in found.factors]
     from harness.tuning.report import ablation_lines
 
-    text = "\n".join(ablation_lines(found, p.cfg))
+    found.anneals = ablation.anneal_words(p.base, p.spec.ablation, found.factors, 22.0)
+    text = "\n".join(ablation_lines(found, p, 22.0))
     assert "| the claim | exploration_fraction | 0.1 | 0.4 |" in text and "**not tested** (1)" in text
     assert "(1) Not tested: exploration_fraction from the claim: both anneals end before learning starts" in text
     assert "the anneal ends before learning starts" in text
@@ -98,7 +101,7 @@ def test_claim_centred_ablation_shares_cells_and_says_what_it_did_not_test(tmp_p
 
 def test_tune_experiment_table_takes_evaluation_fields_only():
     from harness.common.errors import UserError
-    from harness.tuning.settings import resolve_settings
+    from harness.tuning.config import resolve_settings
 
     assert resolve_settings({"experiment": {"eval_freq": 2000, "eval_envs": 10}}, {}).experiment["eval_envs"] == 10
     with pytest.raises(UserError, match="cannot set total_timesteps.*the budget is \\[tune\\] timesteps"):
@@ -109,6 +112,6 @@ def test_tune_experiment_table_takes_evaluation_fields_only():
 
 def test_the_studys_tune_table_makes_every_run_evaluate_as_best_toml_says():
     p = plan("cartpole_dqn", __import__("pathlib").Path("/nonexistent"), {})
-    assert (p.cfg.base.eval_freq, p.cfg.base.eval_envs, p.cfg.base.total_timesteps) == (2000, 10, 20_000)
+    assert (p.base.eval_freq, p.base.eval_envs, p.base.total_timesteps) == (2000, 10, 20_000)
     assert p.settings.race == 4 and p.settings.seeds_per_trial == 1
-    assert p.cfg.file_budget == 50_000  # harness.train cartpole_dqn alone: the study file's own budget
+    assert p.spec.file_budget == 50_000  # harness.train cartpole_dqn alone: the study file's own budget

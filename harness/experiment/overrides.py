@@ -131,12 +131,29 @@ def build_experiment(
     With `check_env`, the env is also built once so a bad env kwarg fails here, before anything is written.
     `algo` (or `--set algo=...`) swaps the algorithm: see `switch_algo`; what it drops is appended to `notes`."""
     exp, _ = load_experiment_file(name, studies_dir)
-    parsed_sets = [parse_set(s) for s in sets]
-    algo = next((v for k, v in reversed(parsed_sets) if k == "algo"), algo)
+    return resolve_experiment(exp, params_file=params_file, timesteps=timesteps, sets=[parse_set(s) for s in sets],
+                              check_env=check_env, algo=algo, notes=notes)
+
+
+def resolve_experiment(
+    exp: Experiment,
+    *,
+    params_file: str | Path | None = None,
+    timesteps: int | None = None,
+    sets: list[tuple[str, Any]] | tuple[tuple[str, Any], ...] = (),
+    check_env: bool = False,
+    algo: str | None = None,
+    notes: list[str] | None = None,
+) -> Experiment:
+    """A study file's Experiment (as load_experiment_file read it) with the overrides on top, validated: --params
+    < --timesteps < `sets` (parsed (key, value) pairs, as --set gives them)."""
+    algo = next((v for k, v in reversed(sets) if k == "algo"), algo)
     if algo is not None and algo != exp.algo:
         exp, dropped = switch_algo(exp, str(algo))
         if dropped and notes is not None:
             notes.append(f"{exp.algo} does not take the study's {', '.join(dropped)}; dropped")
+    else:
+        exp = copy.deepcopy(exp)
     if params_file is not None:
         params, fields = load_params(params_file)
         exp.hyperparams = merge(exp.hyperparams, params)
@@ -144,7 +161,7 @@ def build_experiment(
             setattr(exp, key, value)
     if timesteps is not None:  # a step budget, in place of an episode budget the file may give
         exp.total_timesteps, exp.total_episodes = timesteps, 0
-    exp = validate(apply_sets(exp, parsed_sets))
+    exp = validate(apply_sets(exp, list(sets)))
     if check_env:
         from harness.experiment.envs import check_env_kwargs
 

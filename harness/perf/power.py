@@ -1,4 +1,4 @@
-"""`harness.bench tuning-power`: how often make run's tuning protocol finds a better configuration and proves it.
+"""`harness.perf tuning-power`: how often make run's tuning protocol finds a better configuration and proves it.
 
 A study's "no evidence" is only worth as much as the procedure's power. This runs the whole protocol of
 `python -m harness.tune cartpole_dqn` (trials, race, validation: everything the verdict depends on; the ablation,
@@ -91,7 +91,7 @@ def finished(root: Path, protocol: str, seed: int) -> bool:
 
 def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -> Outcome:
     """One sampler seed of one protocol: the real command into its own folder, or its finished study read back."""
-    from harness.tuning.validation import best_tuned, load_validated, the_baseline, verdict
+    from harness.tuning import scoring, validation
 
     out = study_folder(root, protocol.name, seed)
     reused = finished(root, protocol.name, seed)
@@ -106,11 +106,10 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -
             raise RuntimeError(f"{protocol.name} sampler seed {seed}: harness.tune exited {proc.returncode}: "
                                f"{(proc.stderr.strip().splitlines() or ['?'])[-1]}")
     cost = json.loads((out / "cost.json").read_text())
-    validated, _ = load_validated(out / "validation.json")
-    tuned, base = best_tuned(validated), the_baseline(validated)
-    if tuned is None or base is None:
+    v = validation.decode(scoring.read(out / "validation.json")).verdict
+    if v is None:
         raise RuntimeError(f"{out}: validation has no tuned configuration beside the baseline")
-    v = verdict(tuned, base)
+    tuned, base = v.tuned, v.baseline
     # the verdict's own cost: a study that also ran the ablation (make run) counts everything but it
     stages = cost.get("stage_seconds", {})
     wall = float(cost["total_seconds"]) - float(stages.get("ablation", 0.0))
@@ -125,7 +124,7 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
     """The table: per protocol and sampler seed, the verdict, both validated scores, the difference with its CI,
     wall time and env steps; then per protocol how often tuning helped and the goal was met. `run=False` reads
     back the finished studies only and says which were not run."""
-    emit("## Tuning power: make run's protocol, once per sampler seed (harness.bench tuning-power)")
+    emit("## Tuning power: make run's protocol, once per sampler seed (harness.perf tuning-power)")
     emit("")
     emit("Each row is a fresh `harness.tune cartpole_dqn` study (trials, race, validation; no ablation: it does not "
          "change the verdict) with that sampler seed; *tuned* and *baseline* are the validated scores (the "

@@ -1,4 +1,4 @@
-"""The sections of `harness.bench`: each measures one performance figure and emits its markdown lines (see
+"""The sections of `harness.perf`: each measures one performance figure and emits its markdown lines (see
 harness/bench.py for what each section measures and how). Training is timed in fresh processes
 (harness.perf.probes), beside the plain SB3 script (harness.perf.plain_sb3)."""
 from __future__ import annotations
@@ -160,8 +160,8 @@ def tuning(trials: int, timesteps: int, emit: Emit) -> None:
 def study_section(study_dir: Path, emit: Emit) -> None:
     """What a finished study (e.g. `make run`'s) cost and found: env steps by stage, wall time, the baseline
     against the best tuned configuration on the validation seeds (and at the study file's budget)."""
-    from harness.tuning.validation import best_tuned, load_validated, the_baseline, verdict
-    from harness.tuning.workflow import env_steps
+    from harness.tuning import scoring, validation
+    from harness.tuning.pipeline import env_steps
 
     if not (study_dir / "validation.json").is_file():
         emit(f"## A finished study: none in {study_dir} (no validation.json; run python -m harness.tune first)")
@@ -169,7 +169,7 @@ def study_section(study_dir: Path, emit: Emit) -> None:
     cost_file = study_dir / "cost.json"
     cost = json.loads(cost_file.read_text()) if cost_file.is_file() else {}
     steps = cost.get("env_steps") or env_steps(study_dir)  # cost.json: counted when the run folders were there
-    validated, full = load_validated(study_dir / "validation.json")
+    found = validation.decode(scoring.read(study_dir / "validation.json"))
     emit(f"## A finished study: {study_dir.name} ({study_dir})")
     emit("")
     emit("| trials and race | validation | ablation | all stages | wall: tuning | wall: all | workers |")
@@ -182,10 +182,10 @@ def study_section(study_dir: Path, emit: Emit) -> None:
          f"{sum(steps.values()):,} env steps "
          f"| {wall('tuning_seconds')} | {wall('total_seconds')} | {cost.get('workers', '')} |")
     emit("")
-    for rows in (validated, full):
-        tuned, base = best_tuned(rows), the_baseline(rows)
-        if tuned is not None and base is not None:
-            emit(f"- {verdict(tuned, base).sentence('the objective')}")
+    for said in (found.verdict, found.full_verdict):
+        if said is not None:
+            tuned, base = said.tuned, said.baseline
+            emit(f"- {said.sentence('the objective')}")
             emit(f"  baseline {base.mean:.1f} [{base.ci[0]:.1f}, {base.ci[1]:.1f}]; tuned (trial {tuned.trial}) "
                  f"{tuned.mean:.1f} [{tuned.ci[0]:.1f}, {tuned.ci[1]:.1f}]; final evaluations: baseline "
                  f"{sum(base.final) / max(len(base.final), 1):.1f}, tuned {sum(tuned.final) / max(len(tuned.final), 1):.1f}")
@@ -222,54 +222,8 @@ def solve_section(studies: list[str], emit: Emit, seeds: range = range(5), repea
         for seed in seeds:
             for study in studies:
                 runs[study][seed].append(time_to_solve(study, seed))
-    emit(f"## Seconds to solve CartPole-v1 (first evaluation >= {SOLVED:g}, evaluations included)")
-    emit("")
-    emit("Each run is a fresh process with one torch thread and nothing else running; seconds count from the start "
-         "of run() (the process's start-up before it is its own column). *Stayed*: every later evaluation and the "
-         f"final one >= 475, to the end of the budget. Every (study, seed) ran {repeats} time(s); a row gives the "
-         "median over them (seconds to solve: each time in brackets).")
-    emit("")
-    emit("| study | seed | seconds to solve | env steps then | stayed | final return | start-up s | setup s | "
-         "learn s (of it evaluating) | final eval s | save s | whole process s |")
-    emit("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    per_seed: dict[str, list[dict[str, Any]]] = {s: [] for s in studies}
-    for study in studies:
-        for seed, rs in runs[study].items():
-            first = rs[0]
-            times = [r["seconds"] for r in rs if r["seconds"] is not None]
-            med = {k: statistics.median(r[k] for r in rs)
-                   for k in ("startup", "setup_seconds", "learn_seconds", "eval_seconds", "final_eval_seconds",
-                             "save_seconds", "process")}
-            row = {**first, **med, "seconds": statistics.median(times) if len(times) == len(rs) else None,
-                   "each": times}
-            per_seed[study].append(row)
-            secs = f"{row['seconds']:.1f}" if row["seconds"] is not None else "never"
-            if repeats > 1 and row["seconds"] is not None:
-                secs += " (" + ", ".join(f"{t:.1f}" for t in times) + ")"
-            steps = f"{row['steps']:,}" if row["steps"] is not None else "-"
-            emit(f"| {study} | {seed} | {secs} | {steps} | {'yes' if row['stayed'] else 'no'} | {row['final']:.1f} | "
-                 f"{row['startup']:.1f} | {row['setup_seconds']:.1f} | {row['learn_seconds']:.1f} "
-                 f"({row['eval_seconds']:.1f}) | {row['final_eval_seconds']:.2f} | {row['save_seconds']:.3f} | "
-                 f"{row['process']:.1f} |")
-    emit("")
-    emit("| study | solved | stayed solved | median s to solve (range) | median env steps to solve | "
-         "evaluating / learning | start-up s (median) |")
-    emit("|---|---|---|---|---|---|---|")
-    medians = {}
-    for study in studies:
-        rs = per_seed[study]
-        solved = [r for r in rs if r["seconds"] is not None]
-        ratio = statistics.median(r["eval_seconds"] / r["learn_seconds"] for r in rs)
-        startup = statistics.median(r["startup"] for r in rs)
-        if solved:
-            times = [float(r["seconds"]) for r in solved]
-            medians[study] = statistics.median(times)
-            when = f"{medians[study]:.1f} ({min(times):.1f}-{max(times):.1f})"
-            steps = f"{statistics.median(r['steps'] for r in solved):,.0f}"
-        else:
-            when, steps = "never", "-"
-        emit(f"| {study} | {len(solved)} of {len(rs)} | {sum(r['stayed'] for r in rs)} of {len(rs)} | {when} | {steps} "
-             f"| {ratio:.2f} | {startup:.1f} |")
+    per_seed = _solve_runs_table(runs, emit, repeats)
+    medians = _solve_summary_table(per_seed, emit)
     if len(studies) >= 2 and studies[0] in medians:
         emit("")
         base = studies[0]
@@ -282,6 +236,63 @@ def solve_section(studies: list[str], emit: Emit, seeds: range = range(5), repea
             if repeats > 1 and all(x is not None for x in each):
                 line += "; in each repeat on its own: " + ", ".join(f"{x:.2f}" for x in each)
             emit(line + ".")
+
+
+def _solve_runs_table(runs: dict[str, dict[int, list[dict[str, Any]]]], emit: Emit,
+                      repeats: int) -> dict[str, list[dict[str, Any]]]:
+    """A row per (study, seed): the median over the repeats. Returns the rows by study."""
+    emit(f"## Seconds to solve CartPole-v1 (first evaluation >= {SOLVED:g}, evaluations included)")
+    emit("")
+    emit("Each run is a fresh process with one torch thread and nothing else running; seconds count from the start "
+         "of run() (the process's start-up before it is its own column). *Stayed*: every later evaluation and the "
+         f"final one >= 475, to the end of the budget. Every (study, seed) ran {repeats} time(s); a row gives the "
+         "median over them (seconds to solve: each time in brackets).")
+    emit("")
+    emit("| study | seed | seconds to solve | env steps then | stayed | final return | start-up s | setup s | "
+         "learn s (of it evaluating) | final eval s | save s | whole process s |")
+    emit("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    per_seed: dict[str, list[dict[str, Any]]] = {s: [] for s in runs}
+    for study in runs:
+        for seed, rs in runs[study].items():
+            times = [r["seconds"] for r in rs if r["seconds"] is not None]
+            med = {k: statistics.median(r[k] for r in rs)
+                   for k in ("startup", "setup_seconds", "learn_seconds", "eval_seconds", "final_eval_seconds",
+                             "save_seconds", "process")}
+            row = {**rs[0], **med, "seconds": statistics.median(times) if len(times) == len(rs) else None,
+                   "each": times}
+            per_seed[study].append(row)
+            secs = f"{row['seconds']:.1f}" if row["seconds"] is not None else "never"
+            if repeats > 1 and row["seconds"] is not None:
+                secs += " (" + ", ".join(f"{t:.1f}" for t in times) + ")"
+            steps = f"{row['steps']:,}" if row["steps"] is not None else "-"
+            emit(f"| {study} | {seed} | {secs} | {steps} | {'yes' if row['stayed'] else 'no'} | {row['final']:.1f} | "
+                 f"{row['startup']:.1f} | {row['setup_seconds']:.1f} | {row['learn_seconds']:.1f} "
+                 f"({row['eval_seconds']:.1f}) | {row['final_eval_seconds']:.2f} | {row['save_seconds']:.3f} | "
+                 f"{row['process']:.1f} |")
+    emit("")
+    return per_seed
+
+
+def _solve_summary_table(per_seed: dict[str, list[dict[str, Any]]], emit: Emit) -> dict[str, float]:
+    """A row per study: how many seeds solved and stayed, the median seconds and steps. Returns the medians."""
+    emit("| study | solved | stayed solved | median s to solve (range) | median env steps to solve | "
+         "evaluating / learning | start-up s (median) |")
+    emit("|---|---|---|---|---|---|---|")
+    medians = {}
+    for study, rs in per_seed.items():
+        solved = [r for r in rs if r["seconds"] is not None]
+        ratio = statistics.median(r["eval_seconds"] / r["learn_seconds"] for r in rs)
+        startup = statistics.median(r["startup"] for r in rs)
+        if solved:
+            times = [float(r["seconds"]) for r in solved]
+            medians[study] = statistics.median(times)
+            when = f"{medians[study]:.1f} ({min(times):.1f}-{max(times):.1f})"
+            steps = f"{statistics.median(r['steps'] for r in solved):,.0f}"
+        else:
+            when, steps = "never", "-"
+        emit(f"| {study} | {len(solved)} of {len(rs)} | {sum(r['stayed'] for r in rs)} of {len(rs)} | {when} | {steps} "
+             f"| {ratio:.2f} | {startup:.1f} |")
+    return medians
 
 
 def _median_ratio(runs: dict[str, dict[int, list[dict[str, Any]]]], study: str, base: str, i: int) -> float | None:

@@ -1,4 +1,4 @@
-"""The tuning room: Optuna studies over an experiment's [search] space. Settings, storage (journal file or an RDB
-with heartbeat), the study and its workers, one trial (seeds in lock-step through the one pool, pruned together),
-the search space, the objective, validation on fresh seeds, and the outputs (best.toml, trials.csv, report.md with
-the claim of lecture notes 004, plots). `harness.tuning.workflow` is the whole of `harness.tune`."""
+"""The tuning room: Optuna studies over an experiment's [search] space, in one pass. `config` describes the study
+and how it runs (read once); `worker` runs trials (`trial`) into the study's storage (`study`, `storage`);
+`racing`, `validation` and `ablation` re-score configurations through one `scoring` stage; `pipeline` runs the
+stages once into a `StudyResult`, from which `outputs` writes every file and `report` formats report.md."""

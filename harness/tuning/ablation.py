@@ -25,88 +25,28 @@ every seed. Nothing here is mined from the optimiser's adaptively sampled trials
 from __future__ import annotations
 
 import json
-import statistics
 from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Any
 
-from harness.common.dotted import flatten
-from harness.common.errors import UserError
 from harness.experiment.evaluations import learning_starts
 from harness.experiment.experiment import Experiment
-from harness.experiment.seeds import parse_reporting_seeds
-from harness.reports.stats import bootstrap_ci, mean_difference_ci
-from harness.training.pool import run_many
+from harness.reports.stats import mean_difference_ci, side_of_zero
+from harness.tuning import scoring
+from harness.tuning.ablation_plan import AblationPlan, Factor
+from harness.tuning.config import TuneConfig
+from harness.tuning.scoring import Scored
 from harness.tuning.space import apply_params
-from harness.tuning.study import TuneConfig
-
-STARTS = ("claim", "best", "baseline")
 
 
-@dataclass(frozen=True)
-class Factor:
-    name: str
-    """A dotted hyperparameter name."""
-    claim: Any
-    alternative: Any
-
-
-@dataclass(frozen=True)
-class AblationPlan:
-    """The study file's [ablation] table, checked."""
-
-    claim: str
-    factors: tuple[Factor, ...]
-    starts: tuple[str, ...] = ("claim",)
-    seeds: tuple[int, ...] = (100, 101, 102, 103, 104)
-
-
-def parse_ablation(table: dict[str, Any] | None, base: Experiment, validation_seeds: list[int]) -> AblationPlan | None:
-    """The [ablation] table (None when the study file has none); every configuration it can make is validated."""
-    if not table:
-        return None
-    unknown = set(table) - {"claim", "from", "seeds", "factors"}
-    if unknown:
-        raise UserError(f"[ablation]: unknown key(s) {', '.join(sorted(unknown))}; allowed: claim, from, seeds, factors")
-    starts = table.get("from", ["claim"])
-    if not isinstance(starts, list) or not starts or any(s not in STARTS for s in starts):
-        raise UserError(f"[ablation] from must be a list of {', '.join(STARTS)}, got {starts!r}")
-    seeds = parse_reporting_seeds(str(table.get("seeds", "100-104")), "[ablation] seeds")
-    if len(seeds) < 5:
-        raise UserError(f"[ablation] seeds: at least 5 seeds for a verdict, got {len(seeds)}")
-    if set(seeds) & set(validation_seeds):
-        raise UserError(f"[ablation] seeds {sorted(set(seeds) & set(validation_seeds))} are validation seeds; "
-                        "an ablation needs fresh ones")
-    raw = table.get("factors")
-    if not isinstance(raw, dict) or not raw:
-        raise UserError("[ablation] needs a [ablation.factors] table: name = {claim = ..., alternative = ...}")
-    factors = []
-    for name, spec in flatten(raw, is_leaf=lambda v: "claim" in v or "alternative" in v).items():
-        if not isinstance(spec, dict) or set(spec) != {"claim", "alternative"}:
-            raise UserError(f"[ablation.factors] {name}: expected {{claim = ..., alternative = ...}}, got {spec!r}")
-        for value in (spec["claim"], spec["alternative"]):
-            try:
-                apply_params(base, {name: value})
-            except UserError as exc:
-                raise UserError(f"[ablation.factors] {name}: {exc}") from None
-        factors.append(Factor(name, spec["claim"], spec["alternative"]))
-    return AblationPlan(str(table.get("claim", "")), tuple(factors), tuple(starts), tuple(seeds))
-
-
-@dataclass
-class Cell:
+@dataclass(kw_only=True)
+class Cell(Scored):
     """One configuration of the design, trained on the ablation seeds."""
 
     start: str
     """claim, best or baseline."""
     label: str
     """What differs from the start point: "the claim", "as validated", "net_arch = [64]", "the full claim"."""
-    hyperparams: dict[str, Any]
-    config_id: str
-    values: list[float]
-    mean: float
-    ci: tuple[float, float]
 
 
 @dataclass
@@ -123,8 +63,7 @@ class FactorVerdict:
     def verdict(self) -> str:
         if self.same:
             return "not tested"
-        lo, hi = self.difference[1], self.difference[2]
-        return "supported" if lo > 0 else "refuted" if hi < 0 else "inconclusive"
+        return {1: "supported", -1: "refuted", 0: "inconclusive"}[side_of_zero(self.difference)]
 
 
 @dataclass
@@ -134,13 +73,14 @@ class AblationResult:
     factors: list[FactorVerdict]
     full: list[FactorVerdict]
     """Per start point: the full claim against the start point as it was (a pseudo-factor)."""
+    anneals: dict[str, str] = field(default_factory=dict)
+    """DQN's exploration_fraction factor: each value's anneal, counted where it acts (`anneal_words`, filled in by
+    the pipeline, which measures the episode length once)."""
 
 
-def run_ablation(cfg: TuneConfig, plan: AblationPlan, starts: dict[str, dict[str, Any]], workers: int,
-                 report: Callable[[str], None] = print) -> AblationResult:
-    """Train every cell of the design (`starts`: start point -> its searched hyperparameter values)."""
-    cells: dict[tuple[str, str], Cell] = {}
-    jobs: list[tuple[str, str, dict[str, Any], Experiment]] = []
+def design(plan: AblationPlan, starts: dict[str, dict[str, Any]]) -> list[tuple[str, str, dict[str, Any]]]:
+    """Every cell of the design as (start point, label, searched values); `starts`: start point -> its values."""
+    cells = []
     claimed = {f.name: f.claim for f in plan.factors}
     for start in plan.starts:
         source = "best" if start == "claim" else start
@@ -153,32 +93,36 @@ def run_ablation(cfg: TuneConfig, plan: AblationPlan, starts: dict[str, dict[str
                          (f"{f.name} = {json.dumps(f.alternative)}", {**own, f.name: f.alternative})]
         if start != "claim":
             variants.append(("the full claim", {**own, **claimed}))
-        for label, values in variants:
-            jobs.append((start, label, values, apply_params(cfg.base, values)))
-    root = cfg.study_dir / "ablation"
-    distinct = {exp.config_id(): exp for *_, exp in jobs}
+        cells += [(start, label, values) for label, values in variants]
+    return cells
+
+
+def run_ablation(cfg: TuneConfig, plan: AblationPlan, starts: dict[str, dict[str, Any]], workers: int,
+                 report: Callable[[str], None] = print) -> AblationResult:
+    """Train every cell of the design (`starts`: start point -> its searched hyperparameter values) and judge each
+    factor."""
+    jobs = [(start, label, values, apply_params(cfg.base, values)) for start, label, values in design(plan, starts)]
+    distinct = {exp.config_id() for *_, exp in jobs}
     report(f"ablation: {len(distinct)} configurations x {len(plan.seeds)} seeds (seeds {plan.seeds[0]}-"
            f"{plan.seeds[-1]}) at {cfg.base.total_timesteps:,} steps")
-    outcomes = run_many([(exp, s) for exp in distinct.values() for s in plan.seeds], root, workers=workers,
-                        command=cfg.command, long_lived=True)
-    scores: dict[str, list[float]] = {}
-    for o in sorted(outcomes, key=lambda o: o.seed):
-        if o.ok and o.result is not None:
-            scores.setdefault(o.exp.config_id(), []).append(cfg.objective.of_run(o.result.path, learning_starts(o.exp)))
-        else:
-            report(f"  ablation run failed: {o.exp.config_id()} seed {o.seed}: {o.error}")
-    for start, label, values, exp in jobs:
-        vals = scores.get(exp.config_id(), [])
-        if vals:
-            cells[(start, label)] = Cell(start, label, values, exp.config_id(), vals, statistics.fmean(vals),
-                                         bootstrap_ci(vals))
+    scored = scoring.score(cfg, [exp for *_, exp in jobs], list(plan.seeds), "ablation", workers, report)
+    cells = {(start, label): scoring.as_record(Cell, scored[exp.config_id()], hyperparams=values, start=start,
+                                               label=label)
+             for start, label, values, exp in jobs if exp.config_id() in scored}
+    factors, full = judge(cfg.base, plan, cells)
+    return AblationResult(plan, list(cells.values()), factors, full)
+
+
+def judge(base: Experiment, plan: AblationPlan,
+          cells: dict[tuple[str, str], Cell]) -> tuple[list[FactorVerdict], list[FactorVerdict]]:
+    """Each factor's verdict per start point (its claim value against its alternative), and the full claim's."""
     factors, full = [], []
     for start in plan.starts:
         for f in plan.factors:
             a = cells.get((start, f"{f.name} = {json.dumps(f.claim)}"))
             b = cells.get((start, f"{f.name} = {json.dumps(f.alternative)}"))
             if a and b:
-                same = acts_the_same(cfg.base, f.name, a.hyperparams, b.hyperparams)
+                same = acts_the_same(base, f.name, a.hyperparams, b.hyperparams)
                 if not same and a.values == b.values:
                     same = "identical scores on every seed"
                 factors.append(FactorVerdict(start, f, a, b, mean_difference_ci(a.values, b.values), same))
@@ -186,7 +130,24 @@ def run_ablation(cfg: TuneConfig, plan: AblationPlan, starts: dict[str, dict[str
         if a and b:
             whole = Factor("the full claim", "all claimed values", "as validated")
             full.append(FactorVerdict(start, whole, a, b, mean_difference_ci(a.values, b.values)))
-    return AblationResult(plan, list(cells.values()), factors, full)
+    return factors, full
+
+
+def anneal_words(base: Experiment, plan: AblationPlan, factors: list[FactorVerdict],
+                 episode_length: float | None) -> dict[str, str]:
+    """For DQN's exploration_fraction factor: each value's anneal as it acts, in steps and episodes."""
+    shown = [f for f in plan.factors if f.name == "exploration_fraction"]
+    if not shown or base.algo != "dqn" or not episode_length:
+        return {}
+    cell = next((v.with_claim.hyperparams for v in factors if v.factor.name == "exploration_fraction"), {})
+    out = {}
+    for f in shown:
+        for value in (f.claim, f.alternative):
+            after, eps0, last = anneal(base, {**cell, f.name: value})
+            out[f"{value:g}"] = (f"epsilon {eps0:.2f} -> {last:.2f} over the {after:,} steps after learning starts "
+                                 f"(~{after / episode_length:.0f} episodes)" if after else
+                                 f"the anneal ends before learning starts (epsilon {last:.2f} throughout learning)")
+    return out
 
 
 def anneal(base: Experiment, values: dict[str, Any]) -> tuple[int, float, float]:
@@ -222,26 +183,21 @@ def acts_the_same(base: Experiment, name: str, a: dict[str, Any], b: dict[str, A
     return ""
 
 
-def save(path: Path, result: AblationResult) -> None:
-    from harness.common.fileio import write_text
-
-    data = {"claim": result.plan.claim, "seeds": list(result.plan.seeds),
-            "cells": [c.__dict__ for c in result.cells],
+def encode(result: AblationResult) -> dict[str, Any]:
+    return {"claim": result.plan.claim, "seeds": list(result.plan.seeds), "cells": scoring.encode(result.cells),
             "factors": [{"start": v.start, "factor": v.factor.name, "claim": v.factor.claim,
                          "alternative": v.factor.alternative, "difference": list(v.difference),
                          "verdict": v.verdict, **({"same": v.same} if v.same else {}),
                          "cells": [v.with_claim.label, v.with_alternative.label]}
                         for v in result.factors + result.full]}
-    write_text(path, json.dumps(data, indent=2, default=str) + "\n")
 
 
-def load(path: Path, plan: AblationPlan) -> AblationResult | None:
+def decode(data: dict[str, Any] | None, plan: AblationPlan | None) -> AblationResult | None:
     """The ablation a study saved (for `harness.tune --report`), or None when there is none (or it predates the
     cell labels in its verdicts)."""
-    if not path.is_file():
+    if data is None or plan is None:
         return None
-    data = json.loads(path.read_text())
-    cells = {(c["start"], c["label"]): Cell(**{**c, "ci": tuple(c["ci"])}) for c in data.get("cells", [])}
+    cells = {(c.start, c.label): c for c in scoring.decode(Cell, data.get("cells", []))}
     factors: list[FactorVerdict] = []
     full: list[FactorVerdict] = []
     for f in data.get("factors", []):

@@ -1,13 +1,50 @@
-"""The claim of lecture notes 004, tested on a study's trials: SLM Lab's tuning of its CartPole DQN found one hidden
-layer of 64 tanh units, a learning rate near 0.02 and exploration annealed over ~10 episodes beating 50 or 100."""
+"""What a study's report shows that is measured from its trials rather than decided by a stage: Optuna's parameter
+importances, and the claim of lecture notes 004 looked for in the trials (SLM Lab's tuning of its CartPole DQN
+found one hidden layer of 64 tanh units, a learning rate near 0.02 and exploration annealed over ~10 episodes
+beating 50 or 100). The second is exploratory: TPE's trials are adaptive samples, so its groups are confounded; the
+designed ablation (harness.tuning.ablation) is the test."""
 from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import optuna
-from optuna.trial import TrialState
+from optuna.trial import FrozenTrial, TrialState
 
-from harness.reports.stats import mean_difference_ci
-from harness.tuning.study import TuneConfig
+from harness.experiment.evaluations import learning_starts
+from harness.reports.stats import mean_difference_ci, side_of_zero
+from harness.tuning.config import TuneConfig
+
+NOTES004_PARAMS = {"policy_kwargs.net_arch", "policy_kwargs.activation_fn", "learning_rate", "exploration_fraction"}
+
+
+@dataclass
+class Importances:
+    """optuna.importance over the complete trials (PED-ANOVA, Optuna 5's default), with Optuna's own caveats."""
+
+    values: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    """Optuna's warnings while it computed them."""
+    error: str = ""
+    """Why there are none (too few trials, no variance)."""
+    complete: int = 0
+    """Complete trials they were computed from."""
+
+
+def importances(study: optuna.Study) -> Importances | None:
+    complete = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+    if complete < 3:
+        return None
+    try:
+        with warnings.catch_warnings(record=True) as said:  # Optuna's own caveats go into the report, not
+            warnings.simplefilter("always")                # onto the command's output
+            values = optuna.importance.get_param_importances(study)
+    except (ValueError, RuntimeError) as exc:
+        return Importances(error=str(exc), complete=complete)
+    return Importances(dict(values), [str(w.message) for w in said if issubclass(w.category, UserWarning)],
+                       complete=complete)
 
 
 def random_episode_length(env_id: str = "CartPole-v1", episodes: int = 200, seed: int = 0) -> float:
@@ -27,28 +64,54 @@ def random_episode_length(env_id: str = "CartPole-v1", episodes: int = 200, seed
     return float(np.mean(lengths))
 
 
-def notes004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
-    """Test each part of lecture notes 004's SLM Lab claim against the study's complete trials: the claimed group's mean
-    objective against the rest, with a 95% bootstrap CI of the difference. supported = CI above 0."""
-    names = {p.name for p in cfg.params}
-    needed = {"policy_kwargs.net_arch", "policy_kwargs.activation_fn", "learning_rate", "exploration_fraction"}
-    if not needed <= names:
-        return []
+@dataclass
+class Group:
+    """One part of the claim: trials with the claimed setting against those without (or the compared ones)."""
+
+    label: str
+    n_with: int
+    n_without: int
+    pruned_with: int
+    pruned_without: int
+    mean_with: float | None = None
+    mean_without: float | None = None
+    difference: tuple[float, float, float] | None = None
+    """mean with - mean without, with its 95% bootstrap CI; None when either side has fewer than 2 trials."""
+
+    @property
+    def pattern(self) -> str:
+        if self.difference is None:
+            return ""
+        return {1: "higher with it", -1: "lower with it", 0: "no clear pattern"}[side_of_zero(self.difference)]
+
+
+@dataclass
+class Exploratory:
+    steps: int
+    learning_starts: int
+    episode_length: float
+    groups: list[Group]
+
+
+def notes004_applies(cfg: TuneConfig) -> bool:
+    """Whether the space holds every parameter of the claim, so the trials can be grouped by it."""
+    return NOTES004_PARAMS <= {p.name for p in cfg.spec.params}
+
+
+def notes004(study: optuna.Study, cfg: TuneConfig, episode_length: float) -> Exploratory:
+    """Each part of lecture notes 004's claim in the study's complete trials: the claimed group's mean objective
+    against the rest, with a 95% bootstrap CI of the difference."""
     trials = [t for t in study.trials if t.state == TrialState.COMPLETE]
     pruned = [t for t in study.trials if t.state == TrialState.PRUNED]
-    from harness.experiment.evaluations import learning_starts
+    steps, start = cfg.base.total_timesteps, learning_starts(cfg.base)
 
-    ep_len = random_episode_length(cfg.base.env_id)
-    steps = cfg.base.total_timesteps
-    start = learning_starts(cfg.base)
+    def anneal_episodes(t: FrozenTrial) -> float:  # counted where it acts: after learning starts
+        return max(0.0, t.params["exploration_fraction"] * steps - start) / episode_length
 
-    def anneal_episodes(t: optuna.trial.FrozenTrial) -> float:  # counted where it acts: after learning starts
-        return max(0.0, t.params["exploration_fraction"] * steps - start) / ep_len
-
-    def anything(t: optuna.trial.FrozenTrial) -> bool:
+    def anything(t: FrozenTrial) -> bool:
         return True
 
-    parts = [
+    parts: list[tuple[str, Callable[[FrozenTrial], bool], Callable[[FrozenTrial], bool]]] = [
         ("a single hidden layer of 64 units", lambda t: t.params["policy_kwargs.net_arch"] == "[64]", anything),
         ("tanh activations", lambda t: t.params["policy_kwargs.activation_fn"] == "tanh", anything),
         ("a learning rate near 0.02 (0.01-0.04)", lambda t: 0.01 <= t.params["learning_rate"] <= 0.04, anything),
@@ -57,28 +120,13 @@ def notes004_verdicts(study: optuna.Study, cfg: TuneConfig) -> list[str]:
          lambda t: 0 < anneal_episodes(t) <= 25,
          lambda t: 0 < anneal_episodes(t) <= 25 or 50 <= anneal_episodes(t) <= 100),
     ]
-    lines = ["## Exploratory: the claim of lecture notes 004 in the tuning trials", "",
-             "**Caveat: not a test.** TPE samples adaptively, so these groups of trials are confounded (a setting "
-             "that did well early is sampled with the other settings it did well with); the verdicts of the claim "
-             "come from the designed ablation above, where one factor changes at a time. Lecture notes 004 report "
-             "that SLM Lab's tuning of its CartPole DQN found one hidden layer of 64 tanh units, a learning rate near "
-             "0.02 and exploration annealed over ~10 episodes beating 50 or 100. Here: the mean objective of trials "
-             "with the claimed setting minus that of the others (for the anneal, of those annealing over 50-100 "
-             "episodes), with a 95% bootstrap CI. Anneal length in episodes = (exploration_fraction x "
-             f"{steps:,} steps - learning_starts {start:,}) / {ep_len:.1f} steps per episode (the random policy's "
-             "mean episode length, 200 seeded episodes): SB3 acts at random until learning starts, so only the "
-             "anneal after it acts (0 when it ends before).", "",
-             "| setting | trials with / without | pruned with / without | mean with | mean without | difference [95% CI] | pattern |",
-             "|---|---|---|---|---|---|---|"]
+    groups = []
     for label, has, compared in parts:
         a = [float(t.value or 0.0) for t in trials if has(t)]
         b = [float(t.value or 0.0) for t in trials if not has(t) and compared(t)]
-        pa, pb = sum(has(t) for t in pruned), sum(not has(t) and compared(t) for t in pruned)
-        if len(a) < 2 or len(b) < 2:
-            lines.append(f"| {label} | {len(a)} / {len(b)} | {pa} / {pb} | | | too few trials | |")
-            continue
-        d, lo, hi = mean_difference_ci(a, b)
-        verdict = "higher with it" if lo > 0 else "lower with it" if hi < 0 else "no clear pattern"
-        lines.append(f"| {label} | {len(a)} / {len(b)} | {pa} / {pb} | {np.mean(a):.1f} | {np.mean(b):.1f} | "
-                     f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {verdict} |")
-    return lines + [""]
+        g = Group(label, len(a), len(b), sum(has(t) for t in pruned), sum(not has(t) and compared(t) for t in pruned))
+        if len(a) >= 2 and len(b) >= 2:
+            g.mean_with, g.mean_without = float(np.mean(a)), float(np.mean(b))
+            g.difference = mean_difference_ci(a, b)
+        groups.append(g)
+    return Exploratory(steps, start, episode_length, groups)

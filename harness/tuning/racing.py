@@ -10,43 +10,29 @@ racing seeds alone: the tuning seeds it was chosen on do not count. Every candid
 comparison is paired (a hard seed is hard for all of them).
 
 Optuna has no stage for this (its pruners work along one trial's steps, not across seeds of finished trials), so
-it is ours; the runs go through the one pool, on long-lived worker processes, into results/studies/<study>/race/.
+it is ours; the runs go through harness.tuning.scoring into results/studies/<study>/race/.
 """
 from __future__ import annotations
 
-import json
-import statistics
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
-import optuna
-
-from harness.common.fileio import write_text
-from harness.experiment.evaluations import learning_starts
 from harness.experiment.seeds import racing_seeds
-from harness.reports.stats import bootstrap_ci
-from harness.training.pool import run_many
-from harness.tuning.baseline import is_baseline
+from harness.tuning import scoring
+from harness.tuning.config import TuneConfig
+from harness.tuning.scoring import Scored
 from harness.tuning.space import apply_params
-from harness.tuning.study import TuneConfig, best_trials
+from harness.tuning.study import Candidate
 
 
-@dataclass
-class Entrant:
+@dataclass(kw_only=True)
+class Entrant(Scored):
     """One candidate of the race, retrained on the racing seeds."""
 
     trial: int
     tuning_value: float
     """Its value in the study (on its own tuning seeds, where it was chosen)."""
-    hyperparams: dict[str, Any]
-    config_id: str
-    values: list[float]
-    """The objective of each racing run, in seed order."""
-    mean: float
-    ci: tuple[float, float]
-    """95% bootstrap CI of the mean over the racing seeds."""
 
 
 @dataclass
@@ -61,54 +47,34 @@ class Race:
         return self.entrants[0] if self.entrants else None
 
 
-def candidates(cfg: TuneConfig, study: optuna.Study, n: int) -> list[tuple[optuna.trial.FrozenTrial, dict[str, Any]]]:
-    """The n best distinct tuned configurations by tuning value (the baseline is never a candidate)."""
-    return [(t, v) for t, v in best_trials(study, cfg.params, n + 1) if not is_baseline(t)][:n]
-
-
-def run_race(cfg: TuneConfig, study: optuna.Study, n: int, n_seeds: int, workers: int,
+def run_race(cfg: TuneConfig, field: Sequence[Candidate], workers: int,
              report: Callable[[str], None] = print) -> Race:
-    """Retrain the n best distinct tuned trials on the study's racing seeds; the best racing mean first."""
-    seeds = racing_seeds(cfg.study_name, n_seeds)
-    field = candidates(cfg, study, n)
-    maximize = cfg.objective.direction == "maximize"
+    """Retrain the candidates (the best distinct tuned trials) on the study's racing seeds; best racing mean first.
+    A candidate that did not finish every racing seed is out of the race."""
+    n_seeds = cfg.settings.race_seeds
+    seeds = racing_seeds(cfg.spec.name, n_seeds)
     if not field:
-        return Race(seeds, [], maximize)
-    report(f"race: trials {', '.join(str(t.number) for t, _ in field)} (the {len(field)} best by tuning value) "
+        return Race(seeds, [], cfg.maximize)
+    report(f"race: trials {', '.join(str(c.trial) for c in field)} (the {len(field)} best by tuning value) "
            f"on the same {n_seeds} racing seeds")
-    exps = [apply_params(cfg.base, values) for _, values in field]
-    outcomes = run_many([(exp, s) for exp in exps for s in seeds], cfg.study_dir / "race", workers=workers,
-                        command=cfg.command, long_lived=True)
-    scores: dict[str, dict[int, float]] = {}
-    for o in outcomes:
-        if o.ok and o.result is not None:
-            scores.setdefault(o.exp.config_id(), {})[o.seed] = cfg.objective.of_run(o.result.path,
-                                                                                   learning_starts(o.exp))
-        else:
-            report(f"  race run failed: {o.exp.config_id()} seed {o.seed}: {o.error}")
-    entrants = []
-    for (trial, values), exp in zip(field, exps, strict=True):
-        got = scores.get(exp.config_id(), {})
-        if len(got) < len(seeds):  # a candidate that did not finish every racing seed is out of the race
-            continue
-        vals = [got[s] for s in seeds]
-        entrants.append(Entrant(trial.number, float(trial.value or 0.0), values, exp.config_id(), vals,
-                                statistics.fmean(vals), bootstrap_ci(vals)))
-    entrants.sort(key=lambda e: e.mean, reverse=maximize)
+    exps = [apply_params(cfg.base, c.hyperparams) for c in field]
+    scored = scoring.score(cfg, exps, seeds, "race", workers, report)
+    entrants = [scoring.as_record(Entrant, scored[exp.config_id()], hyperparams=c.hyperparams, trial=c.trial,
+                                  tuning_value=c.tuning_value)
+                for c, exp in zip(field, exps, strict=True)
+                if exp.config_id() in scored and scored[exp.config_id()].seeds == seeds]
+    entrants.sort(key=lambda e: e.mean, reverse=cfg.maximize)
     for e in entrants:
         report(f"  trial {e.trial}: tuning value {e.tuning_value:.1f}, racing mean {e.mean:.1f} "
                f"[{e.ci[0]:.1f}, {e.ci[1]:.1f}]")
-    return Race(seeds, entrants, maximize)
+    return Race(seeds, entrants, cfg.maximize)
 
 
-def save(path: Path, race: Race) -> None:
-    data = {"seeds": race.seeds, "maximize": race.maximize, "entrants": [e.__dict__ for e in race.entrants]}
-    write_text(path, json.dumps(data, indent=2) + "\n")
+def encode(race: Race) -> dict[str, Any]:
+    return {"seeds": race.seeds, "maximize": race.maximize, "entrants": scoring.encode(race.entrants)}
 
 
-def load(path: Path) -> Race | None:
-    if not path.is_file():
+def decode(data: dict[str, Any] | None) -> Race | None:
+    if data is None:
         return None
-    data = json.loads(path.read_text())
-    entrants = [Entrant(**{**e, "ci": tuple(e["ci"])}) for e in data["entrants"]]
-    return Race(data["seeds"], entrants, data.get("maximize", True))
+    return Race(data["seeds"], scoring.decode(Entrant, data["entrants"]), data.get("maximize", True))

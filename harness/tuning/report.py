@@ -1,22 +1,23 @@
-"""report.md: what a study did (trials by state, time), its validated configurations, top trials, parameter
-importances, failed trials, the claim of lecture notes 004 where the space allows testing it, and its pictures."""
+"""report.md: a StudyResult in words. The answer first (tuned against the study file's own configuration), then
+what the study did (trials by state, time), the race, the validated configurations, the ablation, top trials,
+parameter importances, failed trials, the exploratory look at lecture notes 004's claim, and its pictures.
+Everything here formats what the stages decided and measured; nothing is computed or trained."""
 from __future__ import annotations
 
 import json
-import warnings
 from pathlib import Path
 
-import optuna
 from optuna.trial import TrialState
 
-from harness.common.fileio import write_text
+from harness.experiment.evaluations import learning_starts
 from harness.experiment.seeds import TUNING_SEED_BASE
 from harness.tuning.ablation import AblationResult
-from harness.tuning.claims import notes004_verdicts
+from harness.tuning.claims import Exploratory, Importances
+from harness.tuning.config import TuneConfig
 from harness.tuning.racing import Race
-from harness.tuning.study import TuneConfig, complete_trials
-from harness.tuning.trial import BUDGET_REASON
-from harness.tuning.validation import Validated, best_tuned, the_baseline, verdict
+from harness.tuning.result import StudyResult
+from harness.tuning.study import complete_trials, fail_reason, is_not_run
+from harness.tuning.validation import Validation
 
 
 def scale(cfg: TuneConfig) -> str:
@@ -37,50 +38,56 @@ def scale(cfg: TuneConfig) -> str:
 
 def metric_words(cfg: TuneConfig) -> str:
     """The objective as a noun phrase: "the mean of the last 3 evaluations"."""
-    return cfg.objective.describe().replace("maximize the mean over seeds of ", "").replace(
+    return cfg.spec.objective.describe().replace("maximize the mean over seeds of ", "").replace(
         "minimize the mean over seeds of ", "")
 
 
-def answer(cfg: TuneConfig, validated: list[Validated], full: list[Validated] | None) -> list[str]:
+def answer(cfg: TuneConfig, v: Validation) -> list[str]:
     """## Did tuning help? — tuned against the study file's own configuration, same budget, same fresh seeds."""
-    tuned, base = best_tuned(validated), the_baseline(validated)
-    if tuned is None or base is None:
+    said, tuned = v.verdict, v.best_tuned
+    if said is None or tuned is None:
         return ["## Did tuning help?", "", "Not answered: validation did not run both the baseline and a tuned "
                 "configuration (see --top-k).", ""]
     metric = metric_words(cfg)
-    lines = ["## Did tuning help?", "", "**" + verdict(tuned, base).sentence(metric) + "**", ""]
-    winner = validated[0]
-    if winner.baseline:
+    lines = ["## Did tuning help?", "", "**" + said.sentence(metric) + "**", ""]
+    if v.winner is not None and v.winner.baseline:
         lines.append("best.toml holds the study file's own configuration: it validated higher than every tuned "
                      "one, so the tuned values were not adopted.")
     else:
         lines.append(f"best.toml holds trial {tuned.trial}'s configuration (the best validated).")
     lines += ["", budget_story(cfg)]
-    if full and len(full) == 2:
-        ft, fb = full
-        lines += ["", f"At the study file's own budget ({ft.budget:,} steps), on the same seeds: "
-                  f"{verdict(ft, fb).sentence(metric)}"]
-    elif cfg.file_budget and cfg.file_budget > cfg.base.total_timesteps:
-        lines += ["", f"Not measured at the study file's own budget ({cfg.file_budget:,} steps; tuning used "
+    full = v.full_verdict
+    if full is not None:
+        lines += ["", f"At the study file's own budget ({full.budget:,} steps), on the same seeds: "
+                  f"{full.sentence(metric)}"]
+    elif cfg.spec.file_budget > cfg.base.total_timesteps:
+        lines += ["", f"Not measured at the study file's own budget ({cfg.spec.file_budget:,} steps; tuning used "
                   f"{cfg.base.total_timesteps:,}): `--full-budget` trains both there on the same seeds."]
-    shown = scale(cfg)
-    if shown:
-        lines += ["", shown]
+    words = scale(cfg)
+    if words:
+        lines += ["", words]
     return lines + [""]
 
 
 def budget_story(cfg: TuneConfig) -> str:
     """What `harness.train NAME --params best.toml` runs, and what `harness.train NAME` alone runs."""
     b = cfg.base
-    from harness.tuning.outputs import _shown
-
-    line = (f"`python -m harness.train {b.name} --params {_shown(cfg.study_dir / 'best.toml')}` trains what was validated here: {b.total_timesteps:,} steps per run, evaluated every "
-            f"{b.eval_freq:,} steps on {b.eval_episodes} episodes ({b.eval_envs} evaluation env"
-            f"{'s' if b.eval_envs != 1 else ''}), best.toml's `[experiment]` table")
-    if cfg.file_budget and cfg.file_budget != b.total_timesteps:
+    line = (f"`python -m harness.train {b.name} --params {typed_path(cfg.study_dir / 'best.toml')}` trains what was "
+            f"validated here: {b.total_timesteps:,} steps per run, evaluated every {b.eval_freq:,} steps on "
+            f"{b.eval_episodes} episodes ({b.eval_envs} evaluation env{'s' if b.eval_envs != 1 else ''}), best.toml's "
+            "`[experiment]` table")
+    if cfg.spec.file_budget != b.total_timesteps:
         line += (f"; `python -m harness.train {b.name}` without it trains the study file's own configuration at its "
-                 f"own {cfg.file_budget:,} steps")
+                 f"own {cfg.spec.file_budget:,} steps")
     return line + "."
+
+
+def typed_path(path: Path) -> str:
+    """The path as a user would type it: relative to the working directory when it is below it."""
+    try:
+        return Path(path).resolve().relative_to(Path.cwd()).as_posix()
+    except ValueError:
+        return Path(path).as_posix()
 
 
 def race_lines(race: Race, cfg: TuneConfig) -> list[str]:
@@ -107,12 +114,8 @@ MIN_IMPORTANCE_TRIALS = 30
 adaptively sampled points, and designed effects come from the ablation)."""
 
 
-def ablation_lines(result: AblationResult, cfg: TuneConfig) -> list[str]:
+def ablation_lines(result: AblationResult, cfg: TuneConfig, episode_length: float | None) -> list[str]:
     """The designed experiment: one factor at a time from each start point, with verdicts."""
-    from harness.experiment.evaluations import learning_starts
-    from harness.tuning.ablation import anneal
-    from harness.tuning.claims import random_episode_length
-
     plan = result.plan
     steps = f"{cfg.base.total_timesteps:,}"
     lines = ["## The claim, tested by ablation", "",
@@ -126,23 +129,12 @@ def ablation_lines(result: AblationResult, cfg: TuneConfig) -> list[str]:
              f"seeds) at {steps} steps. Difference = mean score with the claim's value minus with the alternative, "
              "95% bootstrap CI: *supported* above 0, *refuted* below, else *inconclusive*; *not tested* when the "
              "two values act the same (the same effective runs, or identical scores on every seed).", ""]
-    shown = [f for f in plan.factors if f.name == "exploration_fraction"]
-    if shown and cfg.base.algo == "dqn":
-        ep = random_episode_length(cfg.base.env_id)
-        start = learning_starts(cfg.base)
-        cell = next((v.with_claim.hyperparams for v in result.factors if v.factor.name == "exploration_fraction"), {})
-        parts = []
-        for f in shown:
-            for value in (f.claim, f.alternative):
-                after, eps0, last = anneal(cfg.base, {**cell, f.name: value})
-                parts.append(f"{value:g}: epsilon {eps0:.2f} -> {last:.2f} over the {after:,} steps after learning "
-                             f"starts (~{after / ep:.0f} episodes)" if after else
-                             f"{value:g}: the anneal ends before learning starts (epsilon {last:.2f} throughout "
-                             "learning)")
+    if result.anneals and episode_length:
         lines += [f"Anneal lengths, counted where they act: SB3 anneals epsilon from step 0 over exploration_fraction"
-                  f" x {steps} steps but acts at random until learning_starts = {start:,}, so only the anneal after "
-                  f"that step changes a run; episodes at {ep:.1f} steps each (the random policy's mean length): "
-                  + "; ".join(parts) + ".", ""]
+                  f" x {steps} steps but acts at random until learning_starts = {learning_starts(cfg.base):,}, so "
+                  f"only the anneal after that step changes a run; episodes at {episode_length:.1f} steps each (the "
+                  "random policy's mean length): "
+                  + "; ".join(f"{value}: {words}" for value, words in result.anneals.items()) + ".", ""]
     lines += ["| start | factor | claim | alternative | score with claim [95% CI] | with alternative [95% CI] | "
               "difference [95% CI] | verdict |", "|---|---|---|---|---|---|---|---|"]
     names = {"claim": "the claim", "best": "best tuned", "baseline": "baseline"}
@@ -165,98 +157,141 @@ def ablation_lines(result: AblationResult, cfg: TuneConfig) -> list[str]:
 
 
 def pruning(cfg: TuneConfig) -> str:
-    if cfg.pruner == "none":
+    if cfg.settings.pruner == "none":
         return ""
-    from harness.tuning.study import warmup_steps
-
-    warm = warmup_steps(cfg.base) if cfg.prune_warmup is None else cfg.prune_warmup
-    return f" (no trial pruned before step {warm:,})"
+    return f" (no trial pruned before step {cfg.prune_warmup:,})"
 
 
-def write_report(path: Path, study: optuna.Study, cfg: TuneConfig, validated: list[Validated],
-                 plots: list[str], full: list[Validated] | None = None,
-                 ablation: AblationResult | None = None, race: Race | None = None) -> None:
-    trials = study.trials
-    skipped = [t for t in trials if t.user_attrs.get("fail_reason") == BUDGET_REASON]
+def header(r: StudyResult) -> list[str]:
+    """What the study is and what its trials did."""
+    cfg, s, trials = r.cfg, r.cfg.settings, r.study.trials
+    skipped = [t for t in trials if is_not_run(t)]
     ran = [t for t in trials if t.datetime_start and t.datetime_complete and t not in skipped]
     span = (max(t.datetime_complete for t in ran) - min(t.datetime_start for t in ran)).total_seconds() if ran else 0  # type: ignore[type-var,operator]  # ran: both set
-    by_state = {s.name: sum(t.state == s and t not in skipped for t in trials) for s in TrialState}
+    by_state = {st.name: sum(t.state == st and t not in skipped for t in trials) for st in TrialState}
     by_state["NOT RUN (budget already taken)"] = len(skipped)
-    complete = complete_trials(study)
-    lines = [f"# Study {cfg.study_name}", "",
-             f"Experiment `{cfg.base.name}` ({cfg.base.algo} on {cfg.base.env_id}, {cfg.base.total_timesteps:,} steps "
-             f"per run). Objective: {cfg.objective.describe()}. Sampler: {cfg.sampler} (seed {cfg.sampler_seed}); "
-             f"pruner: {cfg.pruner}{pruning(cfg)}; {cfg.seeds_per_trial} seed{'s' if cfg.seeds_per_trial != 1 else ''}"
-             f" per trial (derived from study and trial number, >= {TUNING_SEED_BASE:,}). Storage: "
-             f"`{'journal.log (in this folder)' if cfg.storage_url is None else cfg.describe_storage()}`.", "",
-             "Trials: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
-             (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else "."), ""]
-    lines[2:2] = answer(cfg, validated, full)  # the answer first, then what the study did
+    return [f"Experiment `{cfg.base.name}` ({cfg.base.algo} on {cfg.base.env_id}, {cfg.base.total_timesteps:,} steps "
+            f"per run). Objective: {cfg.spec.objective.describe()}. Sampler: {s.sampler} (seed {s.sampler_seed}); "
+            f"pruner: {s.pruner}{pruning(cfg)}; {s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''}"
+            f" per trial (derived from study and trial number, >= {TUNING_SEED_BASE:,}). Storage: "
+            f"`{'journal.log (in this folder)' if cfg.storage_url is None else cfg.describe_storage()}`.", "",
+            "Trials: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
+            (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else "."), ""]
+
+
+def given_lines(r: StudyResult) -> list[str]:
+    """The configurations tried before the sampler drew any, and why there is no baseline trial if there is none."""
+    trials = r.study.trials
     given = [f"trial {t.number} is the study file's own configuration (the baseline)" for t in trials
              if t.user_attrs.get("baseline")]
     given += [f"trial {t.number} is the {t.user_attrs['enqueued']} ([tune] enqueue: the study file's configuration "
               "with the [ablation] claim's values), tried once like any other" for t in trials if t.user_attrs.get("enqueued")]
-    if given:
-        lines += ["Before the sampler drew any trial: " + "; ".join(given) + ".", ""]
-    if cfg.baseline_note:
-        lines += [f"Note: {cfg.baseline_note}.", ""]
-    if race is not None:
-        lines += race_lines(race, cfg)
-    if validated:
-        best = validated[0]
-        lines += ["## Validated on fresh seeds", "",
-                  f"The study file's own configuration (the baseline) and the top tuned configurations, retrained on "
-                  f"seeds {best.seeds} at {best.budget:,} steps. *Score*: {cfg.objective.describe()} "
-                  "(the objective; evaluations of an untrained policy never count); *final*: the final evaluation "
-                  "of the last policy (what the leaderboard ranks by), beside it."
-                  + (f" *Stayed solved*: runs whose every evaluation after the first >= {cfg.objective.threshold:g}, "
-                     "and the final one, stayed >= it (validation runs train the whole budget)."
-                     if cfg.objective.for_time else ""), "",
-                  "| configuration | trial | tuning value | score [95% CI] | per seed | final (mean) | "
-                  + ("stayed solved | " if cfg.objective.for_time else "") + "hyperparameters |",
-                  "|---|---|---|---|---|---|" + ("---|" if cfg.objective.for_time else "") + "---|"]
-        for v in validated:
-            hp = ", ".join(f"{k}={json.dumps(val)}" for k, val in sorted(v.hyperparams.items()))
-            final = f"{sum(v.final) / len(v.final):.1f}" if v.final else ""
-            tv = "" if v.tuning_value is None else f"{v.tuning_value:.2f}"
-            stayed = f"{sum(v.stayed)} of {len(v.stayed)} | " if cfg.objective.for_time else ""
-            lines.append(f"| {'baseline (study file)' if v.baseline else 'tuned'} | {'' if v.trial is None else v.trial} "
-                         f"| {tv} | {v.mean:.2f} [{v.ci[0]:.2f}, {v.ci[1]:.2f}] | "
-                         f"{', '.join(f'{x:.1f}' for x in v.values)} | {final} | {stayed}{hp} |")
-        lines.append("")
-    if ablation is not None:
-        lines += ablation_lines(ablation, cfg)
-    lines += ["## Top trials", "", "| trial | value | per seed | hyperparameters |", "|---|---|---|---|"]
-    for t in complete[:10]:
+    lines = ["Before the sampler drew any trial: " + "; ".join(given) + ".", ""] if given else []
+    if r.cfg.spec.baseline_note:
+        lines += [f"Note: {r.cfg.spec.baseline_note}.", ""]
+    return lines
+
+
+def validated_lines(cfg: TuneConfig, v: Validation) -> list[str]:
+    if not v.validated:
+        return []
+    best, objective = v.validated[0], cfg.spec.objective
+    timed = objective.for_time
+    lines = ["## Validated on fresh seeds", "",
+             f"The study file's own configuration (the baseline) and the top tuned configurations, retrained on "
+             f"seeds {best.seeds} at {best.budget:,} steps. *Score*: {objective.describe()} "
+             "(the objective; evaluations of an untrained policy never count); *final*: the final evaluation "
+             "of the last policy (what the leaderboard ranks by), beside it."
+             + (f" *Stayed solved*: runs whose every evaluation after the first >= {objective.threshold:g}, "
+                "and the final one, stayed >= it (validation runs train the whole budget)." if timed else ""), "",
+             "| configuration | trial | tuning value | score [95% CI] | per seed | final (mean) | "
+             + ("stayed solved | " if timed else "") + "hyperparameters |",
+             "|---|---|---|---|---|---|" + ("---|" if timed else "") + "---|"]
+    for x in v.validated:
+        hp = ", ".join(f"{k}={json.dumps(val)}" for k, val in sorted(x.hyperparams.items()))
+        final = f"{sum(x.final) / len(x.final):.1f}" if x.final else ""
+        tv = "" if x.tuning_value is None else f"{x.tuning_value:.2f}"
+        stayed = f"{sum(x.stayed)} of {len(x.stayed)} | " if timed else ""
+        lines.append(f"| {'baseline (study file)' if x.baseline else 'tuned'} | {'' if x.trial is None else x.trial} "
+                     f"| {tv} | {x.mean:.2f} [{x.ci[0]:.2f}, {x.ci[1]:.2f}] | "
+                     f"{', '.join(f'{y:.1f}' for y in x.values)} | {final} | {stayed}{hp} |")
+    return lines + [""]
+
+
+def top_lines(r: StudyResult) -> list[str]:
+    lines = ["## Top trials", "", "| trial | value | per seed | hyperparameters |", "|---|---|---|---|"]
+    for t in complete_trials(r.study)[:10]:
         hp = ", ".join(f"{k}={v}" for k, v in sorted(t.params.items()))
         per_seed = ", ".join(f"{x:.1f}" for x in t.user_attrs.get("seed_values", []))
         what = " (baseline)" if t.user_attrs.get("baseline") else (
             f" ({t.user_attrs['enqueued']})" if t.user_attrs.get("enqueued") else "")
         lines.append(f"| {t.number}{what} | {t.value:.2f} | {per_seed} | {hp} |")
-    lines.append("")
-    if len(complete) >= 3:
-        try:
-            with warnings.catch_warnings(record=True) as said:  # Optuna's own caveats go into the report, not
-                warnings.simplefilter("always")                # onto the command's output
-                imp = optuna.importance.get_param_importances(study)  # PED-ANOVA: Optuna 5's default evaluator
-            lines += ["## Parameter importances (PED-ANOVA, Optuna's default evaluator; complete trials)", ""]
-            lines += [f"Optuna: {w.message}" for w in said if issubclass(w.category, UserWarning)] + (
-                [""] if said else [])
-            if len(complete) < MIN_IMPORTANCE_TRIALS:
-                lines += [f"**Caveat: {len(complete)} complete trials are too few to rank parameters** (fewer than "
-                          f"{MIN_IMPORTANCE_TRIALS}; each trial's value is a noisy score from {cfg.seeds_per_trial} seed"
-                          f"{'s' if cfg.seeds_per_trial != 1 else ''}, and TPE samples adaptively). Read "
-                          "this as a description of these trials, not as which parameters matter: "
-                          + ("the designed ablation above measures the claimed factors one at a time."
-                             if ablation is not None else "a designed ablation ([ablation]) measures that."), ""]
-            lines += ["| parameter | importance |", "|---|---|"] + [f"| {k} | {v:.3f} |" for k, v in imp.items()] + [""]
-        except (ValueError, RuntimeError) as exc:
-            lines += [f"Parameter importances unavailable: {exc}", ""]
-    failed = [t for t in trials if t.state == TrialState.FAIL and t.user_attrs.get("fail_reason") != BUDGET_REASON]
-    if failed:
-        lines += ["## Failed trials", ""] + [f"- trial {t.number}: {t.user_attrs.get('fail_reason', 'unknown')}"
-                                              for t in failed] + [""]
-    lines += notes004_verdicts(study, cfg)
+    return lines + [""]
+
+
+def importance_lines(imp: Importances | None, cfg: TuneConfig, ablated: bool) -> list[str]:
+    if imp is None:
+        return []
+    if imp.error:
+        return [f"Parameter importances unavailable: {imp.error}", ""]
+    n = cfg.settings.seeds_per_trial
+    lines = ["## Parameter importances (PED-ANOVA, Optuna's default evaluator; complete trials)", ""]
+    lines += [f"Optuna: {note}" for note in imp.notes] + ([""] if imp.notes else [])
+    if imp.complete < MIN_IMPORTANCE_TRIALS:
+        lines += [f"**Caveat: {imp.complete} complete trials are too few to rank parameters** (fewer than "
+                  f"{MIN_IMPORTANCE_TRIALS}; each trial's value is a noisy score from {n} seed{'s' if n != 1 else ''}, "
+                  "and TPE samples adaptively). Read this as a description of these trials, not as which parameters "
+                  "matter: " + ("the designed ablation above measures the claimed factors one at a time."
+                                if ablated else "a designed ablation ([ablation]) measures that."), ""]
+    return lines + ["| parameter | importance |", "|---|---|"] + [f"| {k} | {v:.3f} |" for k, v in imp.values.items()] + [""]
+
+
+def failed_lines(r: StudyResult) -> list[str]:
+    trials = r.study.trials
+    failed = [t for t in trials if t.state == TrialState.FAIL and not is_not_run(t)]
+    if not failed:
+        return []
+    return ["## Failed trials", ""] + [f"- trial {t.number}: {fail_reason(t, trials)}" for t in failed] + [""]
+
+
+def exploratory_lines(x: Exploratory | None) -> list[str]:
+    if x is None:
+        return []
+    lines = ["## Exploratory: the claim of lecture notes 004 in the tuning trials", "",
+             "**Caveat: not a test.** TPE samples adaptively, so these groups of trials are confounded (a setting "
+             "that did well early is sampled with the other settings it did well with); the verdicts of the claim "
+             "come from the designed ablation above, where one factor changes at a time. Lecture notes 004 report "
+             "that SLM Lab's tuning of its CartPole DQN found one hidden layer of 64 tanh units, a learning rate near "
+             "0.02 and exploration annealed over ~10 episodes beating 50 or 100. Here: the mean objective of trials "
+             "with the claimed setting minus that of the others (for the anneal, of those annealing over 50-100 "
+             "episodes), with a 95% bootstrap CI. Anneal length in episodes = (exploration_fraction x "
+             f"{x.steps:,} steps - learning_starts {x.learning_starts:,}) / {x.episode_length:.1f} steps per episode "
+             "(the random policy's mean episode length, 200 seeded episodes): SB3 acts at random until learning "
+             "starts, so only the anneal after it acts (0 when it ends before).", "",
+             "| setting | trials with / without | pruned with / without | mean with | mean without | difference [95% CI] | pattern |",
+             "|---|---|---|---|---|---|---|"]
+    for g in x.groups:
+        counts = f"| {g.label} | {g.n_with} / {g.n_without} | {g.pruned_with} / {g.pruned_without} |"
+        if g.difference is None:
+            lines.append(f"{counts} | | too few trials | |")
+            continue
+        d, lo, hi = g.difference
+        lines.append(f"{counts} {g.mean_with:.1f} | {g.mean_without:.1f} | {d:+.1f} [{lo:+.1f}, {hi:+.1f}] | "
+                     f"{g.pattern} |")
+    return lines + [""]
+
+
+def render(r: StudyResult, plots: list[str]) -> str:
+    """report.md of a StudyResult; `plots` are the picture files written beside it."""
+    cfg = r.cfg
+    lines = [f"# Study {cfg.spec.name}", "", *answer(cfg, r.validation), *header(r), *given_lines(r)]
+    if r.race is not None:
+        lines += race_lines(r.race, cfg)
+    lines += validated_lines(cfg, r.validation)
+    if r.ablation is not None:
+        lines += ablation_lines(r.ablation, cfg, r.episode_length)
+    lines += top_lines(r) + importance_lines(r.importances, cfg, r.ablation is not None) + failed_lines(r)
+    lines += exploratory_lines(r.exploratory)
     if plots:
         lines += ["## Plots", ""] + [f"![{p}]({p})" if p.endswith(".png") else f"- [{p}]({p})" for p in plots] + [""]
-    write_text(path, "\n".join(lines))
+    return "\n".join(lines)

@@ -1,5 +1,6 @@
-"""An Optuna study for an experiment: its configuration, sampler, pruner, creating or joining it, recovering trials
-left running by dead workers, the worker loop, and reading its trials back (complete trials, best first).
+"""An Optuna study for a TuneConfig: its sampler and pruner, creating or joining it (refused when the stored study
+is another), deleting it, failing trials left running by dead workers, and reading its trials back (complete
+trials best first, the candidates for the race and validation, why a trial failed). Optuna's public API only.
 
 The study records its search space, objective and base experiment as study attributes; a process whose study file
 says otherwise refuses to join.
@@ -7,13 +8,10 @@ says otherwise refuses to join.
 from __future__ import annotations
 
 import json
-import logging
 import os
 import socket
-import time
 import warnings
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +20,9 @@ from optuna.trial import FrozenTrial, TrialState
 
 from harness.common.errors import UserError
 from harness.experiment.experiment import Experiment
-from harness.tuning.objective import Objective
+from harness.tuning.baseline import is_baseline, optuna_params
+from harness.tuning.config import TuneConfig, warmup_steps
 from harness.tuning.space import Param, decode
-from harness.tuning.storage import describe_storage, make_storage
 
 # Optuna flags long-standing features (heartbeat retry, multivariate TPE, the plots) as experimental on every use;
 # the notice is for Optuna's users, not ours, and would break "one line" error output.
@@ -32,68 +30,15 @@ warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning
 
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 """Trials that count towards the budget."""
-
-
-@dataclass
-class TuneConfig:
-    """Everything a tuning worker needs; picklable, so worker processes rebuild storage and sampler from it."""
-
-    study_name: str
-    """The study's name in its storage (default: the experiment's name)."""
-    base: Experiment
-    """The experiment every trial starts from (the study file, at the study's budget)."""
-    params: list[Param]
-    """The search space."""
-    objective: Objective
-    study_dir: Path
-    """results/studies/<study>/: the journal file, trial run folders, the outputs."""
-    storage_url: str | None = None
-    """An Optuna storage URL, or None for the journal file in study_dir."""
-    command: str = ""
-    """The tune command line, password redacted; recorded in every trial's run folders."""
-    sampler: str = "tpe"
-    sampler_seed: int = 0
-    pruner: str = "median"
-    n_trials: int = 30
-    seeds_per_trial: int = 3
-    timeout: float | None = None
-    startup_trials: int = 10
-    """TPE: random trials before the sampler models the space."""
-    prune_warmup: int | None = None
-    """Env steps before which no trial is pruned (None: warmup_steps of the base experiment)."""
-    prune_startup: int = 5
-    """Median pruner: finished trials before any is pruned."""
-    search_table: dict[str, Any] = field(default_factory=dict)
-    """The [search] table as written: part of what the study is."""
-    baseline: dict[str, Any] = field(default_factory=dict)
-    """The study file's own value of every searched parameter (harness.tuning.baseline): trial 0."""
-    file_budget: int | None = None
-    """The study file's own total_timesteps (what `harness.train NAME` runs)."""
-    full_budget: int | None = None
-    """The study file's own total_timesteps when tuning used fewer: the baseline and the best tuned configuration
-    are also validated there."""
-    baseline_note: str = ""
-    enqueued: dict[str, dict[str, Any]] = field(default_factory=dict)
-    """Configurations tried right after trial 0 (`[tune] enqueue`): a label ("claim") -> every searched value."""
-    """Why there is no baseline trial, when the space cannot hold the study file's own configuration."""
-
-    def attributes(self) -> dict[str, str]:
-        """What a study is: joining it with anything else is refused."""
-        base = self.base.to_dict()
-        base.pop("description")
-        return {"search_space": json.dumps(self.search_table, sort_keys=True),
-                "objective": json.dumps(self.objective.__dict__, sort_keys=True),
-                "base_experiment": json.dumps(base, sort_keys=True)}
-
-    def storage(self) -> optuna.storages.BaseStorage:
-        return make_storage(self.study_dir, self.storage_url)
-
-    def describe_storage(self) -> str:
-        return describe_storage(self.study_dir, self.storage_url)
+NOT_RUN = "not_run"
+"""The user attribute of a trial that did not run because the study's budget was already taken (a value on the
+trial, set by the worker that drew it): not a failure."""
+LEGACY_NOT_RUN_REASON = "not run: the study's trial budget was already taken by earlier trials"
+"""How studies made before the attribute existed said the same (their fail_reason)."""
 
 
 def make_sampler(name: str, seed: int, startup_trials: int = 10) -> optuna.samplers.BaseSampler:
-    """The sampler for a name of harness.tuning.settings.SAMPLERS (checked there). TPE is multivariate (the
+    """The sampler for a name of harness.tuning.config.SAMPLERS (checked there). TPE is multivariate (the
     parameters are modelled jointly: a learning rate that suits one architecture need not suit another) with the
     constant liar (parallel workers do not all sample where the running trials already are)."""
     if name == "tpe":  # both set explicitly: Optuna 5 changed their defaults
@@ -106,14 +51,8 @@ def make_sampler(name: str, seed: int, startup_trials: int = 10) -> optuna.sampl
     raise ValueError(f"unknown sampler {name!r}")
 
 
-def warmup_steps(exp: Experiment) -> int:
-    """Env steps before which no trial is pruned: DQN's `learning_starts` plus one evaluation. A learner that has
-    not started learning is not judged (rl-baselines3-zoo #344)."""
-    return int(exp.hyperparams.get("learning_starts", 0)) + exp.eval_freq
-
-
 def make_pruner(name: str, base: Experiment, warmup: int | None = None, startup: int = 5) -> optuna.pruners.BasePruner:
-    """The pruner for a name of harness.tuning.settings.PRUNERS (checked there), never before the warm-up
+    """The pruner for a name of harness.tuning.config.PRUNERS (checked there), never before the warm-up
     (`warmup` env steps; None: warmup_steps(base))."""
     warmup = warmup_steps(base) if warmup is None else warmup
     if name == "median":
@@ -129,32 +68,30 @@ def make_pruner(name: str, base: Experiment, warmup: int | None = None, startup:
 
 def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optuna.Study:
     """Create the study, or join it after checking it is the same study (direction, space, objective, base)."""
-    storage = cfg.storage()
-    pruner = make_pruner(cfg.pruner, cfg.base, cfg.prune_warmup, cfg.prune_startup)
+    storage, s, spec = cfg.storage(), cfg.settings, cfg.spec
+    pruner = make_pruner(s.pruner, cfg.base, cfg.prune_warmup, s.prune_startup)
     existing = optuna.get_all_study_names(storage)
-    if cfg.study_name in existing:
-        probe = optuna.load_study(study_name=cfg.study_name, storage=storage)
-        seed = sampler_seed(cfg.sampler_seed, worker, len(probe.get_trials(deepcopy=False)))
-        study = optuna.load_study(study_name=cfg.study_name, storage=storage, pruner=pruner,
-                                  sampler=make_sampler(cfg.sampler, seed, cfg.startup_trials))
+    if spec.name in existing:
+        probe = optuna.load_study(study_name=spec.name, storage=storage)
+        seed = sampler_seed(s.sampler_seed, worker, len(probe.get_trials(deepcopy=False)))
+        study = optuna.load_study(study_name=spec.name, storage=storage, pruner=pruner,
+                                  sampler=make_sampler(s.sampler, seed, s.startup_trials))
         check_same_study(study, cfg)
         return study
-    sampler = make_sampler(cfg.sampler, sampler_seed(cfg.sampler_seed, worker, 0), cfg.startup_trials)
+    sampler = make_sampler(s.sampler, sampler_seed(s.sampler_seed, worker, 0), s.startup_trials)
     if not create:
-        raise UserError(f"no study {cfg.study_name!r} in {cfg.describe_storage()}; run without --report first")
-    study = optuna.create_study(study_name=cfg.study_name, storage=storage, sampler=sampler, pruner=pruner,
-                                direction=cfg.objective.direction,  # type: ignore[arg-type]  # checked by parse_objective
+        raise UserError(f"no study {spec.name!r} in {cfg.describe_storage()}; run without --report first")
+    study = optuna.create_study(study_name=spec.name, storage=storage, sampler=sampler, pruner=pruner,
+                                direction=spec.objective.direction,  # type: ignore[arg-type]  # checked by parse_objective
                                 load_if_exists=True)
     for k, v in cfg.attributes().items():
         study.set_user_attr(k, v)
-    study.set_user_attr("sampler", f"{cfg.sampler} (seed {cfg.sampler_seed} + worker index)")
+    study.set_user_attr("sampler", f"{s.sampler} (seed {s.sampler_seed} + worker index)")
     if not study.trials:  # trial 0: the study file's own configuration; then the priors ([tune] enqueue), once each
-        from harness.tuning.baseline import optuna_params
-
-        if cfg.baseline:
-            study.enqueue_trial(optuna_params(cfg.params, cfg.baseline), user_attrs={"baseline": True})
-        for label, values in cfg.enqueued.items():
-            study.enqueue_trial(optuna_params(cfg.params, values), user_attrs={"enqueued": label})
+        if spec.baseline:
+            study.enqueue_trial(optuna_params(spec.params, spec.baseline), user_attrs={"baseline": True})
+        for label, values in spec.enqueued.items():
+            study.enqueue_trial(optuna_params(spec.params, values), user_attrs={"enqueued": label})
     return study
 
 
@@ -169,13 +106,13 @@ def sampler_seed(seed: int, worker: int, trials_so_far: int) -> int:
 
 def check_same_study(study: optuna.Study, cfg: TuneConfig) -> None:
     direction = study.direction.name.lower()
-    if direction != cfg.objective.direction:
-        raise UserError(f"study {cfg.study_name!r} was created to {direction}, but the study file says "
-                        f"{cfg.objective.direction}; use --fresh to start over or --study-name for a new study")
+    if direction != cfg.spec.objective.direction:
+        raise UserError(f"study {cfg.spec.name!r} was created to {direction}, but the study file says "
+                        f"{cfg.spec.objective.direction}; use --fresh to start over or --study-name for a new study")
     stored = study.user_attrs
     for key, value in cfg.attributes().items():
         if key in stored and not same_attribute(key, stored[key], value):
-            raise UserError(f"study {cfg.study_name!r} was created with a different {key.replace('_', ' ')}; "
+            raise UserError(f"study {cfg.spec.name!r} was created with a different {key.replace('_', ' ')}; "
                             "refusing to mix them (use --fresh, or --study-name for a new study)")
 
 
@@ -202,8 +139,8 @@ def delete_study(cfg: TuneConfig) -> None:
 
     if cfg.storage_url is not None:
         storage = cfg.storage()
-        if cfg.study_name in optuna.get_all_study_names(storage):
-            optuna.delete_study(study_name=cfg.study_name, storage=storage)
+        if cfg.spec.name in optuna.get_all_study_names(storage):
+            optuna.delete_study(study_name=cfg.spec.name, storage=storage)
     if cfg.study_dir.exists():
         shutil.rmtree(cfg.study_dir)
 
@@ -226,15 +163,15 @@ def pid_alive(pid: int) -> bool:
 def recover_zombies(study: optuna.Study) -> list[int]:
     """RUNNING trials whose worker (this host, recorded PID) is gone: mark FAIL and queue their parameters again,
     so a resumed study carries no zombie trials. Returns their numbers. For the journal storage, which has no
-    heartbeat; RDB storages use Optuna's heartbeat instead, which also covers workers on other machines."""
+    heartbeat; RDB storages use Optuna's heartbeat instead, which also covers workers on other machines. Why the
+    trial failed is told by `fail_reason` from its retry's `retry_of`."""
     host = socket.gethostname()
     recovered = []
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         pid = t.user_attrs.get("pid")
         if t.user_attrs.get("host") != host or pid is None or pid_alive(int(pid)):
             continue
-        study._storage.set_trial_user_attr(t._trial_id, "fail_reason", f"worker {host}:{pid} died mid-trial")
-        study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        study.tell(t.number, state=TrialState.FAIL)
         kept = {k: v for k, v in t.user_attrs.items() if k not in ("host", "pid", "fail_reason")}  # e.g. baseline
         study.enqueue_trial(t.params, user_attrs={**kept, "retry_of": t.number}, skip_if_exists=False)
         recovered.append(t.number)
@@ -252,119 +189,52 @@ def complete_trials(study: optuna.Study) -> list[FrozenTrial]:
     return sorted(done, key=lambda t: float(t.value or 0.0), reverse=maximize)  # COMPLETE trials have values
 
 
-def best_trials(study: optuna.Study, params: list[Param], k: int) -> list[tuple[FrozenTrial, dict[str, Any]]]:
-    """The top k COMPLETE trials with distinct configurations, best first, with decoded hyperparameters."""
+@dataclass(frozen=True)
+class Candidate:
+    """A trial's configuration, as the race and validation take it."""
+
+    trial: int
+    tuning_value: float | None
+    """Its value in the study, on its own tuning seeds (None: a trial that did not complete)."""
+    hyperparams: dict[str, Any]
+    """Its searched values, decoded (dotted SB3 names)."""
+
+
+def candidates(study: optuna.Study, params: list[Param], n: int) -> list[Candidate]:
+    """The n best COMPLETE tuned trials with distinct configurations, best first (the baseline is never one)."""
     out, seen = [], set()
     for t in complete_trials(study):
         key = json.dumps(t.params, sort_keys=True)
-        if key not in seen:
-            seen.add(key)
-            out.append((t, decode(params, t.params)))
-        if len(out) == k:
+        if key in seen:
+            continue
+        seen.add(key)
+        if not is_baseline(t):
+            out.append(Candidate(t.number, float(t.value or 0.0), decode(params, t.params)))
+        if len(out) == n:
             break
     return out
 
 
-class StopAfterFailures:
-    """Stop a worker once failures reach `limit`: a study whose every trial diverges should end, not spin."""
-
-    def __init__(self, limit: int):
-        self.limit = limit
-
-    def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:
-        if real_failures(study) >= self.limit:
-            study.stop()
+def baseline_trial(study: optuna.Study) -> Candidate | None:
+    """The study file's own configuration as a trial (a retried baseline: the run that finished), if it was one."""
+    trials = study.get_trials(deepcopy=False)
+    own = next((t for t in trials if is_baseline(t) and t.state == TrialState.COMPLETE),
+               next((t for t in trials if is_baseline(t)), None))
+    return None if own is None else Candidate(own.number, own.value, {})
 
 
-def real_failures(study: optuna.Study) -> int:
-    """FAIL trials that ran and failed (not those that did not run because the budget was taken)."""
-    from harness.tuning.trial import BUDGET_REASON
-
-    return sum(t.user_attrs.get("fail_reason") != BUDGET_REASON
-               for t in study.get_trials(deepcopy=False, states=(TrialState.FAIL,)))
+def is_not_run(t: FrozenTrial) -> bool:
+    """A trial that did not run because the budget was taken by earlier trials (not a failure)."""
+    return bool(t.user_attrs.get(NOT_RUN)) or t.user_attrs.get("fail_reason") == LEGACY_NOT_RUN_REASON
 
 
-class _NotRunFilter(logging.Filter):
-    """Optuna logs every FAIL with its traceback; a trial that did not run because the budget was taken is not a
-    failure, and a successful study ends without a stack."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        from harness.tuning.trial import BUDGET_REASON, NOT_RUN
-
-        text = record.getMessage()
-        return BUDGET_REASON not in text and not any(text.startswith(f"Trial {n} failed") for n in NOT_RUN)
-
-
-def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) -> None:
-    """One tuning process: trials until the study has `n_trials` finished (all workers together) or the timeout.
-    Each trial's seeds train in their own processes (harness.training.pool), so this one does not train.
-
-    When the budget looks taken only because other workers' trials are RUNNING, this worker waits for them: a
-    trial whose worker died (a stale heartbeat on an RDB storage, a dead PID on this host for the journal file) is
-    failed and queued again, and this worker runs it, so the survivors reach `n_trials` with no second command."""
-    from harness.tuning.trial import TrialFailed, make_objective
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    logging.getLogger("optuna.study._optimize").addFilter(_NotRunFilter())  # where Optuna logs failed trials
-    study = open_study(cfg, worker=index)
-    deadline = None if cfg.timeout is None else time.monotonic() + cfg.timeout
-    waited_for: set[int] = set()
-    while finished_count(study) < cfg.n_trials and not _too_many_failures(study, cfg):
-        left = None if deadline is None else deadline - time.monotonic()
-        if left is not None and left <= 0:
-            return
-        running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-        queued = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
-        if queued or finished_count(study) + len(running) < cfg.n_trials:  # room for a trial: run trials
-            # stop once finished + running trials fill the budget: no worker starts a trial it cannot count, and
-            # a trial that fails while running elsewhere brings this worker back through the loop above
-            study.optimize(make_objective(cfg), timeout=left, catch=(TrialFailed,), gc_after_trial=True,
-                           callbacks=[optuna.study.MaxTrialsCallback(cfg.n_trials,
-                                                                     states=(*FINISHED, TrialState.RUNNING)),
-                                      StopAfterFailures(max(10, cfg.n_trials))])
-            continue
-        # the budget is taken only by trials still RUNNING elsewhere: wait for them, fail the dead ones
-        for t in running:
-            if t.number not in waited_for:
-                waited_for.add(t.number)
-                say(f"worker {index}: {finished_count(study)}/{cfg.n_trials} trials finished; waiting for trial "
-                    f"{t.number} (worker {t.user_attrs.get('host', '?')}:{t.user_attrs.get('pid', '?')}): "
-                    f"{_stale_rule(cfg)}")
-        time.sleep(_poll_seconds(cfg))
-        _fail_dead(study, cfg, say)
-
-
-def _too_many_failures(study: optuna.Study, cfg: TuneConfig) -> bool:
-    return real_failures(study) >= max(10, cfg.n_trials)
-
-
-def _stale_rule(cfg: TuneConfig) -> str:
-    if cfg.storage_url is None:
-        return "if its worker process is gone, the trial is failed and run again"
-    from harness.tuning.storage import heartbeat_settings
-
-    _, grace = heartbeat_settings()
-    return f"if its heartbeat stops for {grace} s, the trial is failed and run again"
-
-
-def _poll_seconds(cfg: TuneConfig) -> float:
-    if cfg.storage_url is None:
-        return 2.0
-    from harness.tuning.storage import heartbeat_settings
-
-    return float(heartbeat_settings()[0])
-
-
-def _fail_dead(study: optuna.Study, cfg: TuneConfig, say: Callable[[str], None]) -> None:
-    """Fail (and queue again) the RUNNING trials whose worker is gone: Optuna's stale-heartbeat check on RDB
-    storages (its RetryHeartbeatStaleTrialCallback queues the retry), the PID check on the journal file."""
-    if cfg.storage_url is None:
-        for n in recover_zombies(study):
-            say(f"trial {n} was left running by a dead worker: failed, its parameters queued again")
-        return
-    before = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
-    optuna.storages.fail_stale_trials(study)
-    after = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
-    for n in sorted(before - after):
-        if study.get_trials(deepcopy=False)[n].state == TrialState.FAIL:
-            say(f"trial {n}: no heartbeat for the grace period, its worker is gone: failed, queued again")
+def fail_reason(t: FrozenTrial, trials: list[FrozenTrial]) -> str:
+    """Why a FAIL trial failed, in words: its recorded reason, a worker that died (the trial was queued again), or
+    an interruption (Ctrl-C or a stop while it ran: Optuna records no reason then)."""
+    if "fail_reason" in t.user_attrs:
+        return str(t.user_attrs["fail_reason"])
+    retry = next((r.number for r in trials if r.user_attrs.get("retry_of") == t.number), None)
+    if retry is not None:
+        where = f"{t.user_attrs.get('host', '?')}:{t.user_attrs.get('pid', '?')}"
+        return f"worker {where} died mid-trial (its configuration ran again as trial {retry})"
+    return "interrupted (Ctrl-C or the command stopped while it ran); re-run the command to resume the study"

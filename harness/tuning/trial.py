@@ -3,40 +3,30 @@
 The seeds run as parallel processes of harness.training.pool, each pausing after every evaluation. When all have
 reported, the trial reports their mean to Optuna as the intermediate value for that step and asks the pruner;
 the answer goes to every seed. A trial of one seed trains in the tuning worker's own process (long-lived: Python,
-torch and SB3 start once per worker, not once per run, about 4 s saved a run). Pruning is never considered before the warm-up (harness.tuning.study.warmup_steps).
+torch and SB3 start once per worker, not once per run, about 4 s saved a run). Pruning is never considered before
+the warm-up (TuneConfig.prune_warmup).
 A seed that crashes or a mean that is not finite fails the trial (FAIL, with the reason); the study goes on.
 """
 from __future__ import annotations
 
 import math
 import os
-import socket
 import statistics
-from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import optuna
-from optuna.trial import TrialState
 
 from harness.experiment.evaluations import learning_starts
 from harness.experiment.experiment import Experiment
 from harness.experiment.seeds import trial_seeds
+from harness.tuning.config import TuneConfig, warmup_steps
 from harness.tuning.objective import Objective
 from harness.tuning.space import apply_params, sample
-from harness.tuning.study import FINISHED, TuneConfig, warmup_steps
 
 
 class TrialFailed(Exception):
     """A trial that diverged or crashed: marked FAIL with the reason; the study goes on."""
-
-
-class BudgetReached(TrialFailed):
-    """Raised by a trial that started after the study's budget was already taken by earlier trials."""
-
-
-BUDGET_REASON = "not run: the study's trial budget was already taken by earlier trials"
-NOT_RUN: set[int] = set()
-"""Numbers of the trials this process did not run because the budget was taken (their log lines are dropped)."""
 
 
 class PruneInStep:
@@ -61,18 +51,16 @@ class PruneInStep:
 
 
 def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir: os.PathLike[str] | str,
-              objective: Objective, command: str = "", warmup: int | None = None) -> list[float]:
+              objective: Objective, warmup: int, command: str = "") -> list[float]:
     """Train every seed in lock-step, reporting across-seed means; returns the per-seed objective values.
     Raises optuna.TrialPruned when pruned and TrialFailed when a seed crashes or diverges. No pruning before
-    `warmup` env steps (None: warmup_steps(exp))."""
-    from pathlib import Path
-
+    `warmup` env steps."""
     from harness.training.pool import Job, run_many
 
     trial_dir = Path(trial_dir)
     jobs = [Job(exp, seed, path=trial_dir / f"seed_{seed}", save_model=False, stop_when=objective.stop_when())
             for seed in seeds]
-    step = PruneInStep(trial, warmup_steps(exp) if warmup is None else warmup, prune=not objective.for_time)
+    step = PruneInStep(trial, warmup, prune=not objective.for_time)
     try:  # one seed: in this process (a crash then fails the trial here); several: a process each, in lock-step
         outcomes = run_many(jobs, trial_dir, workers=len(jobs), command=command, processes=len(jobs) > 1,
                             lockstep=step)
@@ -94,31 +82,21 @@ def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir:
     return values
 
 
-def make_objective(cfg: TuneConfig) -> Callable[[optuna.Trial], float]:
-    def objective(trial: optuna.Trial) -> float:
-        trial.set_user_attr("host", socket.gethostname())
-        trial.set_user_attr("pid", os.getpid())
-        # MaxTrialsCallback checks after a trial, so concurrent workers can each start one too many. A trial whose
-        # predecessors (finished or still running) already fill the budget does not run: --trials stays exact.
-        earlier = [t for t in trial.study.get_trials(deepcopy=False, states=(*FINISHED, TrialState.RUNNING))
-                   if t.number < trial.number]
-        if len(earlier) >= cfg.n_trials:
-            NOT_RUN.add(trial.number)
-            trial.set_user_attr("fail_reason", BUDGET_REASON)
-            trial.study.stop()
-            raise BudgetReached(BUDGET_REASON)
-        values = sample(trial, cfg.params)
-        exp = apply_params(cfg.base, values)
-        seeds = trial_seeds(cfg.study_name, trial.number, cfg.seeds_per_trial)
-        trial.set_user_attr("seeds", seeds)
-        trial.set_user_attr("config_id", exp.config_id())
-        try:
-            per_seed = run_trial(trial, exp, seeds, cfg.study_dir / "trials" / f"trial_{trial.number:04d}",
-                                 cfg.objective, command=cfg.command, warmup=cfg.prune_warmup)
-        except TrialFailed as exc:
-            trial.set_user_attr("fail_reason", str(exc))
-            raise
-        trial.set_user_attr("seed_values", per_seed)
-        return statistics.fmean(per_seed)
-
-    return objective
+def train_trial(trial: optuna.Trial, cfg: TuneConfig) -> float:
+    """Sample a configuration of the space for `trial`, train its seeds and return its value (the mean of the
+    seeds' objectives); the seeds, config-id and per-seed values are recorded on the trial."""
+    values = sample(trial, cfg.spec.params)
+    exp = apply_params(cfg.base, values)
+    seeds = trial_seeds(cfg.spec.name, trial.number, cfg.settings.seeds_per_trial)
+    trial.set_user_attr("seeds", seeds)
+    trial.set_user_attr("config_id", exp.config_id())
+    given = cfg.settings.prune_warmup  # else the trial's own learning_starts (a searched one counts)
+    warmup = warmup_steps(exp) if given is None else given
+    try:
+        per_seed = run_trial(trial, exp, seeds, cfg.study_dir / "trials" / f"trial_{trial.number:04d}",
+                             cfg.spec.objective, warmup, command=cfg.command)
+    except TrialFailed as exc:
+        trial.set_user_attr("fail_reason", str(exc))
+        raise
+    trial.set_user_attr("seed_values", per_seed)
+    return statistics.fmean(per_seed)

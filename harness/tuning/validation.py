@@ -1,72 +1,47 @@
-"""Validation of a study's best configurations on fresh seeds, beside the study file's own configuration.
+"""Validation of a study's chosen configurations on fresh seeds, beside the study file's own configuration.
 
-The top-k tuned configurations and the baseline (the study file's own configuration at the tuning budget) are
-retrained on the validation seeds (default 0-4, never used by any trial) through the one pool, into the study's
-own folder (results/studies/<study>/validation/runs/...: a fresh clone trains them, it never finds published run
-folders instead). The verdict compares the best validated tuned configuration with the baseline on those seeds;
-best.toml holds whichever validated higher. When the tuning budget is shorter than the study file's, both are also
-trained at the study file's budget, since that is what a user runs next.
+The chosen tuned configurations (the race's winner, or the top-k trials) and the baseline (the study file's own
+configuration at the tuning budget) are retrained on the validation seeds (default 0-4, never used by any trial)
+through harness.tuning.scoring, into the study's own folder (results/studies/<study>/validation/runs/...). The
+verdict compares the best validated tuned configuration with the baseline on those seeds, and is decided here,
+once; best.toml holds whichever validated higher. When the tuning budget is shorter than the study file's, both are
+also trained at the study file's budget, since that is what a user runs next.
 """
 from __future__ import annotations
 
 import dataclasses
-import json
-import statistics
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
-import optuna
-import pandas as pd
-
-from harness.common.fileio import write_text
-from harness.experiment.evaluations import learning_starts
 from harness.experiment.experiment import Experiment
 from harness.experiment.seeds import TUNING_SEED_BASE
 from harness.reports.stats import (
-    bootstrap_ci,
     mean_difference_ci,
     probability_of_improvement,
     probability_of_improvement_ci,
+    side_of_zero,
     welch_p,
 )
-from harness.training import runfolder
-from harness.training.pool import run_many
-from harness.tuning.baseline import is_baseline
+from harness.tuning import scoring
+from harness.tuning.config import TuneConfig
+from harness.tuning.scoring import Scored
 from harness.tuning.space import apply_params
-from harness.tuning.study import TuneConfig
+from harness.tuning.study import Candidate
 
 
-@dataclass
-class Validated:
+@dataclass(kw_only=True)
+class Validated(Scored):
     """One configuration retrained on the validation seeds."""
 
     trial: int | None
     """The trial that found it (the baseline: its trial 0, or None when the space could not hold it)."""
     tuning_value: float | None
     """Its value in the study (on tuning seeds); None for a baseline that was not a trial."""
-    hyperparams: dict
-    """The sampled values, under dotted SB3 names (the baseline: the study file's own values of them)."""
-    config_id: str
-    seeds: list[int]
-    values: list[float]
-    """The objective of each validation run, in seed order."""
-    mean: float
-    ci: tuple[float, float]
-    """95% bootstrap CI of the mean over the validation seeds."""
-    run_dirs: list[str]
-    """The validation run folders, relative to the results root."""
     baseline: bool = False
     """The study file's own configuration (what tuning must beat)."""
-    budget: int = 0
-    """Env steps per run."""
-    final: list[float] = dataclasses.field(default_factory=list)
-    """Each run's final evaluation (the leaderboard's score), beside the objective."""
     maximize: bool = True
     """The objective's direction: False when lower is better (seconds or steps to a threshold)."""
-    stayed: list[bool] = dataclasses.field(default_factory=list)
-    """Objectives with a threshold: per run, whether every evaluation after the first at or above it, and the final
-    evaluation, stayed there."""
 
 
 @dataclass
@@ -77,7 +52,7 @@ class Verdict:
     tuned: Validated
     baseline: Validated
     difference: tuple[float, float, float]
-    """mean(tuned) - mean(baseline), with its 95% bootstrap CI."""
+    """mean(tuned) - mean(baseline), with its 95% bootstrap CI: the CI decides the answer."""
     p_improvement: tuple[float, float, float]
     """P(a tuned run beats a baseline run), with its 95% bootstrap CI."""
     welch: float
@@ -85,10 +60,8 @@ class Verdict:
     @property
     def answer(self) -> str:
         """better, worse, or no evidence of a difference (the CI of the difference decides)."""
-        lo, hi = self.difference[1], self.difference[2]
-        if not self.tuned.maximize:  # lower is better
-            lo, hi = -hi, -lo
-        return "better" if lo > 0 else "worse" if hi < 0 else "no evidence of a difference"
+        side = side_of_zero(self.difference) * (1 if self.tuned.maximize else -1)  # lower is better: flipped
+        return {1: "better", -1: "worse", 0: "no evidence of a difference"}[side]
 
     def sentence(self, metric: str) -> str:
         d, lo, hi = self.difference
@@ -114,125 +87,102 @@ def verdict(tuned: Validated, baseline: Validated) -> Verdict:
                    welch=welch_p(tuned.values, baseline.values))
 
 
-def validation_root(cfg: TuneConfig) -> Path:
-    """Where validation runs go: the study's own folder, never results/runs (whose folders may be published)."""
-    return cfg.study_dir / "validation"
+@dataclass
+class Validation:
+    """What the validation stage decided: the configurations it retrained (best validated first), the verdict,
+    and the same at the study file's own budget when that was asked for."""
+
+    validated: list[Validated]
+    full: list[Validated] = dataclasses.field(default_factory=list)
+    """[tuned, baseline] at the study file's own budget, or []."""
+
+    @property
+    def best_tuned(self) -> Validated | None:
+        return next((v for v in self.validated if not v.baseline), None)
+
+    @property
+    def baseline(self) -> Validated | None:
+        return next((v for v in self.validated if v.baseline), None)
+
+    @property
+    def winner(self) -> Validated | None:
+        """What best.toml holds: the best validated configuration, tuned or the baseline."""
+        return self.validated[0] if self.validated else None
+
+    @property
+    def verdict(self) -> Verdict | None:
+        tuned, base = self.best_tuned, self.baseline
+        return verdict(tuned, base) if tuned is not None and base is not None else None
+
+    @property
+    def full_verdict(self) -> Verdict | None:
+        return verdict(*self.full) if len(self.full) == 2 else None
 
 
-def retrain(cfg: TuneConfig, exp: Experiment, seeds: list[int], workers: int, results: Path, *, trial: int | None,
-            tuning_value: float | None, hyperparams: dict, baseline: bool,
-            report: Callable[[str], None] = print) -> Validated | None:
-    """Train `exp` on `seeds` into the study's validation folder and score each run with the study's objective."""
-    root = validation_root(cfg)
-    outcomes = run_many([(exp, s) for s in seeds], root, workers=workers, command=cfg.command, long_lived=True)
-    ok = sorted((o for o in outcomes if o.ok), key=lambda o: o.seed)
-    if not ok:
-        report(f"  every validation run failed: {outcomes[0].error}")
-        return None
-    scores = [cfg.objective.of_run(o.result.path, learning_starts(exp)) for o in ok]  # type: ignore[union-attr]
-    v = Validated(trial=trial, tuning_value=tuning_value, hyperparams=hyperparams, config_id=exp.config_id(),
-                  seeds=[o.seed for o in ok], values=scores, mean=statistics.fmean(scores), ci=bootstrap_ci(scores),
-                  run_dirs=[_shown(o.result.path, results) for o in ok],  # type: ignore[union-attr]
-                  baseline=baseline, budget=exp.total_timesteps,
-                  final=[o.result.final_mean for o in ok],  # type: ignore[union-attr]
-                  maximize=cfg.objective.direction == "maximize",
-                  stayed=[stayed_solved(o.result.path, cfg.objective.threshold)  # type: ignore[union-attr]
-                          for o in ok] if cfg.objective.threshold is not None else [])
-    report(f"  validated {v.mean:.2f} [{v.ci[0]:.2f}, {v.ci[1]:.2f}] over {len(scores)} seeds")
-    return v
-
-
-def stayed_solved(path: Path, threshold: float) -> bool:
-    """Whether a run reached `threshold` and every later evaluation and the final one stayed there."""
-    curve = pd.read_csv(Path(path) / runfolder.EVALUATIONS)
-    returns = curve.loc[curve["timesteps"] > 0, "mean_return"].astype(float).tolist()
-    first = next((i for i, r in enumerate(returns) if r >= threshold), None)
-    final = json.loads((Path(path) / runfolder.FINAL).read_text())["mean_return"]
-    return first is not None and all(r >= threshold for r in returns[first:]) and final >= threshold
-
-
-def _shown(path: Path, results: Path) -> str:
-    try:
-        return str(Path(path).relative_to(results))
-    except ValueError:
-        return str(path)
-
-
-def validate_top(cfg: TuneConfig, study: optuna.Study, k: int, seeds: list[int], workers: int,
-                 results: Path, report: Callable[[str], None] = print,
-                 chosen: list[tuple[int, float, dict]] | None = None) -> list[Validated]:
-    """Retrain the baseline and the top k distinct tuned configurations on `seeds` (or the `chosen` ones: (trial
-    number, tuning value, hyperparameters), e.g. the race's winner); best validated first."""
-    assert all(s < TUNING_SEED_BASE for s in seeds), "validation seeds must differ from tuning seeds"
-    trials = study.get_trials(deepcopy=False)
-    own = next((t for t in trials if is_baseline(t) and t.state == optuna.trial.TrialState.COMPLETE),
-               next((t for t in trials if is_baseline(t)), None))  # a retried baseline: the run that finished
-    report(f"validating the study file's own configuration (the baseline{f', trial {own.number}' if own else ''}) "
-           f"on seeds {seeds[0]}-{seeds[-1]}")
+def retrain(cfg: TuneConfig, entries: Sequence[tuple[Experiment, dict[str, Any]]], seeds: Sequence[int],
+            workers: int, report: Callable[[str], None] = print) -> list[Validated]:
+    """Train each (experiment, Validated fields) on `seeds` into the study's validation folder and score it; an
+    entry none of whose runs finished is reported and left out."""
+    scored = scoring.score(cfg, [exp for exp, _ in entries], seeds, "validation", workers, report)
     out = []
-    base = retrain(cfg, cfg.base, seeds, workers, results, trial=own.number if own else None,
-                   tuning_value=own.value if own is not None and own.value is not None else None,
-                   hyperparams=dict(cfg.baseline), baseline=True, report=report)
-    if base is not None:
-        out.append(base)
-    if chosen is None:
-        from harness.tuning.racing import candidates
-
-        chosen = [(t.number, float(t.value or 0.0), v) for t, v in candidates(cfg, study, k)]
-    for number, value, values in chosen:
-        exp = apply_params(cfg.base, values)
-        report(f"validating trial {number} (tuning value {value:.2f}) on seeds {seeds[0]}-{seeds[-1]}")
-        v = retrain(cfg, exp, seeds, workers, results, trial=number, tuning_value=value,
-                    hyperparams=values, baseline=False, report=report)
-        if v is not None:
-            out.append(v)
-    maximize = cfg.objective.direction == "maximize"
-    return sorted(out, key=lambda v: v.mean, reverse=maximize)
-
-
-def best_tuned(validated: list[Validated]) -> Validated | None:
-    return next((v for v in validated if not v.baseline), None)
-
-
-def the_baseline(validated: list[Validated]) -> Validated | None:
-    return next((v for v in validated if v.baseline), None)
-
-
-def at_full_budget(cfg: TuneConfig, validated: list[Validated], full_budget: int | None, workers: int,
-                   results: Path, report: Callable[[str], None] = print) -> list[Validated]:
-    """The best tuned configuration and the baseline at the study file's own budget, on the validation seeds, when
-    tuning used a shorter one: [tuned, baseline], or [] when there is nothing to do."""
-    tuned, base = best_tuned(validated), the_baseline(validated)
-    if not full_budget or full_budget <= cfg.base.total_timesteps or tuned is None or base is None:
-        return []
-    out = []
-    for v, exp in ((tuned, apply_params(cfg.base, tuned.hyperparams)), (base, cfg.base)):
-        exp = dataclasses.replace(exp, total_timesteps=full_budget)
-        report(f"{'the baseline' if v.baseline else f'trial {v.trial}'} at the study file's budget, "
-               f"{full_budget:,} steps, on seeds {v.seeds[0]}-{v.seeds[-1]}")
-        full = retrain(cfg, exp, v.seeds, workers, results, trial=v.trial, tuning_value=v.tuning_value,
-                       hyperparams=v.hyperparams, baseline=v.baseline, report=report)
-        if full is None:
-            return []
-        out.append(full)
+    for exp, extra in entries:
+        got = scored.get(exp.config_id())
+        if got is None:
+            report(f"  every validation run of {exp.config_id()} failed")
+            continue
+        v = scoring.as_record(Validated, got, **extra, maximize=cfg.maximize)
+        report(f"  {'the baseline' if v.baseline else f'trial {v.trial}'}: validated {v.mean:.2f} "
+               f"[{v.ci[0]:.2f}, {v.ci[1]:.2f}] over {len(v.values)} seeds")
+        out.append(v)
     return out
 
 
-def save_validated(path: Path, validated: list[Validated], full: list[Validated] | None = None) -> None:
-    data = {"validated": [v.__dict__ for v in validated], "full_budget": [v.__dict__ for v in full or []]}
-    write_text(path, json.dumps(data, indent=2) + "\n")
+def validate(cfg: TuneConfig, baseline: Candidate | None, chosen: Sequence[Candidate], workers: int,
+             report: Callable[[str], None] = print) -> Validation:
+    """Retrain the baseline (the study file's own configuration; `baseline` is its trial, if it was one) and the
+    `chosen` tuned configurations on the validation seeds; then, when asked, the best tuned one and the baseline at
+    the study file's own budget."""
+    seeds = cfg.settings.validation_seed_list
+    assert all(s < TUNING_SEED_BASE for s in seeds), "validation seeds must differ from tuning seeds"
+    report(f"validating the study file's own configuration (the baseline"
+           f"{f', trial {baseline.trial}' if baseline else ''}) and "
+           f"{', '.join(f'trial {c.trial} (tuning value {c.tuning_value:.2f})' for c in chosen) or 'no tuned trial'}"
+           f" on seeds {seeds[0]}-{seeds[-1]}")
+    own = {"trial": baseline.trial if baseline else None,
+           "tuning_value": baseline.tuning_value if baseline else None,
+           "hyperparams": dict(cfg.spec.baseline), "baseline": True}
+    entries = [(cfg.base, own)] + [(apply_params(cfg.base, c.hyperparams),
+                                   {"trial": c.trial, "tuning_value": c.tuning_value, "hyperparams": c.hyperparams})
+                                  for c in chosen]
+    validated = sorted(retrain(cfg, entries, seeds, workers, report), key=lambda v: v.mean, reverse=cfg.maximize)
+    return Validation(validated, at_full_budget(cfg, Validation(validated), workers, report))
 
 
-def load_validated(path: Path) -> tuple[list[Validated], list[Validated]]:
-    """(validated at the tuning budget, [tuned, baseline] at the study file's budget or [])."""
-    if not path.is_file():
-        return [], []
-    data = json.loads(path.read_text())
+def at_full_budget(cfg: TuneConfig, done: Validation, workers: int,
+                   report: Callable[[str], None] = print) -> list[Validated]:
+    """The best tuned configuration and the baseline at the study file's own budget, on the validation seeds, when
+    tuning used a shorter one and [tune] full_budget asks for it: [tuned, baseline], or []."""
+    budget, tuned, base = cfg.full_budget_steps, done.best_tuned, done.baseline
+    if budget is None or tuned is None or base is None:
+        return []
+    report(f"trial {tuned.trial} and the baseline at the study file's budget, {budget:,} steps, on seeds "
+           f"{tuned.seeds[0]}-{tuned.seeds[-1]}")
+    entries = [(dataclasses.replace(apply_params(cfg.base, v.hyperparams) if not v.baseline else cfg.base,
+                                    total_timesteps=budget),
+                {"trial": v.trial, "tuning_value": v.tuning_value, "hyperparams": v.hyperparams,
+                 "baseline": v.baseline})
+               for v in (tuned, base)]
+    full = retrain(cfg, entries, tuned.seeds, workers, report)
+    return full if len(full) == 2 else []
+
+
+def encode(v: Validation) -> dict[str, Any]:
+    return {"validated": scoring.encode(v.validated), "full_budget": scoring.encode(v.full)}
+
+
+def decode(data: dict[str, Any] | list | None) -> Validation:
+    if data is None:
+        return Validation([])
     if isinstance(data, list):  # written before the baseline was validated
         data = {"validated": data, "full_budget": []}
-    fields = {f.name for f in dataclasses.fields(Validated)}
-
-    def load(d: dict) -> Validated:
-        return Validated(**{**{k: v for k, v in d.items() if k in fields}, "ci": tuple(d["ci"])})
-
-    return [load(d) for d in data["validated"]], [load(d) for d in data.get("full_budget", [])]
+    return Validation(scoring.decode(Validated, data["validated"]), scoring.decode(Validated, data.get("full_budget", [])))

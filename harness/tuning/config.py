@@ -1,0 +1,323 @@
+"""One study, described once: what it is (`StudySpec`) and how it runs (`TuneSettings`), read from the study file
+once and checked once, before any trial runs. `TuneConfig` carries both to every stage and worker process.
+
+    [tune]
+    trials = 30                # finished trials (complete + pruned) of the study, all workers together
+    seeds_per_trial = 3
+    race = 4                   # the 4 best distinct tuned trials re-scored on racing seeds; the race's winner is validated
+    race_seeds = 4
+    top_k = 3                  # without a race: the top 3 trials by tuning value are validated
+    validation_seeds = "0-4"
+    timesteps = 20_000         # per run, trials and validation alike (best.toml records it)
+    enqueue = ["claim"]        # trial 1: the study file's configuration with the [ablation] claim's values
+
+Every field of `TuneSettings` but `experiment` is also a flag of `harness.tune` (`seeds_per_trial` is
+`--seeds-per-trial`), made from the field itself by `add_flags`: its docstring is its `--help`. A flag given on the
+command line wins over the file's value.
+"""
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import functools
+import inspect
+import json
+import textwrap
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import optuna
+
+from harness.common.errors import UserError
+from harness.experiment.algorithms import trains
+from harness.experiment.evaluations import too_few_evaluations
+from harness.experiment.experiment import PARAMS_EXPERIMENT_FIELDS, Experiment
+from harness.experiment.files import load_experiment_file
+from harness.experiment.overrides import parse_set, resolve_experiment
+from harness.experiment.seeds import parse_reporting_seeds
+from harness.tuning.ablation_plan import AblationPlan, parse_ablation
+from harness.tuning.baseline import baseline_values, contains, explain
+from harness.tuning.objective import Objective, parse_objective
+from harness.tuning.space import Param, check_space, parse_space
+from harness.tuning.storage import describe_storage, make_storage
+
+SAMPLERS = ("tpe", "random", "qmc")
+PRUNERS = ("median", "halving", "hyperband", "none")
+ENQUEUE = ("claim",)
+
+
+def _enqueue_flag(text: str) -> list[str]:
+    return [] if text == "none" else text.split(",")
+
+
+@dataclass
+class TuneSettings:
+    """How a study runs: the study file's `[tune]` table, each field overridden by its flag of `harness.tune`."""
+
+    trials: int = 30
+    """Finished trials (complete + pruned) the study should reach, all workers and machines together."""
+    seeds_per_trial: int = 3
+    """Seeds each trial trains, in lock-step; the trial's value is the mean of their objectives."""
+    top_k: int = 3
+    """Without a race: distinct configurations (best trials first) retrained on the validation seeds; 0 = no
+    validation. With a race, the race's winner alone is validated (beside the baseline)."""
+    race: int = 0
+    """Re-score this many of the best distinct tuned trials on the same racing seeds and validate the race's winner
+    (0 = no race). A trial's value on its own few seeds is mostly seed noise, so the best trial is often the
+    luckiest (the winner's curse); the race picks on seeds nothing was chosen on."""
+    race_seeds: int = 4
+    """Racing seeds per candidate (>= 2; the same seeds for every candidate, derived from the study)."""
+    startup_trials: int = 10
+    """Trials the TPE sampler draws at random before it models the space (Optuna's n_startup_trials)."""
+    prune_warmup: int | None = None
+    """Env steps before which no trial is pruned (default: DQN's learning_starts plus one evaluation)."""
+    prune_startup: int = 5
+    """Trials that must finish before the median pruner prunes any (Optuna's n_startup_trials)."""
+    validation_seeds: str = "0-4"
+    """Seeds of the validation runs (a seed spec such as 0-4); never a tuning seed."""
+    sampler: str = field(default="tpe", metadata={"choices": SAMPLERS})
+    """Optuna sampler: tpe (multivariate, constant liar), random or qmc."""
+    pruner: str = field(default="median", metadata={"choices": PRUNERS})
+    """Optuna pruner on the across-seed mean at each evaluation: median, halving, hyperband or none."""
+    timeout: float | None = None
+    """Seconds after which no new trial starts (default: no limit)."""
+    timesteps: int | None = None
+    """Env steps per run for trials and validation alike (default: the experiment's total_timesteps)."""
+    sampler_seed: int = 0
+    """Seed of the sampler; worker i of this command uses sampler_seed + i."""
+    full_budget: bool = True
+    """When `timesteps` is below the study file's own total_timesteps, also retrain the baseline and the best tuned
+    configuration there on the validation seeds (what a user runs next)."""
+    ablation: bool = True
+    """Run the study file's [ablation] design (if it has one) after validation."""
+    enqueue: list[str] = field(default_factory=list, metadata={"parse": _enqueue_flag, "metavar": "claim|none"})
+    """Configurations tried right after trial 0, before the sampler draws any (Optuna's `enqueue_trial`): claim
+    (the study file's own configuration with every [ablation.factors] parameter at the claim's value) or none."""
+    experiment: dict[str, Any] = field(default_factory=dict, metadata={"flag": False})
+    """Experiment fields every run of the study uses on top of the study file's [experiment] (its evaluation
+    schedule: eval_freq, eval_episodes, eval_envs, final_eval_episodes, n_envs); best.toml records them, so
+    `harness.train NAME --params best.toml` runs what was validated. `--set` on the command line comes after."""
+
+    @property
+    def validation_seed_list(self) -> list[int]:
+        return parse_reporting_seeds(self.validation_seeds, "validation seeds")
+
+
+FIELDS = [f.name for f in dataclasses.fields(TuneSettings)]
+
+
+@functools.cache
+def field_docs(cls: type) -> dict[str, str]:
+    """A dataclass's attribute docstrings (the string under each field), read from its source."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs = {}
+    for node, after in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(after, ast.Expr) \
+                and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str):
+            docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
+
+
+def add_flags(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: type = TuneSettings) -> None:
+    """A flag per field of `cls` (`--seeds-per-trial` for seeds_per_trial), its help the field's docstring; every
+    flag defaults to None, so only what was given overrides the study file."""
+    docs = field_docs(cls)
+    for f in dataclasses.fields(cls):
+        meta = f.metadata
+        if meta.get("flag", True) is False:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        default = f.default if f.default is not dataclasses.MISSING else None
+        shown = "" if default is None else f" (without [tune]: {str(default).lower() if isinstance(default, bool) else default})"
+        kwargs: dict[str, Any] = {"default": None, "help": docs.get(f.name, "") + shown}
+        kind = str(f.type)
+        if kind == "bool":
+            kwargs["action"] = argparse.BooleanOptionalAction
+        elif "choices" in meta:
+            kwargs["choices"] = meta["choices"]
+        elif "parse" in meta:
+            kwargs.update(type=meta["parse"], metavar=meta.get("metavar"))
+        else:
+            kwargs["type"] = int if kind.startswith("int") else float if kind.startswith("float") else str
+        parser.add_argument(flag, **kwargs)
+
+
+def choice(value: Any, allowed: tuple[str, ...], what: str) -> str:
+    if value not in allowed:
+        raise UserError(f"unknown {what} {value!r}; allowed: {', '.join(allowed)}")
+    return str(value)
+
+
+def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettings:
+    """The study file's [tune] table, then every flag that was given (not None), checked."""
+    unknown = set(table) - set(FIELDS)
+    if unknown:
+        raise UserError(f"[tune]: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(FIELDS)}")
+    given = {k: v for k, v in flags.items() if k in FIELDS and v is not None}
+
+    def where(key: str) -> str:  # a bad value is blamed on where it came from
+        return f"--{key.replace('_', '-')}" if key in given else f"[tune] {key}"
+
+    s = TuneSettings(**{**table, **given})
+    for key in ("full_budget", "ablation"):
+        if not isinstance(getattr(s, key), bool):
+            raise UserError(f"{where(key)} must be true or false, got {getattr(s, key)!r}")
+    for key, low in (("trials", 1), ("seeds_per_trial", 1), ("top_k", 0), ("race", 0), ("race_seeds", 2),
+                     ("startup_trials", 0), ("prune_startup", 0)):
+        value = getattr(s, key)
+        if not isinstance(value, int) or isinstance(value, bool) or value < low:
+            raise UserError(f"{where(key)} must be an integer >= {low}, got {value!r}")
+    s.sampler = choice(s.sampler, SAMPLERS, "sampler")
+    s.pruner = choice(s.pruner, PRUNERS, "pruner")
+    if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
+                                       or s.prune_warmup < 0):
+        raise UserError(f"{where('prune_warmup')} must be an integer >= 0 (env steps), got {s.prune_warmup!r}")
+    if not isinstance(s.enqueue, list) or any(e not in ENQUEUE for e in s.enqueue):
+        raise UserError(f"{where('enqueue')} must be a list of {', '.join(ENQUEUE)}, got {s.enqueue!r}")
+    allowed = [f for f in PARAMS_EXPERIMENT_FIELDS if f != "total_timesteps"]
+    if not isinstance(s.experiment, dict) or set(s.experiment) - set(allowed):
+        bad = sorted(set(s.experiment) - set(allowed)) if isinstance(s.experiment, dict) else [repr(s.experiment)]
+        raise UserError(f"[tune] experiment: cannot set {', '.join(bad)}; allowed: {', '.join(allowed)} "
+                        "(the budget is [tune] timesteps)")
+    if s.timeout is not None and (isinstance(s.timeout, bool) or not isinstance(s.timeout, int | float)
+                                  or s.timeout <= 0):
+        raise UserError(f"{where('timeout')} must be a number of seconds > 0, got {s.timeout!r}")
+    if s.timesteps is not None and (isinstance(s.timesteps, bool) or not isinstance(s.timesteps, int)
+                                    or s.timesteps < 1):
+        raise UserError(f"{where('timesteps')} must be an integer >= 1 (env steps), got {s.timesteps!r}")
+    s.validation_seeds = str(s.validation_seeds)
+    s.validation_seed_list  # noqa: B018 - parsed now, so a bad spec fails before any trial runs
+    return s
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """What a study is: the experiment it tunes, the space, the objective, its baseline and the configurations given
+    before the sampler draws. A process whose spec differs from a stored study's refuses to join it."""
+
+    name: str
+    """The study's name in its storage (default: the experiment's name)."""
+    base: Experiment
+    """The experiment every trial starts from (the study file at the study's budget, [tune] experiment, --set)."""
+    params: list[Param]
+    """The search space."""
+    search_table: dict[str, Any]
+    """The [search] table as written: part of what the study is."""
+    objective: Objective
+    baseline: dict[str, Any]
+    """The study file's own value of every searched parameter (harness.tuning.baseline): trial 0. Empty when the
+    space cannot hold it (then `baseline_note` says why)."""
+    baseline_note: str
+    """Why there is no baseline trial, when the space cannot hold the study file's own configuration."""
+    enqueued: dict[str, dict[str, Any]]
+    """Configurations tried right after trial 0 (`[tune] enqueue`): a label ("claim") -> every searched value."""
+    file_budget: int
+    """The study file's own total_timesteps (what `harness.train NAME` runs)."""
+    ablation: AblationPlan | None
+    """The study file's [ablation] design (None when it has none)."""
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """Everything a stage or a tuning worker needs; picklable, so worker processes rebuild storage and sampler."""
+
+    spec: StudySpec
+    settings: TuneSettings
+    study_dir: Path
+    """results/studies/<study>/: the journal file, the stages' run folders, the outputs."""
+    storage_url: str | None = None
+    """An Optuna storage URL, or None for the journal file in study_dir."""
+    command: str = ""
+    """The tune command line, password redacted; recorded in every run folder the study makes."""
+
+    @property
+    def base(self) -> Experiment:
+        return self.spec.base
+
+    @property
+    def maximize(self) -> bool:
+        return self.spec.objective.direction == "maximize"
+
+    @property
+    def full_budget_steps(self) -> int | None:
+        """The study file's own budget when the validated configurations are also retrained there, else None."""
+        full = self.spec.file_budget
+        return full if self.settings.full_budget and full > self.base.total_timesteps else None
+
+    @property
+    def prune_warmup(self) -> int:
+        """Env steps before which no trial is pruned: [tune] prune_warmup, else `warmup_steps` of the base."""
+        s = self.settings.prune_warmup
+        return warmup_steps(self.base) if s is None else s
+
+    def attributes(self) -> dict[str, str]:
+        """What a study is: joining it with anything else is refused."""
+        base = self.base.to_dict()
+        base.pop("description")
+        return {"search_space": json.dumps(self.spec.search_table, sort_keys=True),
+                "objective": json.dumps(self.spec.objective.__dict__, sort_keys=True),
+                "base_experiment": json.dumps(base, sort_keys=True)}
+
+    def storage(self) -> optuna.storages.BaseStorage:
+        return make_storage(self.study_dir, self.storage_url)
+
+    def describe_storage(self) -> str:
+        return describe_storage(self.study_dir, self.storage_url)
+
+
+def warmup_steps(exp: Experiment) -> int:
+    """Env steps before which no trial is pruned: DQN's `learning_starts` plus one evaluation. A learner that has
+    not started learning is not judged (rl-baselines3-zoo #344)."""
+    return int(exp.hyperparams.get("learning_starts", 0)) + exp.eval_freq
+
+
+def load(name: str, results: Path, flags: dict[str, Any], *, sets: Sequence[str] = (),
+         storage_url: str | None = None, study_name: str | None = None, command: str = "") -> TuneConfig:
+    """The study file read once and everything checked before a trial runs: [search], [objective], [tune] with the
+    flags on top, [ablation], the base experiment at the study's budget, every value the space can produce."""
+    file_exp, others = load_experiment_file(name)
+    s = resolve_settings(others.get("tune", {}), flags)
+    pairs = [*s.experiment.items(), *(parse_set(x) for x in sets)]  # [tune] experiment, then --set
+    params = parse_space(others.get("search", {}))  # first: a file with nothing to tune says so, whatever else
+    base = resolve_experiment(file_exp, timesteps=s.timesteps, sets=pairs, check_env=True)
+    if not trains(base.algo):
+        raise UserError(f"cannot tune {base.name}: {base.algo} takes no training steps, so no hyperparameter "
+                        "changes what it learns")
+    short = too_few_evaluations(base)
+    if short:  # every trial's value would be an untrained policy's score
+        raise UserError(f"cannot tune {base.name}: {short}")
+    check_space(base, params)
+    own, outside = baseline_values(base, params)  # trial 0 is the study file's own configuration, where it can be
+    design = parse_ablation(others.get("ablation"), base, s.validation_seed_list)
+    spec = StudySpec(name=study_name or base.name, base=base, params=params, search_table=others.get("search", {}),
+                     objective=parse_objective(others.get("objective")), baseline={} if outside else own,
+                     baseline_note=explain(outside) if outside else "",
+                     enqueued=enqueued(s.enqueue, design, params, own),
+                     file_budget=resolve_experiment(file_exp, sets=pairs).total_timesteps, ablation=design)
+    return TuneConfig(spec, s, results / "studies" / spec.name, storage_url, command)
+
+
+def enqueued(labels: Sequence[str], design: AblationPlan | None, params: Sequence[Param],
+             own: dict[str, object]) -> dict[str, dict[str, object]]:
+    """`[tune] enqueue` as configurations of the space: "claim" is the study file's own value of every searched
+    parameter (those the space holds) with each [ablation.factors] parameter at the claim's value."""
+    out: dict[str, dict[str, object]] = {}
+    by_name = {p.name: p for p in params}
+    for label in labels:  # "claim", the only one (ENQUEUE)
+        if design is None:
+            raise UserError("[tune] enqueue = [\"claim\"] needs an [ablation] table with the claim's factors")
+        values = dict(own)
+        for f in design.factors:
+            if f.name not in by_name:
+                raise UserError(f"[tune] enqueue claim: [ablation.factors] {f.name} is not searched, so the claim is "
+                                "not a point of [search]; add it to [search] or drop enqueue")
+            if not contains(by_name[f.name], f.claim):
+                raise UserError(f"[tune] enqueue claim: the claim's {f.name} = {json.dumps(f.claim)} is outside its "
+                                "[search] range; widen the range or drop enqueue")
+            values[f.name] = f.claim
+        out[label] = values
+    return out

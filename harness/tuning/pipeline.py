@@ -1,0 +1,203 @@
+"""The whole of `harness.tune`, once through: trials on worker processes, the race, validation (with the verdict),
+the ablation, then what the report needs measured; one `StudyResult`, from which harness.tuning.outputs writes
+every file. `load` rebuilds the same `StudyResult` from a finished study's files (`--report`).
+
+    config.load ──▶ trials (worker.py) ──▶ race ──▶ validation ──▶ ablation ──▶ summary ──▶ StudyResult ──▶ outputs
+"""
+from __future__ import annotations
+
+import multiprocessing
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import optuna
+from rich.console import Console
+from rich.table import Table
+
+from harness.tuning import ablation, claims, outputs, racing, scoring, validation
+from harness.tuning.config import TuneConfig
+from harness.tuning.result import StudyResult
+from harness.tuning.study import (
+    FINISHED,
+    Candidate,
+    baseline_trial,
+    candidates,
+    complete_trials,
+    delete_study,
+    finished_count,
+    open_study,
+    recover_zombies,
+)
+from harness.tuning.worker import worker
+
+
+def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False) -> StudyResult:
+    """The stages, each once, in order: trials on `workers` processes until the study's budget, the race,
+    validation (the race's winner, or the top_k trials, beside the baseline), the ablation, the summary."""
+    say = console.print
+    if fresh:
+        delete_study(cfg)
+        say(f"deleted study {cfg.spec.name} and {cfg.study_dir}")
+    clock = Clock()
+    study = run_trials(cfg, workers, console)
+    clock.lap("trials")
+    console.print(top_table(study))
+    result = StudyResult(cfg, study)
+    s = cfg.settings
+    if s.race:
+        result.race = racing.run_race(cfg, candidates(study, cfg.spec.params, s.race), workers, report=say)
+        clock.lap("race")
+    winner = result.race.winner if result.race else None
+    chosen = ([Candidate(winner.trial, winner.tuning_value, winner.hyperparams)] if winner is not None
+              else candidates(study, cfg.spec.params, s.top_k))
+    if winner is not None or s.top_k:
+        result.validation = validation.validate(cfg, baseline_trial(study), chosen, workers, report=say)
+        clock.lap("validation")
+    tuned = result.validation.best_tuned
+    if cfg.spec.ablation is not None and s.ablation and result.validation.validated:
+        starts = {"baseline": {}, **({"best": tuned.hyperparams} if tuned is not None else {})}
+        result.ablation = ablation.run_ablation(cfg, cfg.spec.ablation, starts, workers, report=say)
+        clock.lap("ablation")
+    summarise(result)
+    result.cost = {"workers": workers, "tuning_seconds": clock.seconds["trials"], "stage_seconds": clock.seconds,
+                   "env_steps": env_steps(cfg.study_dir)}
+    return result
+
+
+def tune(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False) -> StudyResult:
+    """`harness.tune NAME`: run the study, write its files, say what it found and what it cost."""
+    clock = Clock()
+    result = run(cfg, workers, console, fresh=fresh)
+    outputs.write(result)
+    result.cost["stage_seconds"]["reports"] = round(clock.total() - sum(result.cost["stage_seconds"].values()), 1)
+    result.cost["total_seconds"] = round(clock.total(), 1)
+    outputs.write_cost(result)
+    outputs.tell(result, console)
+    stages = result.cost["stage_seconds"]
+    console.print(f"wall time of this command: {result.cost['total_seconds'] / 60:.1f} min: "
+                  + ", ".join(f"{k.replace('_', ' ')} {v / 60:.1f}" for k, v in stages.items()))
+    return result
+
+
+def report(cfg: TuneConfig, console: Console) -> StudyResult:
+    """`harness.tune NAME --report`: a finished study's files made again from its storage and files; no trials."""
+    result = load(cfg)
+    console.print(top_table(result.study))
+    outputs.write(result)
+    outputs.tell(result, console)
+    return result
+
+
+def load(cfg: TuneConfig) -> StudyResult:
+    """A finished study's StudyResult from its storage and files: what `run` returned, for `--report`."""
+    d = cfg.study_dir
+    result = StudyResult(cfg, open_study(cfg, create=False), racing.decode(scoring.read(d / "race.json")),
+                         validation.decode(scoring.read(d / "validation.json")),
+                         ablation.decode(scoring.read(d / "ablation.json"), cfg.spec.ablation),
+                         cost=scoring.read(d / "cost.json") or {})
+    summarise(result)
+    return result
+
+
+def summarise(result: StudyResult) -> None:
+    """What the report shows that is measured, not decided: parameter importances, the exploratory look at lecture
+    notes 004's claim in the trials, the env's random episode length and the ablation's anneal lengths."""
+    cfg = result.cfg
+    result.importances = claims.importances(result.study)
+    needs_episodes = cfg.base.algo == "dqn" and (claims.notes004_applies(cfg) or result.ablation is not None)
+    result.episode_length = claims.random_episode_length(cfg.base.env_id) if needs_episodes else None
+    if claims.notes004_applies(cfg) and result.episode_length:
+        result.exploratory = claims.notes004(result.study, cfg, result.episode_length)
+    if result.ablation is not None:
+        result.ablation.anneals = ablation.anneal_words(cfg.base, result.ablation.plan, result.ablation.factors,
+                                                        result.episode_length)
+
+
+class Clock:
+    """Wall seconds by stage."""
+
+    def __init__(self) -> None:
+        self.start = self.last = time.perf_counter()
+        self.seconds: dict[str, float] = {}
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.seconds[stage] = round(now - self.last, 1)
+        self.last = now
+
+    def total(self) -> float:
+        return time.perf_counter() - self.start
+
+
+def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
+    """The trials stage: `workers` tuning processes until the study has its budget, with progress shown."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # "A new study created": our own lines say what happens
+    study = open_study(cfg)
+    for n in (recover_zombies(study) if cfg.storage_url is None else []):  # RDB storages: Optuna's heartbeat
+        console.print(f"trial {n} was left running by a dead worker: marked FAIL, its parameters queued again")
+    base, s = cfg.base, cfg.settings
+    console.print(f"[bold]{cfg.spec.name}[/]: {base.algo} on {base.env_id}, {base.total_timesteps:,} steps per run, "
+                  f"{s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''} per trial; "
+                  f"{finished_count(study)}/{s.trials} trials finished; {workers} worker(s); storage "
+                  f"{cfg.describe_storage()}")
+    ctx = multiprocessing.get_context("spawn")
+    procs = [ctx.Process(target=worker, args=(cfg, i)) for i in range(workers)]
+    for proc in procs:
+        proc.start()
+    try:
+        watch(cfg, procs, console)
+    except KeyboardInterrupt:
+        for proc in procs:
+            proc.join(timeout=30)
+        raise
+    for proc in procs:
+        proc.join()
+    if any(proc.exitcode for proc in procs):
+        console.print(f"[red]a tuning worker exited with status {[proc.exitcode for proc in procs]}[/]")
+    return open_study(cfg)
+
+
+def watch(cfg: TuneConfig, procs: Sequence[multiprocessing.process.BaseProcess], console: Console) -> None:
+    """Show progress until the worker processes end: a bar on a terminal, a line per finished trial otherwise."""
+    from tqdm import tqdm
+
+    study = open_study(cfg)
+    seen: set[int] = {t.number for t in study.get_trials(deepcopy=False) if t.state.is_finished()}
+    bar = tqdm(total=cfg.settings.trials, initial=min(finished_count(study), cfg.settings.trials), desc="trials",
+               disable=not sys.stderr.isatty())
+    while True:
+        alive = any([p.is_alive() for p in procs])  # every one polled: a dead worker is reaped, not a zombie
+        for t in study.get_trials(deepcopy=False):
+            if t.state.is_finished() and t.number not in seen:
+                seen.add(t.number)
+                if t.state in FINISHED:
+                    bar.update(1)
+                if bar.disable:
+                    value = f"{t.value:.2f}" if t.value is not None else t.user_attrs.get("fail_reason", "")
+                    console.print(f"  trial {t.number}: {t.state.name.lower()} {value}")
+        if not alive:
+            break
+        time.sleep(2)
+    bar.close()
+
+
+def top_table(study: optuna.Study, n: int = 10) -> Table:
+    table = Table(title=f"top trials of {study.study_name}", show_edge=False)
+    for col in ("trial", "value", "per seed", "hyperparameters"):
+        table.add_column(col)
+    for t in complete_trials(study)[:n]:
+        table.add_row(str(t.number), f"{t.value:.2f}", ", ".join(f"{v:.0f}" for v in t.user_attrs.get("seed_values", [])),
+                      ", ".join(f"{k}={v}" for k, v in sorted(t.params.items())))
+    return table
+
+
+def env_steps(study_dir: Path) -> dict[str, int]:
+    """Env steps a study spent, by stage: its trials, race, validation and ablation run folders (meta.json)."""
+    import json
+
+    return {stage: sum(int(json.loads(p.read_text()).get("timesteps") or 0)
+                       for p in (study_dir / stage).rglob("meta.json"))
+            for stage in ("trials", "race", "validation", "ablation")}
+
