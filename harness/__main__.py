@@ -14,8 +14,10 @@ COMMANDS = {
     "solve": "solve an env with an exact model: V*, Q*, the optimal policy",
     "enjoy": "watch or record a trained run",
     "list": "list the experiments in studies/",
-    "bench": "performance figures -> results/bench.md",
+    "perf": "performance figures (speed, tuning power, RL Zoo side by side) -> results/bench.md",
 }
+MODULES = {"perf": "harness.perf.command", "bench": "harness.bench"}
+"""Commands whose module is not harness.COMMAND; `bench` is perf's old name, still accepted."""
 
 
 def usage() -> str:
@@ -35,13 +37,13 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(usage() + "\n")
         return 2
     name, rest = argv[0], argv[1:]
-    if name not in COMMANDS:
+    if name not in COMMANDS and name not in MODULES:
         from harness.common.errors import suggest
 
         sys.stderr.write(f"harness: unknown command {name!r}{suggest(name, COMMANDS)}; "
                          f"allowed: {', '.join(COMMANDS)} (see harness --help)\n")
         return 2
-    module = importlib.import_module(f"harness.{name}")
+    module = importlib.import_module(MODULES.get(name, f"harness.{name}"))
     return int(module.main(rest) or 0)
 
 

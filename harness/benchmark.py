@@ -11,7 +11,6 @@ from __future__ import annotations
 from harness.common.cli import ArgumentParser, add_results_flags, cli, command_line, default_workers
 from harness.common.cli import console as make_console
 from harness.common.errors import UserError
-from harness.common.format import duration
 from harness.common.paths import results_dir
 
 
@@ -41,11 +40,9 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    from harness.benchmarks.runner import afterwards, list_table, open_pool, run_suite
     from harness.experiment import suites
     from harness.experiment.seeds import parse_seeds
-    from harness.reports.summary import best_rows
-    from harness.training.provenance import describe_machine
-    from harness.training.suite_runner import list_table, run_suite
 
     console = make_console()
     if args.list:
@@ -55,28 +52,12 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"name a suite ({', '.join(suites.suite_names())}) or use --list")
     suite = suites.load_suite(args.suite)
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None  # None: the suite's own (and its entries')
-    workers = default_workers() if args.workers is None else args.workers
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {args.workers}")
     results = results_dir(args.results, args.published)
     if suite.results:
         results = results / suite.results
-    from harness.cluster.connect import scheduler_address
-
-    address = scheduler_address(args.cluster)
-    client = None
-    if address is not None:
-        from harness.cluster.connect import connect, describe_cluster, load_security, need_distributed
-
-        if args.workers is not None:
-            raise UserError("--workers is for this machine's pool; a cluster's size is its workers' (dask worker "
-                            "--nworkers N on each machine)")
-        need_distributed()
-        client = connect(address, load_security(args.cluster_security))
-        workers, said = describe_cluster(client)
-        console.print(f"cluster: {address}: {said}")
-    else:
-        console.print(f"machine: {describe_machine()}")
+    client, address, workers = open_pool(args.cluster, args.cluster_security, args.workers, console)
     try:
         record = run_suite(suite, seeds, results, workers=workers, force=args.force, tensorboard=args.tensorboard,
                            command=command_line("harness.benchmark", argv), console=console, cluster=client,
@@ -84,29 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if client is not None:
             client.close(timeout=2)
-    console.print(f"suite {suite.name}: {record['trained']} trained, {record['already_complete']} already complete, "
-                  f"{record['failed']} failed in {duration(record['wall_seconds'])}; record: "
-                  f"{results / 'benchmarks' / (suite.name + '.json')}")
-    if suite.figure == "testbed":
-        from harness.experiment.suites import experiments as suite_experiments
-        from harness.reports.testbed import summary_lines, testbed_table, write_testbed
-
-        png, csv = write_testbed(results, suite_experiments(suite))
-        for line in summary_lines(testbed_table(results, suite_experiments(suite))):
-            console.print(line)
-        console.print(f"figure: {png} (its numbers: {csv})")
-    if not args.no_leaderboard:
-        from harness.reports.page import write_leaderboard
-        from harness.reports.rows import load_board
-
-        try:
-            board = load_board(results, warn=lambda m: console.print(f"warning: {m}"))
-        except UserError as exc:
-            console.print(f"no leaderboard: {exc}")
-        else:
-            out = write_leaderboard(board, results)
-            console.print(best_rows(board.df))
-            console.print(f"leaderboard: {', '.join(str(p) for p in out.values())}")
+    afterwards(suite, results, record, console, leaderboard=not args.no_leaderboard)
     return 0 if record["failed"] == 0 else 1
 
 

@@ -3,6 +3,7 @@ import pytest
 from stable_baselines3.common.utils import LinearSchedule
 
 from harness.experiment import build_experiment
+from harness.experiment.hyperparams import sb3_hyperparams
 from harness.perf.plain_sb3 import CONFIGS
 
 
@@ -19,12 +20,12 @@ def test_plain_script_matches_study(algo):
     exp = build_experiment(f"cartpole_{algo}")
     cls, n_envs, steps, hp = CONFIGS[algo]
     assert cls is exp.algo_spec().cls and n_envs == exp.n_envs and steps == exp.total_timesteps
-    ours = {k: _plain(v) for k, v in exp.sb3_hyperparams().items()}
+    ours = {k: _plain(v) for k, v in sb3_hyperparams(exp).items()}
     assert ours == {k: _plain(v) for k, v in hp.items()}
 
 
 def test_bench_md_replaces_the_sections_measured_and_keeps_the_others():
-    from harness.bench import merge_sections
+    from harness.perf.command import merge_sections
 
     first = merge_sections("", ["# Performance figures"], {"overhead": ["", "ratio 0.99"], "storage": ["", "5 ms"]})
     second = merge_sections(first, ["# Performance figures"], {"storage": ["", "6 ms"], "solve": ["", "8.1 s"]})

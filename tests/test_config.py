@@ -3,6 +3,7 @@ import pytest
 
 from harness.common.errors import UserError
 from harness.experiment import Experiment, build_experiment, experiment_names, load_experiment_file
+from harness.experiment.hyperparams import sb3_hyperparams
 from harness.experiment.overrides import parse_set, parse_value
 from harness.experiment.seeds import parse_seeds
 from harness.experiment.validate import validate
@@ -36,7 +37,7 @@ def test_book_agent_maps_seed_004_values():
     assert hp["gamma"] == 0.95 and hp["learning_rate"] == 1e-3 and hp["buffer_size"] == 2000
     assert hp["batch_size"] == 32 and hp["exploration_initial_eps"] == 1.0 and hp["exploration_final_eps"] == 0.01
     assert hp["policy_kwargs"] == {"net_arch": [32, 32], "activation_fn": "relu"}
-    sb3 = exp.sb3_hyperparams()
+    sb3 = sb3_hyperparams(exp)
     assert sb3["train_freq"] == (1, "episode")  # TOML list -> the tuple SB3 wants
 
 

@@ -60,7 +60,7 @@ def test_a_target_without_rl_zoos_runs_says_so_and_keeps_its_reported_figure(df)
     lines = readme_block.targets(df, df.attrs["results"] / "nowhere")
     ppo = next(t for t in lines if t.startswith("| LunarLander-v3 PPO (1,000,000 steps) beside RL Zoo"))
     assert ppo == ("| LunarLander-v3 PPO (1,000,000 steps) beside RL Zoo's own code re-run here | IQM ours 264.2 "
-                   "[259.8, 267.9], 5 seeds; RL Zoo not re-run here (python -m harness.bench zoo); reported by RL Zoo "
+                   "[259.8, 267.9], 5 seeds; RL Zoo not re-run here (python -m harness.perf zoo); reported by RL Zoo "
                    "(LunarLander-v2, 1 seed): 242.1, below our CI | - |")
 
 

@@ -8,7 +8,7 @@ import sys
 import time
 
 import pytest
-from conftest import ROOT, files_under, run_cli
+from conftest import ROOT, files_under, run_cli, run_main
 
 
 @pytest.mark.parametrize("args,message", [
@@ -25,13 +25,15 @@ from conftest import ROOT, files_under, run_cli
     (["cartpole_dqn", "--set", "algo=sac"], "unknown algorithm 'sac'"),
     (["cartpole_dqn", "--timesteps", "many"], "invalid int value: 'many'"),
 ])
-def test_bad_input_one_line_exit_2_nothing_written(args, message, results):
-    proc = run_cli("harness.train", *args, results=results, timeout=120)
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
+def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monkeypatch, capsys):
+    from harness.train import main
+
+    code, out, err = run_main(main, *args, results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
     assert message in lines[0]
-    assert "Traceback" not in proc.stderr
+    assert "Traceback" not in err
     assert files_under(results) == []
 
 
@@ -110,8 +112,10 @@ def test_one_console_command_lists_and_dispatches_every_command():
 
     proc = run_cli("harness", "--help")
     assert proc.returncode == 0
-    for name in ("train", "tune", "benchmark", "leaderboard", "compare", "solve", "enjoy", "list", "bench"):
+    for name in ("train", "tune", "benchmark", "leaderboard", "compare", "solve", "enjoy", "list", "perf"):
         assert name in COMMANDS and any(line.split()[:1] == [name] for line in proc.stdout.splitlines())
+    old = run_cli("harness", "bench", "--help")  # perf's old name still works, and says the new one
+    assert old.returncode == 0 and "harness.bench is now harness.perf" in old.stderr and "usage:" in old.stdout
     solved = run_cli("harness", "solve", "course/Rooms-v0")
     assert solved.returncode == 0 and "go to 4" in solved.stdout  # the same command as python -m harness.solve
     wrong = run_cli("harness", "trian")

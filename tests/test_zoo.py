@@ -1,4 +1,4 @@
-"""The classic rows beside RL Zoo's own code (`python -m harness.bench zoo`): both sides trained and scored alike,
+"""The classic rows beside RL Zoo's own code (`python -m harness.perf zoo`): both sides trained and scored alike,
 resumable, the comparison's verdict, and what the leaderboard's targets say about it."""
 import json
 
@@ -7,7 +7,7 @@ from conftest import run_cli
 from stable_baselines3.common.utils import LinearSchedule
 
 from harness.experiment import build_experiment
-from harness.experiment.hyperparams import LinearToZero
+from harness.experiment.hyperparams import LinearToZero, sb3_hyperparams
 from harness.reports.zoo import REPORTED, compare
 
 
@@ -28,7 +28,7 @@ def test_the_verdict_says_what_the_difference_ci_allows():
 
 def test_rl_zoos_lin_x_is_x_times_the_progress_remaining_computed_as_rl_zoo_does():
     exp = build_experiment("cartpole_ppo")
-    lr = exp.sb3_hyperparams()["learning_rate"]
+    lr = sb3_hyperparams(exp)["learning_rate"]
     assert isinstance(lr, LinearToZero) and lr(1.0) == 1e-3 and lr(0.0) == 0.0
     progress = [1 - k / 3125 for k in range(3126)]  # PPO's updates over 100,000 steps of 8 x 32
     assert all(lr(p) == p * 1e-3 for p in progress)  # rl_zoo3's SimpleLinearSchedule, bit for bit
@@ -37,7 +37,7 @@ def test_rl_zoos_lin_x_is_x_times_the_progress_remaining_computed_as_rl_zoo_does
 
 
 def test_bad_rows_are_refused_in_one_line(tmp_path):
-    res = run_cli("harness.bench", "zoo", "--rows", "cartpole_dqx", "--results", str(tmp_path))
+    res = run_cli("harness.perf", "zoo", "--rows", "cartpole_dqx", "--results", str(tmp_path))
     assert res.returncode == 2
     assert res.stderr.strip().splitlines() == [
         "error: bad --rows 'cartpole_dqx': cartpole_dqx; allowed: cartpole_dqn, cartpole_a2c, cartpole_ppo, "
@@ -48,7 +48,7 @@ def test_bad_rows_are_refused_in_one_line(tmp_path):
 @pytest.mark.slow
 def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path):
     pytest.importorskip("rl_zoo3", reason="RL Zoo is not installed (pip install -e '.[zoo]')")
-    args = ("harness.bench", "zoo", "--rows", "cartpole_dqn,cartpole_ppo", "--seeds", "0-1", "--timesteps", "2000",
+    args = ("harness.perf", "zoo", "--rows", "cartpole_dqn,cartpole_ppo", "--seeds", "0-1", "--timesteps", "2000",
             "--results", str(tmp_path))
     res = run_cli(*args)
     assert res.returncode == 0, res.stderr

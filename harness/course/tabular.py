@@ -28,7 +28,26 @@ def check_episode_schedule(decay_episodes: list[int] | None, decay_rate: float |
         raise ValueError(f"epsilon_decay_rate must be in (0, 1], got {decay_rate!r}")
 
 
-class QLearning(Agent):
+class _TableAgent(Agent):
+    """An agent with a table of action values `q` (states x actions), acting epsilon-greedily while it learns
+    (`current_epsilon()`; greedy ties broken at random, lecture notes 000) and greedily when evaluated (ties towards
+    the lowest action, so evaluations are deterministic)."""
+
+    q: np.ndarray
+
+    def current_epsilon(self) -> float:
+        raise NotImplementedError
+
+    def choose(self, obs: int) -> int:
+        if self.rng.random() < self.current_epsilon():
+            return int(self.rng.integers(self.action_space.n))
+        return self.argmax_random_ties(self.q[obs])
+
+    def greedy(self, obs: int) -> int:
+        return int(np.argmax(self.q[obs]))
+
+
+class QLearning(_TableAgent):
     """Tabular Q-learning with the lecture notes' update, q <- (1 - alpha) q + alpha (r + gamma max_a' q(s', a')),
     and epsilon-greedy exploration from `exploration_initial_eps` to `exploration_final_eps`: by default linearly
     over the first `exploration_fraction` of the step budget (SB3 DQN's names and schedule); per episode, as
@@ -58,26 +77,22 @@ class QLearning(Agent):
 
     @property
     def epsilon(self) -> float:
+        """The exploration rate now, by the schedule."""
+        return self.current_epsilon()
+
+    def current_epsilon(self) -> float:
         per_episode = self.per_episode(self.exploration_initial_eps, self.exploration_final_eps,
                                        self.epsilon_decay_episodes, self.epsilon_decay_rate)
         if per_episode is not None:
             return per_episode
         return self.linear(self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction)
 
-    def choose(self, obs: int) -> int:
-        if self.rng.random() < self.epsilon:
-            return int(self.rng.integers(self.action_space.n))
-        return self.argmax_random_ties(self.q[obs])
-
-    def greedy(self, obs: int) -> int:
-        return int(np.argmax(self.q[obs]))
-
     def update(self, obs: int, action: int, reward: float, next_obs: int, terminated: bool) -> None:
         target = reward + (0.0 if terminated else self.gamma * self.q[next_obs].max())
         self.q[obs, action] += self.learning_rate * (target - self.q[obs, action])
 
 
-class EpsilonGreedy(Agent):
+class EpsilonGreedy(_TableAgent):
     """Lecture notes 000's bandit agent: sample-average value estimates per (state, arm), exploring with probability
     `epsilon` (constant, or decaying linearly to `exploration_final_eps` over `exploration_fraction` of training
     when that is given, or per episode with `epsilon_decay_episodes` / `epsilon_decay_rate` as QLearning). No bootstrapping: meant for bandits, where there is one state."""
@@ -110,14 +125,6 @@ class EpsilonGreedy(Agent):
         if self.exploration_final_eps is None:
             return self.epsilon
         return self.linear(self.epsilon, self.exploration_final_eps, self.exploration_fraction)
-
-    def choose(self, obs: int) -> int:
-        if self.rng.random() < self.current_epsilon():
-            return int(self.rng.integers(self.action_space.n))
-        return self.argmax_random_ties(self.q[obs])
-
-    def greedy(self, obs: int) -> int:
-        return int(np.argmax(self.q[obs]))
 
     def update(self, obs: int, action: int, reward: float, next_obs: int, terminated: bool) -> None:
         self.n[obs, action] += 1

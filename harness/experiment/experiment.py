@@ -2,7 +2,7 @@
 
 Train, tune, benchmark, validation all build Experiments and hand them with a seed to `harness.training.run`.
 Hyperparameters keep SB3's own constructor names and plain TOML values (`policy_kwargs.net_arch = [64]` is
-`policy_kwargs={"net_arch": [64]}`); they become SB3 objects only when a run starts (`sb3_hyperparams`).
+`policy_kwargs={"net_arch": [64]}`); they become SB3 objects only when a run starts (`harness.experiment.hyperparams.sb3_hyperparams`).
 """
 from __future__ import annotations
 
@@ -101,12 +101,6 @@ class Experiment:
         from harness.experiment.algorithms import get_algo
 
         return get_algo(self.algo)
-
-    def sb3_hyperparams(self) -> dict[str, Any]:
-        """Hyperparameters as SB3 objects (activation classes, schedules), ready for the constructor."""
-        from harness.experiment.hyperparams import resolve
-
-        return resolve(self.algo_spec(), self.policy, self.hyperparams)
 
 
 NOT_IN_CONFIG_ID = ("name", "description", "tensorboard")

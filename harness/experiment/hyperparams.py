@@ -24,6 +24,7 @@ from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 
 from harness.common.dotted import SCHEDULE_KINDS
 from harness.common.errors import UserError, suggest
+from harness.experiment.experiment import EXPERIMENT_FIELDS, Experiment
 
 if TYPE_CHECKING:
     from harness.experiment.algorithms import AlgoSpec
@@ -192,14 +193,17 @@ def coerce(value: Any, annotation: Any, where: str) -> Any:
     return value
 
 
+def sb3_hyperparams(exp: Experiment) -> dict[str, Any]:
+    """An experiment's hyperparameters as SB3 objects (activation classes, schedules), ready for the constructor."""
+    return resolve(exp.algo_spec(), exp.policy, exp.hyperparams)
+
+
 def resolve(spec: AlgoSpec, policy: str, hyperparams: dict[str, Any]) -> dict[str, Any]:
     """Check every hyperparameter name and value for `spec`'s algorithm; return SB3-ready keyword arguments."""
     params = spec.parameters()
     out: dict[str, Any] = {}
     for name, value in hyperparams.items():
         if name not in params:
-            from harness.experiment.experiment import EXPERIMENT_FIELDS  # `--set n_env=4` means the field n_envs
-
             raise UserError(
                 f"unknown hyperparameter {name!r} for {spec.name}{suggest(name, [*params, *EXPERIMENT_FIELDS])}; "
                 f"valid: {', '.join(sorted(params))}; [experiment] fields: {', '.join(EXPERIMENT_FIELDS)}"

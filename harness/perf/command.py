@@ -1,4 +1,4 @@
-"""python -m harness.bench [SECTION ...] [--repeats N]: performance figures, printed and written to results/bench.md.
+"""python -m harness.perf [SECTION ...] [--repeats N]: performance figures, printed and written to results/bench.md.
 
 overhead: training FPS through the harness's run() (evaluation switched off, so both sides do the same work)
           against harness/plain_sb3.py, a plain SB3 script with identical hyperparameters and seed. Each side runs
@@ -51,7 +51,7 @@ zoo:      the classic rows (CartPole-v1 and LunarLander-v3 x DQN, A2C, PPO) besi
           Resumable: RL Zoo's runs are folders under <results>/zoo/ with a `complete` marker. Not part of the
           default set (about 6 CPU-hours for the published seeds).
 
-Sections are kept between runs: `python -m harness.bench solve` replaces the solve section of results/bench.md
+Sections are kept between runs: `python -m harness.perf solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
 """
 from __future__ import annotations
@@ -73,7 +73,7 @@ LONG = ("tuning-power", "zoo")
 
 
 def make_parser() -> ArgumentParser:
-    p = ArgumentParser(prog="python -m harness.bench", description=__doc__.split("\n\n")[0])
+    p = ArgumentParser(prog="python -m harness.perf", description=__doc__.split("\n\n")[0])
     p.add_argument("sections", nargs="*", default=[], metavar="SECTION",
                    help=f"which figures (default: all): {', '.join(SECTIONS)}")
     p.add_argument("--repeats", type=int, default=3, help="repetitions of each measurement (default 3)")
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
              f"{m['cpus']} cores, {m['platform']}; git {git_state()['commit']}; packages "
              f"{json.dumps(package_versions())}._")
     header = ["# Performance figures", "",
-              "Made by `python -m harness.bench` (see its --help for what each section measures and how); each "
+              "Made by `python -m harness.perf` (see its --help for what each section measures and how); each "
               "section says when and on what it was measured.", ""]
     new: dict[str, list[str]] = {}
     for name in args.sections or [s for s in SECTIONS if s not in LONG]:

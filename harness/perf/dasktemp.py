@@ -1,4 +1,4 @@
-"""A throwaway Dask cluster on loopback (tests and `harness.bench cluster`): `dask scheduler` and N `dask worker`
+"""A throwaway Dask cluster on loopback (tests and `harness.perf cluster`): `dask scheduler` and N `dask worker`
 processes, each its own OS process, every one bound to 127.0.0.1, no dashboards, one thread per worker."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A throwaway PostgreSQL cluster on loopback (tests and `harness.bench storage`): initdb into a temp dir as a
+"""A throwaway PostgreSQL cluster on loopback (tests and `harness.perf storage`): initdb into a temp dir as a
 non-root user, pg_ctl start on a free port, password authentication (scram-sha-256), one database."""
 from __future__ import annotations
 

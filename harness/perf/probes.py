@@ -1,5 +1,5 @@
 """Measurements that must run in a fresh process of their own (one torch thread, nothing else loaded), started by
-harness.bench as `python -m harness.perf.probes PROBE ARGS...`; each prints one line the parent reads.
+harness.perf as `python -m harness.perf.probes PROBE ARGS...`; each prints one line the parent reads.
 
     fps NAME SEED DIR     train NAME through the harness with evaluation off; prints "fps <training FPS>"
     solve NAME SEED DIR   train NAME; prints "solve <json>" with every evaluation's (steps, return, seconds since

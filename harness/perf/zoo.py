@@ -1,4 +1,4 @@
-"""The classic rows beside RL Zoo's own code, re-run here (`python -m harness.bench zoo`).
+"""The classic rows beside RL Zoo's own code, re-run here (`python -m harness.perf zoo`).
 
 For each classic row (CartPole-v1 and LunarLander-v3 x DQN, A2C, PPO: our study files, which carry RL Zoo's
 hyperparameters) and each seed, RL Zoo trains with its own command, `python -m rl_zoo3.train` (its hyperparams/*.yml,
@@ -22,12 +22,12 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from harness.common.errors import UserError
 from harness.common.fileio import write_json, write_text
+from harness.common.format import utc_now
 from harness.experiment.experiment import Experiment
 from harness.reports.zoo import COMPLETE, REPORTED, compare, reported_text, seed_text, zoo_dir, zoo_score, zoo_scores
 
@@ -103,7 +103,7 @@ def run_zoo(row: str, seed: int, results: Path, timesteps: int | None = None, fo
         cmd = zoo_command(exp, seed, path / RL_ZOO_LOGS)
         meta: dict[str, Any] = {"row": row, "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
                                 "total_timesteps": exp.total_timesteps, "command": shlex.join(cmd[1:]),
-                                "started_at": _now(), "status": "running", "packages": _versions()}
+                                "started_at": utc_now(), "status": "running", "packages": _versions()}
         write_json(path / "meta.json", meta, durable=False)
         start = time.perf_counter()
         with open(path / "train.log", "w") as log:
@@ -119,12 +119,12 @@ def run_zoo(row: str, seed: int, results: Path, timesteps: int | None = None, fo
         config = model_path.parent / exp.env_id / "config.yml"
         if config.is_file():  # the hyperparameters RL Zoo trained with, beside the result (small text)
             shutil.copyfile(config, path / "zoo_config.yml")
-        meta.update(status="complete", ended_at=_now(), train_seconds=round(train_seconds, 3),
+        meta.update(status="complete", ended_at=utc_now(), train_seconds=round(train_seconds, 3),
                     wall_seconds=round(time.perf_counter() - start, 3), timesteps=timesteps_done,
                     final_eval_seed=final["final_eval_seed"], final_envs=final["envs"])
         write_json(path / "final.json", final, durable=False)
         write_json(path / "meta.json", meta, durable=False)
-        write_text(path / COMPLETE, _now() + "\n")
+        write_text(path / COMPLETE, utc_now() + "\n")
     return ZooRun(row=row, seed=seed, path=path, score=final["mean_return"], wall_seconds=meta["wall_seconds"],
                   skipped=False)
 
@@ -160,12 +160,8 @@ def run_ours(row: str, seed: int, results: Path, timesteps: int | None = None) -
     """Our run of (row, seed): its final evaluation's mean return, its wall seconds, and whether it was there."""
     from harness.training.run import run
 
-    r = run(experiment(row, timesteps), seed, results, command=f"python -m harness.bench zoo ({row}, seed {seed})")
+    r = run(experiment(row, timesteps), seed, results, command=f"python -m harness.perf zoo ({row}, seed {seed})")
     return r.final_mean, r.wall_seconds, r.skipped
-
-
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 def _versions() -> dict[str, str]:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections import Counter
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -87,13 +87,7 @@ def grid_policies(env_id: str, env_kwargs: dict, learned: dict[str, list[list[in
             ax.text(c, r + 0.33, f"{V[s]:.3g}", ha="center", va="center", fontsize=7, color="dimgray")
             if votes is not None:
                 ax.text(c + 0.45, r - 0.42, f"{votes[s]}", ha="right", va="top", fontsize=6, color="dimgray")
-        for r in range(u.nrow):
-            for c in range(u.ncol):
-                if u.grid[r][c] == "#":
-                    ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, color="dimgray"))
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.set_title(name, fontsize=8)
+        _walls(ax, u, name, fontsize=8)
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="V* (optimal value)")
@@ -194,16 +188,23 @@ def living_reward_policies(env_id: str, env_kwargs: dict, rewards: list[float], 
                 else str(ARROWS.get(u.action_names[pi[s]], u.action_names[pi[s]]))
             ax.text(c, r - 0.08, arrow, ha="center", va="center", fontsize=20 if len(ties) == 1 else 11)
             ax.text(c, r + 0.33, f"{V[s]:.3g}", ha="center", va="center", fontsize=7, color="dimgray")
-        for r in range(u.nrow):
-            for c in range(u.ncol):
-                if u.grid[r][c] == "#":
-                    ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, color="dimgray"))
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.set_title(f"living reward R(s) = {reward:g}", fontsize=10)
+        _walls(ax, u, f"living reward R(s) = {reward:g}", fontsize=10)
     fig.suptitle(f"{env_id}{' ' + str(env_kwargs) if env_kwargs else ''}: optimal policies by value iteration (γ = "
                  f"{g:g}; several arrows: tied actions; small number: V*)", fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
+
+
+def _walls(ax: Any, u: Any, title: str, fontsize: int) -> None:
+    """A grid panel's finishing: its walls ('#' cells) in grey, no ticks, its title."""
+    import matplotlib.pyplot as plt
+
+    for r in range(u.nrow):
+        for c in range(u.ncol):
+            if u.grid[r][c] == "#":
+                ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, color="dimgray"))
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title, fontsize=fontsize)

@@ -107,7 +107,7 @@ def zoo_target(rows: pd.DataFrame, name: str, results: Path | None) -> str:
     c = compare(name, ours, zoo)
     if not c.seeds:
         return (f"| {target} | IQM ours {r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}], {r['seeds']} "
-                f"seeds; RL Zoo not re-run here (python -m harness.bench zoo); {said} | - |")
+                f"seeds; RL Zoo not re-run here (python -m harness.perf zoo); {said} | - |")
     return (f"| {target}, seeds {seed_text(c.seeds)} | IQM ours {c.ours.text()}, RL Zoo {c.zoo.text()}; ours - RL Zoo "
             f"{c.difference_text}, Welch p {c.welch_text}; the same score on {c.same_text} seeds; {said} | "
             f"{c.verdict} |")

@@ -41,6 +41,13 @@ def mean_difference_ci(a: Values, b: Values, confidence: float = 0.95) -> tuple[
     return diff, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
+def side_of_zero(difference: Sequence[float]) -> int:
+    """Where a difference's confidence interval lies: (estimate, low, high) -> +1 above 0, -1 below 0, 0 when it
+    holds 0 (no evidence either way)."""
+    lo, hi = difference[1], difference[2]
+    return 1 if lo > 0 else -1 if hi < 0 else 0
+
+
 def iqm(values: Values, axis: int | None = None) -> Any:
     """Interquartile mean: the 25% trimmed mean (scipy.stats.trim_mean), rliable's IQM for pooled runs. With `axis`
     it works on batches, which lets scipy.stats.bootstrap vectorise it."""

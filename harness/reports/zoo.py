@@ -1,4 +1,4 @@
-"""The classic rows beside RL Zoo: its own code re-run here (`python -m harness.bench zoo`, run folders under
+"""The classic rows beside RL Zoo: its own code re-run here (`python -m harness.perf zoo`, run folders under
 `<results>/zoo/`) and the figure its benchmark.md reports. Reads folders only; never trains.
 
 A side's score per seed is the mean return of our final evaluation (the same episodes, evaluation seeds and envs on
@@ -11,7 +11,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from harness.reports.stats import bootstrap_ci, iqm, mean_difference_ci, welch_p
+from harness.reports.stats import bootstrap_ci, iqm, mean_difference_ci, side_of_zero, welch_p
 
 ZOO_DIR = "zoo"
 COMPLETE = "complete"
@@ -108,14 +108,13 @@ class Comparison:
     def verdict(self) -> str:
         """What the difference's CI allows: "above" / "below" when it excludes 0, else "cannot be told apart"; and
         where both codes scored the same on every seed, that (a stronger statement than any interval)."""
-        d, lo, hi = self.difference
         if not self.seeds:
             return "no seed run on both sides"
         if self.same == len(self.seeds):
             return "the same, seed for seed"
-        if lo != lo:  # nan: fewer than 2 seeds a side
+        if self.difference[1] != self.difference[1]:  # nan: fewer than 2 seeds a side
             return "too few seeds to tell"
-        return "above" if lo > 0 else "below" if hi < 0 else "cannot be told apart"
+        return {1: "above", -1: "below", 0: "cannot be told apart"}[side_of_zero(self.difference)]
 
 
 def compare(row: str, ours: dict[int, float], zoo: dict[int, float]) -> Comparison:
@@ -139,13 +138,13 @@ def zoo_line(results: Path) -> str:
     metas = [json.loads((p.parent / "meta.json").read_text())
              for p in sorted((Path(results) / ZOO_DIR).glob("*/seed_*/complete"))]
     if not metas:
-        return "RL Zoo not re-run here yet: `python -m harness.bench zoo --published` trains its side."
+        return "RL Zoo not re-run here yet: `python -m harness.perf zoo --published` trains its side."
     rows = sorted({m["row"] for m in metas}, key=list(REPORTED).index)
     wall = sum(m["wall_seconds"] for m in metas)
     versions = sorted({f"rl_zoo3 {m['packages'].get('rl_zoo3')}, SB3 {m['packages'].get('stable-baselines3')}"
                        for m in metas})
     days = sorted({m["ended_at"][:10] for m in metas})
-    return (f"RL Zoo re-run here (`python -m harness.bench zoo --published`, its table and per-seed scores in "
+    return (f"RL Zoo re-run here (`python -m harness.perf zoo --published`, its table and per-seed scores in "
             f"bench.md): {len(metas)} runs of {', '.join(rows)}; their own wall times add up to {duration(wall)} "
             f"(two at a time on this machine's 2 cores); {'; '.join(versions)}; "
             f"{days[0]}{' to ' + days[-1] if len(days) > 1 else ''}.")

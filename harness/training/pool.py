@@ -247,59 +247,71 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
     outcomes: list[Outcome] = []
     ctx = multiprocessing.get_context("spawn")
     executor = cf.ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=ctx, initializer=_worker_init)
+    waiting: dict[cf.Future, list[Job]] = {}
+
+    def submit() -> None:
+        batch = batches.pop(0)
+        for job in batch:
+            on_start(Running(job.exp, job.seed, job=job))
+        waiting[executor.submit(_run_batch, batch, results, force, command)] = batch
+
     try:
-        waiting: dict[cf.Future, list[Job]] = {}
-
-        def submit() -> None:
-            batch = batches.pop(0)
-            for job in batch:
-                on_start(Running(job.exp, job.seed, job=job))
-            waiting[executor.submit(_run_batch, batch, results, force, command)] = batch
-
-        try:
-            while batches and len(waiting) < 2 * max(workers, 1):
-                submit()
-            while waiting:
-                done, _ = cf.wait(list(waiting), timeout=1.0, return_when=cf.FIRST_COMPLETED)
-                for fut in done:
-                    batch = waiting.pop(fut)
-                    try:
-                        answers = fut.result()
-                    except Exception as exc:  # noqa: BLE001 - the worker process died (BrokenProcessPool)
-                        answers = [(i, f"worker process died: {type(exc).__name__}: {exc}", None)
-                                   for i in range(len(batch))]
-                    for i, error, result in answers:
-                        job = batch[i]
-                        if error is None and result is not None:
-                            outcome = Outcome(job.exp, job.seed, result=result)
-                        else:
-                            outcome = Outcome(job.exp, job.seed, error=error or "no complete run folder")
-                        outcomes.append(outcome)
-                        report(outcome)
-                    if batches:
-                        submit()
-                poll()
-        except BaseException:
-            # Ctrl-C reached the workers too (one process group) and their runs say interrupted; `kill` of this
-            # process alone did not: stop them the same way (SIGTERM -> KeyboardInterrupt in the run)
-            for fut in waiting:
-                fut.cancel()
-            procs = list(getattr(executor, "_processes", {}).values())  # the executor has no public handle
-            # no more batches: each worker exits once its current one has ended (else an interrupted worker waits
-            # for work that never comes, and the joins below wait out their timeouts)
-            executor.shutdown(wait=False, cancel_futures=True)
-            grace = time.monotonic() + 5  # Ctrl-C: the runs are writing `interrupted`; let them finish
-            for proc in procs:
-                proc.join(timeout=max(0.0, grace - time.monotonic()))
-            for proc in procs:
-                if proc.is_alive():
-                    proc.terminate()
-            for proc in procs:
-                proc.join(timeout=30)
-            raise
+        while batches and len(waiting) < 2 * max(workers, 1):
+            submit()
+        while waiting:
+            done, _ = cf.wait(list(waiting), timeout=1.0, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                for outcome in _batch_outcomes(fut, waiting.pop(fut)):
+                    outcomes.append(outcome)
+                    report(outcome)
+                if batches:
+                    submit()
+            poll()
+    except BaseException:
+        # Ctrl-C reached the workers too (one process group) and their runs say interrupted; `kill` of this
+        # process alone did not: stop them the same way (SIGTERM -> KeyboardInterrupt in the run)
+        for fut in waiting:
+            fut.cancel()
+        procs = list(getattr(executor, "_processes", {}).values())  # the executor has no public handle
+        # no more batches: each worker exits once its current one has ended (else an interrupted worker waits
+        # for work that never comes, and the joins below wait out their timeouts)
+        executor.shutdown(wait=False, cancel_futures=True)
+        _stop(procs)
+        raise
     finally:
         executor.shutdown(wait=False, cancel_futures=True)
     return outcomes
+
+
+def _batch_outcomes(fut: Any, batch: list[Job]) -> list[Outcome]:
+    """What a finished batch says of each of its jobs; a batch whose worker died fails each of its jobs."""
+    try:
+        answers = fut.result()
+    except Exception as exc:  # noqa: BLE001 - the worker process died (BrokenProcessPool)
+        answers = [(i, died(f"{type(exc).__name__}: {exc}"), None) for i in range(len(batch))]
+    return [Outcome(batch[i].exp, batch[i].seed, result=result) if error is None and result is not None
+            else Outcome(batch[i].exp, batch[i].seed, error=error or "no complete run folder")
+            for i, error, result in answers]
+
+
+def died(how: str) -> str:
+    """The one-line error of a run whose process died under it (killed, out of memory, a crash in C)."""
+    return f"the training process died ({how}); its run folder is not complete: re-run to train it again"
+
+
+def _stop(procs: Sequence[Any], grace: float = 5.0) -> None:
+    """Stop runs the way Ctrl-C does: a moment (`grace` s) for them to write `interrupted`, then SIGTERM (a
+    KeyboardInterrupt in the run), then SIGKILL for any that still do not end."""
+    until = time.monotonic() + grace
+    for p in procs:
+        p.join(timeout=max(0.0, until - time.monotonic()))
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=30)
+        if p.is_alive():
+            p.kill()
 
 
 def _in_process(job: Job, results: Path, force: bool, command: str | None, progress_bar: bool,
@@ -319,91 +331,102 @@ def _in_process(job: Job, results: Path, force: bool, command: str | None, progr
 def _in_children(todo: list[Job], results: Path, workers: int, force: bool, command: str | None,
                  lockstep: LockStep | None, report: Callable[[Outcome], None], on_start: Callable[[Running], None],
                  poll: Callable[[], None]) -> list[Outcome]:
-    ctx = multiprocessing.get_context("spawn")
-    outcomes: list[Outcome] = []
+    """Each job in a process of its own, at most `workers` at a time (in lock-step: all at once)."""
+    pool = _Children(results, force, command, lockstep, report)
     queue = list(todo)
-    running: list[Running] = []
-
-    def finish(job: Running, error: str | None = None) -> None:
-        assert job.process is not None and job.job is not None
-        job.process.join()
-        running.remove(job)
-        if job.conn is not None:
-            job.conn.close()
-        path = job.job.folder(results)
-        if error is None and job.process.exitcode == 0 and runfolder.is_complete(path):
-            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=False))
-        else:
-            outcome = Outcome(job.exp, job.seed, error=error or job.error
-                              or f"training process died with exit code {job.process.exitcode}")
-        outcomes.append(outcome)
-        report(outcome)
-
-    def fail_batch(failed: Running) -> None:
-        """Lock-step: one seed failed, so the batch has failed; the others are killed, never complete."""
-        finish(failed)
-        for other in list(running):
-            if other.process is not None:
-                other.process.kill()
-            finish(other, error=f"stopped: seed {failed.seed} failed")
-
     try:
-        while queue or running:
-            while queue and len(running) < max(workers, 1):
-                job = queue.pop(0)
-                parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_child, args=(job, results, force, command, child, lockstep is not None),
-                                   name=f"{job.exp.name}-seed{job.seed}", daemon=lockstep is not None)
-                proc.start()
-                child.close()
-                started = Running(job.exp, job.seed, process=proc, job=job, conn=parent)
-                running.append(started)
-                on_start(started)
-            for r in running:
-                _drain(r)
-            if lockstep is not None:  # a seed that said it failed ends the batch now, before another round
-                for r in [j for j in running if j.error is not None][:1]:
-                    fail_batch(r)
-            for r in [j for j in running if j.process is not None and not j.process.is_alive()]:
-                if r not in running:  # stopped with a failed lock-step batch just now
-                    continue
-                _drain(r)
-                if lockstep is not None and (r.error is not None or r.process.exitcode != 0):  # type: ignore[union-attr]
-                    fail_batch(r)
-                else:
-                    finish(r)
+        while queue or pool.running:
+            while queue and len(pool.running) < max(workers, 1):
+                on_start(pool.start(queue.pop(0)))
+            pool.reap()
             if lockstep is not None:
-                _lockstep_rounds(running, lockstep)
-            if running:
+                _lockstep_rounds(pool.running, lockstep)
+            if pool.running:
                 poll()
-                waitables: list[Any] = [j.conn for j in running if j.conn is not None and not j.done]
-                waitables += [j.process.sentinel for j in running if j.process is not None]
-                multiprocessing.connection.wait(waitables, timeout=1.0)
+                pool.wait()
     except KeyboardInterrupt:
         # Ctrl-C reached the children too (one process group); `kill` of this process alone did not: after a
         # moment, stop them the same way (SIGTERM -> KeyboardInterrupt there), so every folder says interrupted
-        procs = [j.process for j in running if j.process is not None]
-        for p in procs:
-            p.join(timeout=5)
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(timeout=30)
-            if p.is_alive():
-                p.kill()
+        _stop([j.process for j in pool.running if j.process is not None])
         raise
     except BaseException:  # a lock-step callback gave up on the batch (a diverged trial): nothing else is wanted
-        for j in running:
+        for j in pool.running:
             if j.process is not None:
                 j.process.kill()
                 j.process.join()
         raise
     finally:
-        for j in running:
+        for j in pool.running:
             if j.conn is not None:
                 j.conn.close()
-    return outcomes
+    return pool.outcomes
+
+
+class _Children:
+    """The runs of `_in_children` that are running, and the outcomes of those that ended."""
+
+    def __init__(self, results: Path, force: bool, command: str | None, lockstep: LockStep | None,
+                 report: Callable[[Outcome], None]):
+        self.results, self.force, self.command, self.lockstep, self.report = results, force, command, lockstep, report
+        self.ctx = multiprocessing.get_context("spawn")
+        self.running: list[Running] = []
+        self.outcomes: list[Outcome] = []
+
+    def start(self, job: Job) -> Running:
+        parent, child = self.ctx.Pipe()
+        proc = self.ctx.Process(target=_child, args=(job, self.results, self.force, self.command, child,
+                                                     self.lockstep is not None),
+                                name=f"{job.exp.name}-seed{job.seed}", daemon=self.lockstep is not None)
+        proc.start()
+        child.close()
+        started = Running(job.exp, job.seed, process=proc, job=job, conn=parent)
+        self.running.append(started)
+        return started
+
+    def reap(self) -> None:
+        """Read what the children said; record those that ended (in lock-step, one failure ends the batch)."""
+        for r in self.running:
+            _drain(r)
+        if self.lockstep is not None:  # a seed that said it failed ends the batch now, before another round
+            for r in [j for j in self.running if j.error is not None][:1]:
+                self.fail_batch(r)
+        for r in [j for j in self.running if j.process is not None and not j.process.is_alive()]:
+            if r not in self.running:  # stopped with a failed lock-step batch just now
+                continue
+            _drain(r)
+            if self.lockstep is not None and (r.error is not None or r.process.exitcode != 0):  # type: ignore[union-attr]
+                self.fail_batch(r)
+            else:
+                self.finish(r)
+
+    def wait(self) -> None:
+        """Until a child says something or ends, or a second has passed."""
+        waitables: list[Any] = [j.conn for j in self.running if j.conn is not None and not j.done]
+        waitables += [j.process.sentinel for j in self.running if j.process is not None]
+        multiprocessing.connection.wait(waitables, timeout=1.0)
+
+    def finish(self, job: Running, error: str | None = None) -> None:
+        assert job.process is not None and job.job is not None
+        job.process.join()
+        self.running.remove(job)
+        if job.conn is not None:
+            job.conn.close()
+        path = job.job.folder(self.results)
+        if error is None and job.process.exitcode == 0 and runfolder.is_complete(path):
+            outcome = Outcome(job.exp, job.seed, result=read_result(path, skipped=False))
+        else:
+            outcome = Outcome(job.exp, job.seed,
+                              error=error or job.error or died(f"exit code {job.process.exitcode}"))
+        self.outcomes.append(outcome)
+        self.report(outcome)
+
+    def fail_batch(self, failed: Running) -> None:
+        """Lock-step: one seed failed, so the batch has failed; the others are killed, never complete."""
+        self.finish(failed)
+        for other in list(self.running):
+            if other.process is not None:
+                other.process.kill()
+            self.finish(other, error=f"stopped: seed {failed.seed} failed")
 
 
 def _drain(job: Running) -> None:

@@ -10,7 +10,6 @@ import shlex
 import sys
 import time
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -20,10 +19,12 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import Logger
 
 from harness.common.fileio import sync_filesystem, write_json, write_text, write_toml
+from harness.common.format import utc_now
 from harness.course.agent import Agent
 from harness.experiment.algorithms import build_model
 from harness.experiment.envs import STEP_FLAGS, make_envs, resolve_env_kwargs
 from harness.experiment.experiment import Experiment
+from harness.experiment.hyperparams import sb3_hyperparams
 from harness.experiment.seeds import eval_seed, final_eval_seed
 from harness.training import runfolder
 from harness.training.callbacks import CurveEvalCallback, EvaluationHook, RecordEvaluation, RecordSteps, StopWhen
@@ -54,10 +55,6 @@ class RunResult:
 def _exact(final: dict) -> float | None:
     ex = final.get("exact")
     return float(ex["policy_return"]) if ex else None
-
-
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 def read_result(path: Path, skipped: bool = True) -> RunResult:
@@ -104,102 +101,124 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
     runfolder.reset(path)
     write_toml(path / runfolder.EXPERIMENT, exp.to_dict(),
                header=f"# resolved experiment {exp.name}, config-id {exp.config_id()}\n", durable=False)
-    meta: dict[str, Any] = {
-        "name": exp.name, "config_id": exp.config_id(), "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
-        "eval_seed": eval_seed(seed), "final_eval_seed": final_eval_seed(seed),
-        "command": command or shlex.join([Path(sys.executable).name, *sys.argv]),
-        "packages": package_versions(), "git": git_state(), "machine": machine(),
-        "started_at": _now(), "status": "running",
-    }
-    if resolve_env_kwargs(exp.env_kwargs, seed) != exp.env_kwargs:
-        meta["env_kwargs"] = resolve_env_kwargs(exp.env_kwargs, seed)  # the instance this run was given
+    meta = _started_meta(exp, seed, command)
     write_json(path / runfolder.META, meta, durable=False)
-
-    train_env = eval_env = final_env = None
+    envs: list[Any] = []  # every env the run made, closed at the end whatever happens
     logger: Logger | None = None
     wall_start, cpu_start = time.perf_counter(), time.process_time()
     env_kwargs = resolve_env_kwargs(exp.env_kwargs, seed)  # instance_seed = "run": this run's own instance
     try:
         train_env = make_envs(exp.env_id, env_kwargs, exp.n_envs, seed, exp.vec_env,
                               monitor_dir=str(path / runfolder.MONITOR_DIR))
-        model = build_model(exp.algo_spec(), exp.policy, train_env, seed, exp.sb3_hyperparams())
+        envs.append(train_env)
+        model = build_model(exp.algo_spec(), exp.policy, train_env, seed, sb3_hyperparams(exp))
         logger = _logger(exp, path)
         if hasattr(model, "set_logger"):
             model.set_logger(logger)
         recorder = RecordEvaluation(path / runfolder.EVALUATIONS, on_evaluation, clocks=(wall_start, cpu_start),
                                     stop_when=stop_when)
-        callbacks: list[Any] = []
-        evaluator: CurveEvalCallback | None = None
-        if exp.eval_freq:  # no periodic evaluation, no evaluation env and no callback looking at every step
-            eval_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.eval_episodes), eval_seed(seed))
-            evaluator = CurveEvalCallback(
-                eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
-                eval_freq=max(exp.eval_freq // exp.n_envs, 1), log_path=str(path), callback_after_eval=recorder,
-            )
-            callbacks.append(evaluator)
-        if exp.env_id in STEP_FLAGS:
-            callbacks.append(RecordSteps(path / runfolder.STEPS, STEP_FLAGS[exp.env_id]))
-        if exp.total_episodes:  # an episode budget: SB3's own stop, within the step cap (total_timesteps)
-            from stable_baselines3.common.callbacks import StopTrainingOnMaxEpisodes
-
-            callbacks.append(StopTrainingOnMaxEpisodes(max_episodes=exp.total_episodes))
-        callback = callbacks[0] if len(callbacks) == 1 else (callbacks or None)  # a list: SB3 makes a CallbackList
+        callback, evaluator = _callbacks(exp, seed, env_kwargs, path, recorder, envs)
         learn_start = time.perf_counter()
         model.learn(total_timesteps=exp.total_timesteps, callback=callback, progress_bar=progress_bar)
         learn_seconds = time.perf_counter() - learn_start
         eval_seconds = evaluator.eval_seconds if evaluator is not None else 0.0
-
         final_start = time.perf_counter()
-        final_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.final_eval_episodes),
-                              final_eval_seed(seed))
-        returns, lengths = evaluate(model, final_env, exp.final_eval_episodes)
+        final = _final_evaluation(exp, seed, env_kwargs, model, envs)
         final_seconds = time.perf_counter() - final_start
-        rets, lens = np.asarray(returns, float), np.asarray(lengths, float)
-        final = {
-            "timesteps": int(model.num_timesteps), "episodes": len(rets),
-            "mean_return": float(rets.mean()), "std_return": float(rets.std()),
-            "mean_length": float(lens.mean()), "returns": rets.tolist(), "lengths": lens.astype(int).tolist(),
-        }
-        exact = exact_scores(exp.env_id, env_kwargs, model)
-        if exact is not None:
-            final["exact"] = exact
         save_start = time.perf_counter()
         if save_model:  # tuning trials skip it: thousands of model zips nobody loads
             _save_model(model, path)
         save_seconds = time.perf_counter() - save_start
         write_json(path / runfolder.FINAL, final, durable=False)
-        train_seconds = max(learn_seconds - eval_seconds, 1e-9)
-        meta.update(
-            status="complete", ended_at=_now(), wall_seconds=round(time.perf_counter() - wall_start, 3),
-            setup_seconds=round(learn_start - wall_start, 3),  # envs and model built
-            learn_seconds=round(learn_seconds, 3), eval_seconds=round(eval_seconds, 3),
-            final_eval_seconds=round(final_seconds, 3), save_seconds=round(save_seconds, 3),
-            eval_clock=recorder.clock,
-            evaluation={"envs": eval_envs(exp, exp.eval_episodes),
-                        "final_envs": eval_envs(exp, exp.final_eval_episodes),
-                        "how": EVALUATION_HOW},
-            timesteps=int(model.num_timesteps), fps=round(model.num_timesteps / train_seconds, 1),
-            training_episodes=training_episodes(path),  # Monitor's count: what an episode budget spent
-            budget=exp.budget(),
-            stopped_early=recorder.stopped,  # an evaluation hook said stop
-        )
+        meta.update(status="complete", ended_at=utc_now(), wall_seconds=round(time.perf_counter() - wall_start, 3),
+                    setup_seconds=round(learn_start - wall_start, 3),  # envs and model built
+                    learn_seconds=round(learn_seconds, 3), eval_seconds=round(eval_seconds, 3),
+                    final_eval_seconds=round(final_seconds, 3), save_seconds=round(save_seconds, 3),
+                    **_how_it_ran(exp, path, model, recorder, max(learn_seconds - eval_seconds, 1e-9)))
         write_json(path / runfolder.META, meta, durable=False)
         sync_filesystem(path)  # the run's files on disk before the marker that vouches for them (see fileio)
-        write_text(path / runfolder.COMPLETE, _now() + "\n", durable=False)
+        write_text(path / runfolder.COMPLETE, utc_now() + "\n", durable=False)
     except BaseException as exc:
         meta.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
-                    ended_at=_now(), error=f"{type(exc).__name__}: {exc}")
+                    ended_at=utc_now(), error=f"{type(exc).__name__}: {exc}")
         write_json(path / runfolder.META, meta, durable=False)
         raise
     finally:
-        for env in (train_env, eval_env, final_env):
-            if env is not None:
-                env.close()
+        for env in envs:
+            env.close()
         if logger is not None:
             logger.close()
     return RunResult(path=path, seed=seed, skipped=False, final_mean=final["mean_return"],
                      final_std=final["std_return"], wall_seconds=meta["wall_seconds"], fps=meta["fps"],
                      exact=_exact(final))
+
+
+def _how_it_ran(exp: Experiment, path: Path, model: Any, recorder: RecordEvaluation,
+                train_seconds: float) -> dict[str, Any]:
+    """meta.json's account of a finished run besides its times: evaluation clock and envs, steps, speed, episodes."""
+    return {"eval_clock": recorder.clock,
+            "evaluation": {"envs": eval_envs(exp, exp.eval_episodes),
+                           "final_envs": eval_envs(exp, exp.final_eval_episodes), "how": EVALUATION_HOW},
+            "timesteps": int(model.num_timesteps), "fps": round(model.num_timesteps / train_seconds, 1),
+            "training_episodes": training_episodes(path),  # Monitor's count: what an episode budget spent
+            "budget": exp.budget(),
+            "stopped_early": recorder.stopped}  # an evaluation hook said stop
+
+
+def _started_meta(exp: Experiment, seed: int, command: str | None) -> dict[str, Any]:
+    """meta.json as a run starts: what it is, what made it, where (completed by `_train` when it ends)."""
+    meta: dict[str, Any] = {
+        "name": exp.name, "config_id": exp.config_id(), "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
+        "eval_seed": eval_seed(seed), "final_eval_seed": final_eval_seed(seed),
+        "command": command or shlex.join([Path(sys.executable).name, *sys.argv]),
+        "packages": package_versions(), "git": git_state(), "machine": machine(),
+        "started_at": utc_now(), "status": "running",
+    }
+    if resolve_env_kwargs(exp.env_kwargs, seed) != exp.env_kwargs:
+        meta["env_kwargs"] = resolve_env_kwargs(exp.env_kwargs, seed)  # the instance this run was given
+    return meta
+
+
+def _callbacks(exp: Experiment, seed: int, env_kwargs: dict[str, Any], path: Path, recorder: RecordEvaluation,
+               envs: list[Any]) -> tuple[Any, CurveEvalCallback | None]:
+    """SB3's callbacks for a run: the periodic evaluation (its env appended to `envs`), the course worlds' step
+    flags, an episode budget's stop. Returns (what model.learn takes, the evaluator or None)."""
+    callbacks: list[Any] = []
+    evaluator: CurveEvalCallback | None = None
+    if exp.eval_freq:  # no periodic evaluation, no evaluation env and no callback looking at every step
+        eval_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.eval_episodes), eval_seed(seed))
+        envs.append(eval_env)
+        evaluator = CurveEvalCallback(
+            eval_env, n_eval_episodes=exp.eval_episodes, deterministic=True, verbose=0, warn=False,
+            eval_freq=max(exp.eval_freq // exp.n_envs, 1), log_path=str(path), callback_after_eval=recorder,
+        )
+        callbacks.append(evaluator)
+    if exp.env_id in STEP_FLAGS:
+        callbacks.append(RecordSteps(path / runfolder.STEPS, STEP_FLAGS[exp.env_id]))
+    if exp.total_episodes:  # an episode budget: SB3's own stop, within the step cap (total_timesteps)
+        from stable_baselines3.common.callbacks import StopTrainingOnMaxEpisodes
+
+        callbacks.append(StopTrainingOnMaxEpisodes(max_episodes=exp.total_episodes))
+    return (callbacks[0] if len(callbacks) == 1 else (callbacks or None)), evaluator  # a list: a CallbackList
+
+
+def _final_evaluation(exp: Experiment, seed: int, env_kwargs: dict[str, Any], model: Any,
+                      envs: list[Any]) -> dict[str, Any]:
+    """final.json: the last policy on `final_eval_episodes` episodes from the final-evaluation seed, and the exact
+    scores of a course world that has them."""
+    final_env = make_envs(exp.env_id, env_kwargs, eval_envs(exp, exp.final_eval_episodes), final_eval_seed(seed))
+    envs.append(final_env)
+    returns, lengths = evaluate(model, final_env, exp.final_eval_episodes)
+    rets, lens = np.asarray(returns, float), np.asarray(lengths, float)
+    final = {
+        "timesteps": int(model.num_timesteps), "episodes": len(rets),
+        "mean_return": float(rets.mean()), "std_return": float(rets.std()),
+        "mean_length": float(lens.mean()), "returns": rets.tolist(), "lengths": lens.astype(int).tolist(),
+    }
+    exact = exact_scores(exp.env_id, env_kwargs, model)
+    if exact is not None:
+        final["exact"] = exact
+    return final
 
 
 def training_episodes(path: Path) -> int:
