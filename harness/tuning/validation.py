@@ -95,6 +95,15 @@ class Validation:
     validated: list[Validated]
     full: list[Validated] = dataclasses.field(default_factory=list)
     """[tuned, baseline] at the study file's own budget, or []."""
+    verdict: Verdict | None = dataclasses.field(init=False, default=None)
+    """The best tuned configuration against the baseline, decided once when the validation is made (or read)."""
+    full_verdict: Verdict | None = dataclasses.field(init=False, default=None)
+    """The same at the study file's own budget, when it was measured."""
+
+    def __post_init__(self) -> None:
+        tuned, base = self.best_tuned, self.baseline
+        self.verdict = verdict(tuned, base) if tuned is not None and base is not None else None
+        self.full_verdict = verdict(*self.full) if len(self.full) == 2 else None
 
     @property
     def best_tuned(self) -> Validated | None:
@@ -109,14 +118,6 @@ class Validation:
         """What best.toml holds: the best validated configuration, tuned or the baseline."""
         return self.validated[0] if self.validated else None
 
-    @property
-    def verdict(self) -> Verdict | None:
-        tuned, base = self.best_tuned, self.baseline
-        return verdict(tuned, base) if tuned is not None and base is not None else None
-
-    @property
-    def full_verdict(self) -> Verdict | None:
-        return verdict(*self.full) if len(self.full) == 2 else None
 
 
 def retrain(cfg: TuneConfig, entries: Sequence[tuple[Experiment, dict[str, Any]]], seeds: Sequence[int],
@@ -155,14 +156,16 @@ def validate(cfg: TuneConfig, baseline: Candidate | None, chosen: Sequence[Candi
                                    {"trial": c.trial, "tuning_value": c.tuning_value, "hyperparams": c.hyperparams})
                                   for c in chosen]
     validated = sorted(retrain(cfg, entries, seeds, workers, report), key=lambda v: v.mean, reverse=cfg.maximize)
-    return Validation(validated, at_full_budget(cfg, Validation(validated), workers, report))
+    return Validation(validated, at_full_budget(cfg, validated, workers, report))
 
 
-def at_full_budget(cfg: TuneConfig, done: Validation, workers: int,
+def at_full_budget(cfg: TuneConfig, validated: list[Validated], workers: int,
                    report: Callable[[str], None] = print) -> list[Validated]:
     """The best tuned configuration and the baseline at the study file's own budget, on the validation seeds, when
     tuning used a shorter one and [tune] full_budget asks for it: [tuned, baseline], or []."""
-    budget, tuned, base = cfg.full_budget_steps, done.best_tuned, done.baseline
+    tuned = next((v for v in validated if not v.baseline), None)
+    base = next((v for v in validated if v.baseline), None)
+    budget = cfg.full_budget_steps
     if budget is None or tuned is None or base is None:
         return []
     report(f"trial {tuned.trial} and the baseline at the study file's budget, {budget:,} steps, on seeds "
