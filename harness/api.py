@@ -64,11 +64,12 @@ def experiments() -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def train(name: str | Experiment, seeds: int | Iterable[int] = 0, *, timesteps: int | None = None,
+def train(name: str | Experiment, seeds: int | str | Iterable[int] = 0, *, timesteps: int | None = None,
           sets: Mapping[str, Any] | None = None, params: str | Path | None = None,
           algo: str | None = None, results: str | Path | None = None, workers: int = 1, force: bool = False,
           tensorboard: bool = False) -> pd.DataFrame:
-    """Train an experiment (a name, as in `experiment`, or an Experiment) on `seeds`, as `harness.train` does:
+    """Train an experiment (a name, as in `experiment`, or an Experiment) on `seeds` (an int, an iterable of ints,
+    or a spec such as "0-4" as `--seeds` takes it), as `harness.train` does:
     each seed a run folder, complete ones skipped unless `force`. `workers` > 1 trains seeds in parallel processes.
     Returns one row per seed: seed, score (the exact return where the env has a model, else final_return),
     final_return, final_std, wall_seconds, fps, skipped, path. A failed seed
@@ -81,9 +82,9 @@ def train(name: str | Experiment, seeds: int | Iterable[int] = 0, *, timesteps: 
     else:
         exp = experiment(name, timesteps=timesteps, params=params, algo=algo,
                          sets={**(sets or {}), **({"tensorboard": True} if tensorboard else {})})
-    seed_list = [seeds] if isinstance(seeds, int) else [int(s) for s in seeds]
-    if not seed_list:
-        raise UserError("seeds is empty: give a seed or several, e.g. seeds=range(5)")
+    from harness.experiment.seeds import seed_list as parse
+
+    seed_list = parse(seeds)  # 3, [0, 1], range(5) or "0-4", as the command line takes it
     if workers < 1:
         raise UserError(f"workers must be >= 1, got {workers}")
     root = _root(results)
@@ -105,9 +106,10 @@ def runs(results: str | Path | None = None, name: str | None = None) -> pd.DataF
     from harness.reports.rows import score
     from harness.training import runfolder
 
-    rows = []
+    rows, seen = [], set()
     for path in runfolder.iter_run_dirs(_root(results)):
         run = runfolder.load_run(path)
+        seen.add(run.experiment.name)
         if name is not None and run.experiment.name != name:
             continue
         rows.append({
@@ -118,6 +120,11 @@ def runs(results: str | Path | None = None, name: str | None = None) -> pd.DataF
             "wall_seconds": run.meta.get("wall_seconds"), "fps": run.meta.get("fps"),
             "commit": (run.meta.get("git") or {}).get("commit"), "path": path,
         })
+    if name is not None and not rows:
+        from harness.common.errors import suggest
+
+        raise UserError(f"no run folder of {name!r} under {_root(results)}{suggest(name, sorted(seen))}; "
+                        f"experiments with runs there: {', '.join(sorted(seen)) or 'none'}")
     columns = ["experiment", "config", "env_id", "algo", "seed", "complete", "score", "final_return", "timesteps",
                "wall_seconds", "fps", "commit", "path"]
     return pd.DataFrame(rows, columns=columns).sort_values(["experiment", "config", "seed"], ignore_index=True)

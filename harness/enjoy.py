@@ -17,7 +17,7 @@ def make_parser() -> ArgumentParser:
     p = ArgumentParser(prog="python -m harness.enjoy", description=__doc__.split("\n\n")[1])
     p.add_argument("name", help="experiment name with trained runs")
     p.add_argument("--seed", type=int, default=0, help="which run (its training seed); default 0")
-    p.add_argument("--config", help="config-id (prefix) when the experiment has several; default the newest")
+    p.add_argument("--config", help="config-id (prefix) when the experiment has several; default the study file's own, else the newest")
     p.add_argument("--episodes", type=int, default=3, help="episodes to play (default 3), episode i seeded i")
     p.add_argument("--record", type=Path, help="write the episodes to this GIF instead of showing them")
     add_results_flags(p, "where the run is")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
+from harness.common.format import count
 from harness.common.paths import describe, results_dir
 
 
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
 
     shown = console()
     shown.print(best_rows(board.df))
-    shown.print(f"{len(board.df)} rows over {board.df['env'].nunique()} envs, from the run folders of "
+    shown.print(f"{count(len(board.df), 'row')} over {count(board.df['env'].nunique(), 'env')}, from the run folders of "
                 f"{describe(results)}")
     shown.print(f"written: {', '.join(str(p) for p in out.values())}")
     return 0

@@ -63,7 +63,7 @@ def study_numbers(study_dir: Path, name: str | None = None) -> dict[str, Any]:
     if best.is_file():
         data = tomllib.loads(best.read_text())
         out["best"] = {"hyperparams": data.get("hyperparams"), "experiment": data.get("experiment"),
-                       "validation": {k: v for k, v in data.get("validation", {}).items() if k != "runs"}}
+                       "validation": {k: v for k, v in data.get("validation", {}).items() if k not in ("runs", "experiment")}}
     report = study_dir / "report.md"
     if report.is_file():
         root = str(study_dir.parent.parent)

@@ -24,6 +24,16 @@ from conftest import ROOT, files_under, run_cli, run_main
     (["cartpole_dqn", "--set", "env_id=NoSuchEnv-v0"], "unknown env id 'NoSuchEnv-v0'"),
     (["cartpole_dqn", "--set", "algo=sac"], "unknown algorithm 'sac'"),
     (["cartpole_dqn", "--timesteps", "many"], "invalid int value: 'many'"),
+    # refused before a run starts: the algorithm is built once on the env (the values it refuses, the envs it
+    # cannot work on), a best.toml of another experiment, a best.toml a tuning run has not made yet
+    (["rooms_qlearning", "--set", "gamma=1.5", "--seeds", "0"], "gamma must be in [0, 1], got 1.5"),
+    (["cartpole_dqn", "--set", "learning_rate=-1"], "Invalid learning rate: -1"),
+    (["cartpole_dqn", "--algo", "value_iteration"], "plans on an exact model (env.unwrapped.P)"),
+    (["cartpole_dqn", "--algo", "qlearning"], "needs a Discrete observation space"),
+    (["rooms_dqn", "--params", "results/published/studies/cartpole_dqn/best.toml"],
+     "was tuned for cartpole_dqn, not rooms_dqn"),
+    (["cartpole_dqn", "--params", "results/studies/cartpole_dqn_book/best.toml"],
+     "`python -m harness.tune cartpole_dqn_book` makes it"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monkeypatch, capsys):
     from harness.train import main
@@ -195,3 +205,49 @@ def test_advice_points_the_right_way(results):
     again = run_cli("harness.train", "rooms_random", "--seeds", "0-1", "--tensorboard", results=results)
     assert again.returncode == 0 and "--tensorboard wrote no logs for seed(s) 0, 1: they were already complete" \
         in again.stdout, again.stdout
+
+
+def test_a_results_root_that_is_a_file_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    from harness.train import main
+
+    afile = tmp_path / "notes.md"
+    afile.write_text("x")
+    code, out, err = run_main(main, "rooms_qlearning", "--results", str(afile), monkeypatch=monkeypatch,
+                              capsys=capsys)
+    assert code == 2 and "is a file, not a folder" in err and len(err.strip().splitlines()) == 1
+    assert afile.read_text() == "x"
+
+
+def test_the_api_takes_the_command_lines_seeds_and_says_what_is_wrong(results):
+    from harness import api
+    from harness.common.errors import UserError
+    from harness.experiment.seeds import seed_list
+
+    assert seed_list("0-2") == [0, 1, 2] and seed_list("12") == [12] and seed_list(range(3)) == [0, 1, 2]
+    assert seed_list(4) == [4]
+    for bad, message in [([-1], "seeds are integers from 0"), ([], "seeds is empty"), (["a"], "give integers"),
+                         ("0-x", "bad seeds")]:
+        with pytest.raises(UserError, match=message):
+            seed_list(bad)
+    with pytest.raises(UserError, match="seeds are integers from 0"):
+        api.train("rooms_qlearning", seeds=[-1], results=results)
+    assert not (results / "runs").exists()  # refused before a folder was made
+    api.train("rooms_qlearning", seeds="0", results=results, timesteps=300)
+    with pytest.raises(UserError, match="no run folder of 'rooms_qlearnin'.*did you mean: rooms_qlearning"):
+        api.runs(results, name="rooms_qlearnin")
+
+
+
+def test_enjoy_and_leaderboard_name_what_is_unknown(results, monkeypatch, capsys):
+    from harness import api
+    from harness.enjoy import main as enjoy
+    from harness.leaderboard import main as leaderboard
+
+    api.train("rooms_qlearning", seeds="0", results=results, timesteps=300)
+    code, _, err = run_main(enjoy, "rooms_qlerning", results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "unknown experiment 'rooms_qlerning' (did you mean: rooms_qlearning" in err
+    code, _, err = run_main(enjoy, "rooms_qlearning", "--config", "zzz", results=results, monkeypatch=monkeypatch,
+                            capsys=capsys)
+    assert code == 2 and "no run of rooms_qlearning seed 0 has a config-id starting 'zzz'; its configs: " in err
+    code, _, err = run_main(leaderboard, "--env", "Nope", results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "unknown env 'Nope'" in err and "course/Rooms-v0" in err

@@ -21,13 +21,22 @@ def results_dir(override: str | os.PathLike | None = None, published: bool = Fal
     """The results root: `--results DIR` if given, else the published benchmark with `--published`, else
     $HARNESS_RESULTS, else your workspace `results/` at the project root."""
     if override:
-        return Path(override).expanduser().resolve()
+        return _folder(Path(override).expanduser().resolve(), "--results")
     if published:
         return PUBLISHED_DIR
     env = os.environ.get(RESULTS_ENV_VAR)
     if env:
-        return Path(env).expanduser().resolve()
+        return _folder(Path(env).expanduser().resolve(), f"${RESULTS_ENV_VAR}")
     return WORKSPACE_DIR
+
+
+def _folder(path: Path, what: str) -> Path:
+    """A results root must be a folder (or not exist yet): a file there is refused before anything is written."""
+    if path.exists() and not path.is_dir():
+        from harness.common.errors import UserError
+
+        raise UserError(f"{what} {path} is a file, not a folder; give a folder for results (it is made if missing)")
+    return path
 
 
 def describe(results: Path) -> str:

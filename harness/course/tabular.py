@@ -138,8 +138,17 @@ class ValueIterationAgent(Agent):
     def __init__(self, policy, env, seed: int | None = None, device: str = "cpu", verbose: int = 0,
                  gamma: float | None = None, theta: float = 1e-10):
         super().__init__(policy, env, seed=seed)
+        if gamma is not None and not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {gamma}")
         self.gamma, self.theta = gamma, theta
         self.q = None
+        if env is not None:
+            try:
+                self.env.get_attr("P", indices=[0])
+            except AttributeError:
+                raise ValueError(f"value_iteration plans on an exact model (env.unwrapped.P), and "
+                                 f"{self.env.get_attr('spec', indices=[0])[0].id} has none; use a course env "
+                                 "(python -m harness.solve lists what it can solve)") from None
 
     def learn(self, total_timesteps: int, callback=None, progress_bar: bool = False, reset_num_timesteps: bool = True):
         (P,) = self.env.get_attr("P", indices=[0])

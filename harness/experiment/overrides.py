@@ -92,6 +92,12 @@ def load_params(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """(hyperparameters, experiment fields) from a --params file. Hyperparameters: its [hyperparams] table if it
     has one, otherwise the whole file. An [experiment] table may set the budget and evaluation schedule the
     hyperparameters were tuned with (best.toml does). Other tables (best.toml's [validation]) are metadata."""
+    if not Path(path).is_file() and Path(path).name == "best.toml" and Path(path).parent.parent.name == "studies":
+        study = Path(path).parent.name
+        published = Path(__file__).resolve().parents[2] / "results" / "published" / "studies" / study / "best.toml"
+        raise UserError(f"--params file not found: {path}; `python -m harness.tune {study}` makes it"
+                        + (f" (the published one is {published.relative_to(Path.cwd()) if published.is_relative_to(Path.cwd()) else published})"
+                           if published.is_file() else ""))
     data = read_toml(Path(path), "--params file")
     if "hyperparams" not in data:
         return data, {}
@@ -103,6 +109,21 @@ def load_params(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
         raise UserError(f"--params file {path}: [experiment] may only set {', '.join(PARAMS_EXPERIMENT_FIELDS)}, "
                         f"not {', '.join(bad)}")
     return params, fields
+
+
+def tuned_experiment(path: str | Path) -> str | None:
+    """The experiment a best.toml was tuned for (its [validation] experiment), or None for any other params file."""
+    if not Path(path).is_file():
+        return None
+    validation = read_toml(Path(path), "--params file").get("validation")
+    if not isinstance(validation, dict):
+        return None
+    if "experiment" in validation:
+        return str(validation["experiment"])
+    from harness.experiment.files import experiment_names  # a best.toml written before it named its experiment
+
+    study = validation.get("study")
+    return str(study) if study in experiment_names() else None
 
 
 def merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
@@ -155,6 +176,10 @@ def resolve_experiment(
     else:
         exp = copy.deepcopy(exp)
     if params_file is not None:
+        tuned_for = tuned_experiment(params_file)
+        if tuned_for is not None and tuned_for != exp.name:
+            raise UserError(f"--params {params_file} was tuned for {tuned_for}, not {exp.name}: its values and budget "
+                            f"are {tuned_for}'s (python -m harness.train {tuned_for} --params {params_file})")
         params, fields = load_params(params_file)
         exp.hyperparams = merge(exp.hyperparams, params)
         for key, value in fields.items():
@@ -166,4 +191,25 @@ def resolve_experiment(
         from harness.experiment.envs import check_env_kwargs
 
         check_env_kwargs(exp.env_id, exp.env_kwargs)
+        check_model(exp)
     return exp
+
+
+def check_model(exp: Experiment) -> None:
+    """Build the algorithm once on one copy of the env, so that a value it refuses (a gamma above 1, a negative
+    learning rate) or an env it cannot work on (value iteration without an exact model, a tabular learner on a
+    continuous space) is refused before any run folder is written, in one line."""
+    from harness.experiment.algorithms import build_model
+    from harness.experiment.envs import make_envs, resolve_env_kwargs
+    from harness.experiment.hyperparams import sb3_hyperparams
+
+    hyperparams = sb3_hyperparams(exp)  # names and types: UserErrors of their own
+    env = make_envs(exp.env_id, resolve_env_kwargs(exp.env_kwargs, 0), 1, 0)
+    try:
+        build_model(exp.algo_spec(), exp.policy, env, None, hyperparams)  # type: ignore[arg-type]  # no seed: no RNG touched
+    except (ValueError, TypeError, AssertionError, AttributeError, NotImplementedError) as exc:
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        raise UserError(f"{exp.name}: {exp.algo} refuses this configuration on {exp.env_id}: "
+                        f"{text}") from None
+    finally:
+        env.close()

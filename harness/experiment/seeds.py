@@ -65,6 +65,22 @@ def parse_seeds(text: str) -> list[int]:
     return sorted(seeds)
 
 
+def seed_list(seeds: object) -> list[int]:
+    """Seeds as the Python API takes them: an int, a seed spec string as on the command line ('0-4', '0,3,7'),
+    or an iterable of ints; checked as the command line checks them (non-negative, at most MAX_SEED)."""
+    if isinstance(seeds, str):
+        return parse_seeds(seeds)
+    items = [seeds] if isinstance(seeds, int) else list(seeds)  # type: ignore[call-overload]
+    if any(isinstance(s, bool) or not isinstance(s, int) for s in items):
+        raise UserError(f"bad seeds {seeds!r}: give integers, a range, or a spec such as '0-4'")
+    if not items:
+        raise UserError("seeds is empty: give a seed or several, e.g. seeds=range(5) or seeds='0-4'")
+    bad = [s for s in items if not 0 <= s <= MAX_SEED]
+    if bad:
+        raise UserError(f"bad seeds {bad}: seeds are integers from 0 to {MAX_SEED}")
+    return sorted(set(items))
+
+
 def parse_reporting_seeds(text: str, what: str = "seeds") -> list[int]:
     """Seeds a result is reported on: below TUNING_SEED_BASE, so never a tuning trial's."""
     seeds = parse_seeds(text)

@@ -178,6 +178,13 @@ def load_board(results: Path, env: str | None = None, min_seeds: int = 1, warn: 
     if not groups:
         raise UserError(f"no run folders under {Path(results) / 'runs'}; train something first "
                         "(python -m harness.train NAME --seeds 0-4)")
+    if env is not None:
+        known = sorted({g.env for g in groups.values()} | {g.runs[0].experiment.env_id for g in groups.values() if g.runs})
+        if env not in known:
+            from harness.common.errors import suggest
+
+            raise UserError(f"unknown env {env!r}{suggest(env, known)}: no run folder is on it; envs with runs: "
+                            f"{', '.join(known)}")
     return Board(compute_rows(groups, env, min_seeds), list(groups.values()))
 
 

@@ -17,19 +17,32 @@ from harness.training import runfolder
 
 
 def find_run(results: Path, name: str, seed: int, config: str | None) -> Path:
-    """The newest complete run folder of (name, seed[, config-id prefix]) that has its model.zip."""
+    """The complete run folder of (name, seed) that has its model.zip: of config-id prefix `config` if given, else
+    of the study file's own configuration (the rule every command follows for a bare NAME: the shipped one), else
+    the newest."""
+    from harness.common.errors import suggest
+    from harness.experiment.files import experiment_names, own_config_id
+
     base = runfolder.runs_root(results) / name
-    candidates = [p for p in base.glob(f"*/seed_{seed}") if runfolder.is_complete(p)
-                  and (config is None or p.parent.name.startswith(config))]
-    with_model = [p for p in candidates if (p / runfolder.MODEL).is_file()]
+    if not base.is_dir() and name not in experiment_names():
+        known = sorted({*experiment_names(), *(p.name for p in runfolder.runs_root(results).glob("*") if p.is_dir())})
+        raise UserError(f"unknown experiment {name!r}{suggest(name, known)}; see `python -m harness.list`")
+    complete = [p for p in base.glob(f"*/seed_{seed}") if runfolder.is_complete(p)]
+    candidates = [p for p in complete if config is None or p.parent.name.startswith(config)]
     which = f"{name} seed {seed}{f' config {config}' if config else ''}"
+    if complete and not candidates:
+        ids = ", ".join(sorted(p.parent.name for p in complete))
+        raise UserError(f"no run of {name} seed {seed} has a config-id starting {config!r}; its configs: {ids}")
     if not candidates:
         raise UserError(f"no complete run of {which} under {base}; train one: python -m harness.train {name} "
                         f"--seeds {seed}")
+    with_model = [p for p in candidates if (p / runfolder.MODEL).is_file()]
     if not with_model:
         raise UserError(f"the complete run of {which} under {base} has no model.zip (model files are not kept in "
                         f"git); retrain it: python -m harness.train {name} --seeds {seed} --force")
-    return max(with_model, key=lambda p: json.loads((p / runfolder.META).read_text()).get("ended_at", ""))
+    own = own_config_id(name) if config is None else None
+    shipped = [p for p in with_model if p.parent.name == own]
+    return max(shipped or with_model, key=lambda p: json.loads((p / runfolder.META).read_text()).get("ended_at", ""))
 
 
 def render_mode(env_id: str, record: bool) -> str | None:

@@ -61,7 +61,7 @@ def write_best(path: Path, cfg: TuneConfig, best: Validated, against: Validated 
     tuned = {k: v for k, v in best.hyperparams.items() if k not in EXPERIMENT_FIELDS}
     fields = {k: v for k, v in best.hyperparams.items() if k in PARAMS_EXPERIMENT_FIELDS}  # searched n_envs, ...
     hyperparams = cfg.base.hyperparams if best.baseline else nest({**flatten(cfg.base.hyperparams), **tuned})
-    validation: dict[str, Any] = {"study": cfg.spec.name, "winner": "baseline" if best.baseline else "tuned",
+    validation: dict[str, Any] = {"study": cfg.spec.name, "experiment": cfg.base.name, "winner": "baseline" if best.baseline else "tuned",
                   "objective": cfg.spec.objective.describe(), "score": best.mean, "ci95": list(best.ci),
                   "seeds": best.seeds, "per_seed": best.values, "config_id": best.config_id, "runs": best.run_dirs}
     if best.trial is not None:

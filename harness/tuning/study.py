@@ -80,6 +80,11 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
         return study
     sampler = make_sampler(s.sampler, sampler_seed(s.sampler_seed, worker, 0), s.startup_trials)
     if not create:
+        report = cfg.study_dir / "report.md"
+        if report.is_file():  # the published study: its report and files are committed, its journal is not
+            raise UserError(f"no study {spec.name!r} in {cfg.describe_storage()} (a study's journal is not kept in "
+                            f"git); its report is {report}; `make run` (or harness.tune {spec.name}) makes the "
+                            "study again in your workspace")
         raise UserError(f"no study {spec.name!r} in {cfg.describe_storage()}; run without --report first")
     study = optuna.create_study(study_name=spec.name, storage=storage, sampler=sampler, pruner=pruner,
                                 direction=spec.objective.direction,  # type: ignore[arg-type]  # checked by parse_objective
