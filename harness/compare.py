@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
+from harness.common.format import count
 from harness.common.paths import describe, results_dir
 
 if TYPE_CHECKING:
@@ -64,7 +65,7 @@ def compact_table(df: pd.DataFrame) -> str:
         exact = "*" if r.score_is_exact else ""
         normalised = (f", normalised {r.normalised_iqm:.2f}" if r.normalised_iqm is not None
                       and r.normalised_iqm == r.normalised_iqm else "")
-        lines.append(f"{r.experiment}@{r.config} ({r.algo}, {r.seeds} seeds)")
+        lines.append(f"{r.experiment}@{r.config} ({r.algo}, {count(r.seeds, 'seed')})")
         lines.append(f"  IQM {r.iqm:.4g}{exact} [{r.iqm_low:.4g}, {r.iqm_high:.4g}]{normalised}; per seed: "
                      + ", ".join(f"{x:.4g}" for x in r.scores))
     if df["score_is_exact"].any():

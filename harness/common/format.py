@@ -15,3 +15,8 @@ def utc_now() -> str:
     from datetime import UTC, datetime
 
     return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def count(n: int, word: str, plural: str | None = None) -> str:
+    """`1 env`, `2 envs`, `1,000 runs`: a number and its noun, agreeing."""
+    return f"{n:,} {word if n == 1 else plural or word + 's'}"

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from harness.common.errors import UserError, suggest
+from harness.common.format import count
 from harness.experiment.files import own_config_id
 from harness.reports.rows import Group, Warn, collect, compute_rows, score
 from harness.reports.stats import probability_of_improvement, probability_of_improvement_ci, welch_p
@@ -100,7 +101,7 @@ def headline(a: Group, b: Group, env: str) -> str:
     welch = welch_p(x, y)
     numbers = (f"P({_algo(first)} > {_algo(second)}) {p_show:.2f} [{lo_show:.2f}, {hi_show:.2f}], "
                f"Welch p = {'n/a (no spread)' if np.isnan(welch) else f'{welch:.3g}'}, "
-               f"{len(first.runs)} vs {len(second.runs)} seeds ({_label(first)} vs {_label(second)})")
+               f"{len(first.runs)} vs {count(len(second.runs), 'seed')} ({_label(first)} vs {_label(second)})")
     if lo_show > 0.5:
         return f"{_algo(first)} > {_algo(second)} on {env}: {numbers}"
     return f"no evidence of a difference between {_algo(first)} and {_algo(second)} on {env}: {numbers}"

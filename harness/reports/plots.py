@@ -7,6 +7,8 @@ from pathlib import Path
 
 import matplotlib
 
+from harness.common.format import count
+
 if "matplotlib.pyplot" not in sys.modules:  # a command: draw to files only; a notebook keeps its own backend
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -122,7 +124,7 @@ def aggregate_intervals(by_algo: pd.DataFrame, path: Path) -> Path:
         ax.plot([r["normalised IQM"]], [y], marker="o", markersize=7, color="black", zorder=3)
         ax.annotate(f"{r['normalised IQM']:.2f} [{r['CI low']:.2f}, {r['CI high']:.2f}]", (r["normalised IQM"], y),
                     xytext=(0, 7), textcoords="offset points", ha="center", fontsize=7)
-    ax.set_yticks(range(len(by_algo)), [f"{r['algo']} ({r['envs']} envs, {r['runs']} runs)"
+    ax.set_yticks(range(len(by_algo)), [f"{r['algo']} ({count(r['envs'], 'env')}, {count(r['runs'], 'run')})"
                                         for _, r in by_algo.iterrows()], fontsize=8)
     ax.axvline(0, color="grey", linewidth=0.8, zorder=1)
     ax.axvline(1, color="grey", linestyle="--", linewidth=0.8, zorder=1)
@@ -142,7 +144,7 @@ def performance_profile(scores: dict[str, list[list[float]]], path: Path, taus: 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for algo, per_env in sorted(scores.items()):
         frac, low, high = profile(per_env, taus)
-        line, = ax.plot(taus, frac, label=f"{algo} ({len(per_env)} envs, {sum(len(g) for g in per_env)} runs)")
+        line, = ax.plot(taus, frac, label=f"{algo} ({count(len(per_env), 'env')}, {count(sum(len(g) for g in per_env), 'run')})")
         ax.fill_between(taus, low, high, color=line.get_color(), alpha=0.15)
     ax.axvline(1, color="grey", linestyle="--", linewidth=0.8)
     ax.set_xlabel("normalised score τ (0 = random, 1 = reference)")
