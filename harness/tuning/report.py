@@ -293,5 +293,8 @@ def render(r: StudyResult, plots: list[str]) -> str:
     lines += top_lines(r) + importance_lines(r.importances, cfg, r.ablation is not None) + failed_lines(r)
     lines += exploratory_lines(r.exploratory)
     if plots:
-        lines += ["## Plots", ""] + [f"![{p}]({p})" if p.endswith(".png") else f"- [{p}]({p})" for p in plots] + [""]
+        lines += ["## Plots", ""] + [f"![{p}]({p})" for p in plots if p.endswith(".png")]
+        lines += [f"The same, interactive: `{p}` beside this report (a page of several MB, kept out of git; "
+                  f"`python -m harness.tune {cfg.spec.name} --report` makes it again where the study's journal is)."
+                  for p in plots if not p.endswith(".png")] + [""]
     return "\n".join(lines)
