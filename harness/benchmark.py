@@ -33,7 +33,7 @@ def make_parser() -> ArgumentParser:
                         "else this machine's pool); needs pip install -e '.[cluster]'")
     p.add_argument("--cluster-security", default=None, metavar="FILE",
                    help="TOML file of TLS settings for a tls:// scheduler (default $HARNESS_DASK_SECURITY; see "
-                        "README, Scaling out: suites)")
+                        "docs/scaling-out.md)")
     return p
 
 

@@ -1,6 +1,7 @@
-"""The published summary: the README's block between `<!-- published:start -->` and `<!-- published:end -->`,
-written by `python -m harness.leaderboard --readme README.md` from the run folders and the suite record, so every
-figure in it comes from a command.
+"""The published summary: the block between `<!-- published:start -->` and `<!-- published:end -->` of
+results/published/README.md (beside the results it describes), written by `python -m harness.leaderboard
+--published --readme results/published/README.md` from the run folders and the suite record, so every figure in it
+comes from a command.
 
 It holds one table (env x algorithm family, the shipped configurations only: each study file's own config), the
 targets of the published benchmark, met or missed, and how long the suite took on what machine.
