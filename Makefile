@@ -18,12 +18,14 @@ $(VENV)/.installed: pyproject.toml
 run: setup
 	$(PY) -m harness.tune cartpole_dqn
 
+# the tests run in parallel processes, one per core (pytest-xdist); tests sharing a server or a made-once study run
+# in one process (xdist_group), so each starts once
 test: setup
-	$(PY) -m pytest -q --durations=10
+	$(PY) -m pytest -q -n auto --dist loadgroup --durations=10
 
 # the inner loop: everything but the tests marked slow (under three minutes on 2 cores: 2m49s for 261 tests on 2026-12-16)
 quick: setup
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n auto --dist loadgroup -m "not slow"
 
 # ruff (lint) and mypy (types), configured in pyproject.toml; CI runs this before the tests
 lint: setup

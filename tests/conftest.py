@@ -121,3 +121,15 @@ def assert_survivor_finished_the_budget(outcome: dict, trials: int) -> None:
     assert retried and retried[0].params == outcome["killed_params"]
     assert {t.number: t.value for t in finished if t.number in outcome["before"]} == outcome["before"]
     assert "Traceback" not in outcome["stdout"] + outcome["stderr"]
+
+
+@pytest.fixture(scope="session")
+def tiny_study(tmp_path_factory) -> Path:
+    """The tiny study of tests/pinned.py (trials, race, validation, the study file's budget, an ablation), made once
+    per test session through the real command with one worker; tests read its folder, none writes to it."""
+    from pinned import run_tiny_study
+
+    results = tmp_path_factory.mktemp("tiny") / "results"
+    results.mkdir()
+    return run_tiny_study(results)
+

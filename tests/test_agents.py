@@ -6,7 +6,7 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import ROOT, run_cli
+from conftest import ROOT, run_main
 
 import envs  # noqa: F401
 from harness.course import QLearning, dp
@@ -124,10 +124,12 @@ def test_readme_example_agent_plugs_in(tmp_path, results):
     assert final["exact"]["policy_return"] == pytest.approx(100)
 
 
-@pytest.mark.slow
-def test_bad_plugin_names_are_clear(results):
+def test_bad_plugin_names_are_clear(results, monkeypatch, capsys):
+    from harness.train import main
+
     for algo, message in [("nosuchmodule:Agent", "cannot import nosuchmodule"),
                           ("harness.course:Nope", "has no class Nope"),
                           ("json:JSONDecoder", "lacks learn"), ("qlearnin", "did you mean: qlearning")]:
-        proc = run_cli("harness.train", "rooms_qlearning", "--algo", algo, results=results)
-        assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+        code, _, err = run_main(main, "rooms_qlearning", "--algo", algo, results=results, monkeypatch=monkeypatch,
+                                capsys=capsys)
+        assert code == 2 and message in err, err

@@ -2,7 +2,7 @@
 import json
 
 import pytest
-from conftest import ROOT, run_cli
+from conftest import ROOT, run_cli, run_main
 
 from harness.common.errors import UserError
 from harness.experiment import build_experiment, suites
@@ -74,9 +74,11 @@ def test_a_bad_experiment_in_a_suite_names_the_suite_and_the_experiment(tmp_path
         suites.experiments(suites.load_suite(str(path)))
 
 
-def test_cli_refuses_unknown_suite_with_exit_2(results):
-    res = run_cli("harness.benchmark", "nope", results=results)
-    assert res.returncode == 2 and "unknown suite 'nope'" in res.stderr and "smoke" in res.stderr
+def test_cli_refuses_unknown_suite_with_exit_2(results, monkeypatch, capsys):
+    from harness.benchmark import main
+
+    code, _, err = run_main(main, "nope", results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "unknown suite 'nope'" in err and "smoke" in err
     assert not any(results.iterdir())
 
 

@@ -10,7 +10,7 @@ import time
 
 import pandas as pd
 import pytest
-from conftest import ROOT, run_cli
+from conftest import ROOT, run_cli, run_main
 
 from harness.training import runfolder
 
@@ -52,13 +52,16 @@ def suite_file(tmp_path):
     return path
 
 
-def test_an_unreachable_scheduler_is_one_line_and_exit_2_without_hanging(results):
+def test_an_unreachable_scheduler_is_one_line_and_exit_2_without_hanging(results, monkeypatch, capsys):
+    from harness.benchmark import main
+
     address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
     start = time.monotonic()
-    proc = run_cli("harness.benchmark", "smoke", "--cluster", address, results=results)
+    code, _, err = run_main(main, "smoke", "--cluster", address, results=results, monkeypatch=monkeypatch,
+                            capsys=capsys)
     took = time.monotonic() - start
-    assert proc.returncode == 2, proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1 and address in proc.stderr and "cannot reach" in proc.stderr
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1 and address in err and "cannot reach" in err
     assert took < 60, took  # it gives up (an 8 s connect timeout), not hang; timings are the benchmarks' job
     assert not any(results.rglob("*"))
 
@@ -68,9 +71,11 @@ def test_an_unreachable_scheduler_is_one_line_and_exit_2_without_hanging(results
     (["--cluster", "tls://127.0.0.1:1"], "--cluster-security"),
     (["--cluster", "tcp://127.0.0.1:1", "--workers", "2"], "--workers is for this machine's pool"),
 ])
-def test_bad_cluster_flags(args, message, results):
-    proc = run_cli("harness.benchmark", "smoke", *args, results=results)
-    assert proc.returncode == 2 and message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+def test_bad_cluster_flags(args, message, results, monkeypatch, capsys):
+    from harness.benchmark import main
+
+    code, _, err = run_main(main, "smoke", *args, results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not any(results.rglob("*"))
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import run_cli
+from conftest import run_cli, run_main
 
 from harness.experiment import build_experiment
 from harness.reports import rows as board
@@ -78,9 +78,11 @@ def test_compare_line_and_refusals(course_results):
     assert unknown.returncode == 2 and "no experiment 'nope'" in unknown.stderr
 
 
-def test_no_runs_is_a_clear_error(tmp_path):
-    proc = run_cli("harness.leaderboard", results=tmp_path)
-    assert proc.returncode == 2 and "no run folders" in proc.stderr and len(proc.stderr.splitlines()) == 1
+def test_no_runs_is_a_clear_error(tmp_path, monkeypatch, capsys):
+    from harness.leaderboard import main
+
+    code, _, err = run_main(main, results=tmp_path, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "no run folders" in err and len(err.splitlines()) == 1
 
 
 @pytest.mark.slow

@@ -10,7 +10,8 @@ import pytest
 from conftest import ROOT, files_under, run_cli
 from optuna.trial import TrialState
 
-pytestmark = pytest.mark.slow  # starts a server or a browser
+pytestmark = [pytest.mark.slow,  # starts a server or a browser
+              pytest.mark.xdist_group("postgres")]  # one PostgreSQL server for them all, in one process
 
 TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
         "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "0", "--pruner", "none"]

@@ -96,16 +96,28 @@ def test_eval_envs_at_its_old_value_leaves_every_published_config_id_as_it_was()
     assert len(folders) > 30
     import tomllib
 
+    before = 0
     for seed0 in folders:
         d = tomllib.loads((seed0 / "experiment.toml").read_text())
         if "eval_envs" not in d:  # made before the field existed
+            before += 1
             assert Experiment.from_dict(d).config_id() == seed0.parent.name, seed0
+    assert before > 10  # the published runs made before eval_envs existed were checked, not skipped
     exp = build_experiment("cartpole_dqn")
     assert build_experiment("cartpole_dqn", sets=["eval_envs=1"]).config_id() == exp.config_id()
     assert build_experiment("cartpole_dqn", sets=["eval_envs=5"]).config_id() != exp.config_id()
 
 
 def test_every_objective_describes_itself():
-    for table in ({}, {"metric": "final"}, {"metric": "mean_evals"}, {"metric": "last_evals", "last": 5},
-                  {"metric": "steps_to", "threshold": 475, "limit": 50_000}):
-        assert parse_objective(table).describe().startswith(("maximize", "minimize"))
+    said = {
+        "maximize the mean over seeds of the mean of the last 3 evaluations": {},
+        "maximize the mean over seeds of the final evaluation of the last policy": {"metric": "final"},
+        "maximize the mean over seeds of the mean of all evaluations (area under the learning curve)":
+            {"metric": "mean_evals"},
+        "minimize the mean over seeds of the mean of the last 5 evaluations":
+            {"metric": "last_evals", "last": 5, "direction": "minimize"},
+        "minimize the mean over seeds of the env steps to the first evaluation >= 475; unsolved within 50,000: "
+        "50,000 x (1 + shortfall)": {"metric": "steps_to", "threshold": 475, "limit": 50_000},
+    }
+    for words, table in said.items():
+        assert parse_objective(table).describe() == words

@@ -115,7 +115,10 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     assert report.splitlines()[2] == "## Did tuning help?" and "Validated on fresh seeds" in report
     assert "Exploratory: the claim of lecture notes 004" in report and "not a test" in report
     assert "Not measured at the study file's own budget (50,000 steps" in report  # --no-full-budget, said so
-    assert data["validation"]["winner"] in ("tuned", "baseline") and "verdict" in data["validation"]
+    validated = json.loads((out / "validation.json").read_text())["validated"]
+    best_is_baseline = max(validated, key=lambda v: v["mean"])["baseline"]  # best.toml holds the higher validated
+    assert data["validation"]["winner"] == ("baseline" if best_is_baseline else "tuned")
+    assert data["validation"]["score"] == max(v["mean"] for v in validated) and "verdict" in data["validation"]
     baseline = study.trials[0]
     assert baseline.user_attrs["baseline"] and baseline.params["exploration_fraction"] == 0.16  # the study file's
     assert "Traceback" not in proc.stdout + proc.stderr
@@ -198,48 +201,14 @@ def test_zombie_trials_are_failed_and_requeued(tmp_path):
     assert len(waiting) == 1 and waiting[0].system_attrs["fixed_params"] == trial.params  # queued again
 
 
-TINY_STUDY = """description = "a tiny DQN study with an ablation, for the tests"
-[experiment]
-env_id = "CartPole-v1"
-algo = "dqn"
-total_timesteps = 1200
-eval_freq = 200
-eval_episodes = 2
-final_eval_episodes = 2
-[hyperparams]
-learning_starts = 100
-learning_rate = 2.3e-3
-policy_kwargs.net_arch = [32]
-[search]
-learning_rate = {log_uniform = [1e-4, 1e-2]}
-[tune]
-trials = 3
-seeds_per_trial = 2
-top_k = 1
-validation_seeds = "0-1"
-timesteps = 600
-pruner = "none"
-[ablation]
-claim = "a wider hidden layer"
-from = ["best"]
-seeds = "100-104"
-[ablation.factors]
-"policy_kwargs.net_arch" = {claim = [64], alternative = [16]}
-"""
-
-
 @pytest.mark.slow
-def test_study_with_baseline_verdict_full_budget_and_ablation(results, tmp_path):
-    study_file = tmp_path / "tiny_dqn.toml"
-    study_file.write_text(TINY_STUDY)
-    proc = run_cli("harness.tune", str(study_file), results=results, timeout=900)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "Traceback" not in proc.stdout + proc.stderr
-    out = results / "studies" / "tiny_dqn"
+@pytest.mark.xdist_group("tiny_study")  # the study is made once, in the process that runs both
+def test_study_with_baseline_verdict_full_budget_and_ablation(tiny_study):
+    out = tiny_study
+    results = out.parent.parent
     report = (out / "report.md").read_text()
     lines = report.splitlines()
     assert lines[2] == "## Did tuning help?" and lines[4].startswith("**") and "difference" in lines[4]
-    assert any(word in lines[4] for word in ("Tuning helped", "Tuning did not help", "No evidence that tuning"))
     assert "At the study file's own budget (1,200 steps" in report
     assert "| baseline (study file) | 0 |" in report  # the baseline is trial 0 and is validated
     assert "## The claim, tested by ablation" in report
@@ -252,7 +221,7 @@ def test_study_with_baseline_verdict_full_budget_and_ablation(results, tmp_path)
     assert {c["label"] for c in cells} >= {"as validated", "policy_kwargs.net_arch = [64]",
                                           "policy_kwargs.net_arch = [16]", "the full claim"}
     assert all(len(c["values"]) == 5 for c in cells)
-    ablation_runs = list((out / "ablation" / "runs").glob("tiny_dqn/*/seed_*/complete"))
+    ablation_runs = list((out / "ablation" / "runs").glob("tiny_pinned/*/seed_*/complete"))
     assert {p.parent.name for p in ablation_runs} == {f"seed_{s}" for s in range(100, 105)}
     assert not (results / "runs").exists()
 
@@ -431,15 +400,14 @@ def test_every_tune_flag_is_a_documented_settings_field():
 
 
 @pytest.mark.slow
-def test_the_tiny_study_makes_the_pinned_numbers_digit_for_digit(tmp_path):
+@pytest.mark.xdist_group("tiny_study")
+def test_the_tiny_study_makes_the_pinned_numbers_digit_for_digit(tiny_study):
     """A one-worker study's numbers depend on its seeds, not on the code's shape: every trial, race, validation and
     ablation figure and report.md of the tiny study (tests/pinned.py) are those pinned in tests/data/tiny_study.json,
     made before the tuning room was rebuilt (`python -m tests.pinned write` makes it again)."""
-    from pinned import DATA, run_tiny_study, study_numbers
+    from pinned import DATA, study_numbers
 
-    results = tmp_path / "results"
-    results.mkdir()
-    got = study_numbers(run_tiny_study(results))
+    got = study_numbers(tiny_study)
     pinned = json.loads((DATA / "tiny_study.json").read_text())
     for key in ("trials", "race", "validation", "ablation", "best"):
         assert got[key] == pinned[key], key

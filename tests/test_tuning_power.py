@@ -82,7 +82,9 @@ def test_claim_centred_ablation_shares_cells_and_says_what_it_did_not_test(tmp_p
     # 0.1 and 0.4 of 600 steps end at 60 and 240, both before learning_starts = 300: the same runs
     assert verdicts["exploration_fraction"].verdict == "not tested"
     assert verdicts["exploration_fraction"].with_claim.values == verdicts["exploration_fraction"].with_alternative.values
-    assert verdicts["policy_kwargs.net_arch"].verdict in ("supported", "refuted", "inconclusive")
+    arch = verdicts["policy_kwargs.net_arch"]
+    _, lo, hi = arch.difference  # the verdict is what the CI of the difference says
+    assert arch.verdict == ("supported" if lo > 0 else "refuted" if hi < 0 else "inconclusive")
     from harness.tuning import scoring
 
     scoring.write(tmp_path / "ablation.json", ablation.encode(found))
