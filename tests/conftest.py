@@ -7,6 +7,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
+# The commands a test runs see what a user's pipe gives them, not the test runner's terminal: pytest-xdist's
+# workers inherit a COLUMNS (the terminal's width) that made rich cut table cells ("CartPole-…") and wrap lines.
+for _name in ("COLUMNS", "LINES"):
+    os.environ.pop(_name, None)
+
 
 @pytest.fixture
 def results(tmp_path) -> Path:
