@@ -23,7 +23,7 @@ run: setup
 test: setup
 	$(PY) -m pytest -q -n auto --dist loadgroup --durations=10
 
-# the inner loop: everything but the tests marked slow (under three minutes on 2 cores: 2m49s for 261 tests on 2026-12-16)
+# the inner loop: everything but the tests marked slow (141 s for 295 tests on 2 cores, 2026-12-17)
 quick: setup
 	$(PY) -m pytest -q -n auto --dist loadgroup -m "not slow"
 

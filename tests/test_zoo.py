@@ -1,6 +1,7 @@
 """The classic rows beside RL Zoo's own code (`python -m harness.perf zoo`): both sides trained and scored alike,
 resumable, the comparison's verdict, and what the leaderboard's targets say about it."""
 import json
+import os
 
 import pytest
 from conftest import run_cli
@@ -47,7 +48,12 @@ def test_bad_rows_are_refused_in_one_line(tmp_path):
 
 @pytest.mark.slow
 def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path):
-    pytest.importorskip("rl_zoo3", reason="RL Zoo is not installed (pip install -e '.[zoo]')")
+    try:
+        import rl_zoo3  # noqa: F401
+    except ImportError:
+        if os.environ.get("CI"):  # make setup installs the zoo extra: in CI its absence is a failure, like PostgreSQL's
+            pytest.fail("RL Zoo is required in CI (pip install -e '.[zoo]')")
+        pytest.skip("RL Zoo is not installed (pip install -e '.[zoo]')")
     args = ("harness.perf", "zoo", "--rows", "cartpole_dqn,cartpole_ppo", "--seeds", "0-1", "--timesteps", "2000",
             "--results", str(tmp_path))
     res = run_cli(*args)
