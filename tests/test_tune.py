@@ -413,3 +413,20 @@ def test_the_tiny_study_makes_the_pinned_numbers_digit_for_digit(tiny_study):
     for key in ("trials", "race", "validation", "ablation", "best"):
         assert got[key] == pinned[key], key
     assert got["report"] == pinned["report"]
+
+
+def test_a_tie_is_called_a_tie(tmp_path):
+    """A baseline and a tuned pick that validate alike: best.toml keeps the study file's, and says it was a tie."""
+    from harness.tuning.report import answer
+    from harness.tuning.validation import Validated, Validation
+
+    cfg = config.load("rooms_qlearning", tmp_path, {})
+
+    def v(baseline):
+        return Validated(trial=0 if baseline else 3, tuning_value=100.0, hyperparams={}, config_id="x",
+                         seeds=[0, 1, 2], values=[100.0] * 3, mean=100.0, ci=(100.0, 100.0), baseline=baseline)
+
+    said = answer(cfg, Validation([v(True), v(False)]))
+    assert "No evidence that tuning helped" in said[2]
+    assert said[4] == ("best.toml holds the study file's own configuration: the tuned one validated exactly as high "
+                       "(a tie), and a tie keeps what the study file has.")

@@ -81,7 +81,10 @@ def write_best(path: Path, cfg: TuneConfig, best: Validated, against: Validated 
         "hyperparams": hyperparams,
         "validation": validation,
     }
-    if best.baseline:
+    if best.baseline and against is not None and against.mean == best.mean:
+        why = ("# The tuned configuration validated exactly as high as the study file's own on the same fresh seeds\n"
+               "# (a tie), and a tie keeps what the study file has: these are the study file's hyperparameters.\n")
+    elif best.baseline:
         why = ("# The study file's own configuration validated higher than every tuned one on the same fresh seeds,\n"
                "# so the tuned values were not adopted: these are the study file's hyperparameters.\n")
     else:

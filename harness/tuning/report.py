@@ -50,7 +50,10 @@ def answer(cfg: TuneConfig, v: Validation) -> list[str]:
                 "configuration (see --top-k).", ""]
     metric = metric_words(cfg)
     lines = ["## Did tuning help?", "", "**" + said.sentence(metric) + "**", ""]
-    if v.winner is not None and v.winner.baseline:
+    if v.winner is not None and v.winner.baseline and v.winner.mean == tuned.mean:
+        lines.append("best.toml holds the study file's own configuration: the tuned one validated exactly as high "
+                     "(a tie), and a tie keeps what the study file has.")
+    elif v.winner is not None and v.winner.baseline:
         lines.append("best.toml holds the study file's own configuration: it validated higher than every tuned "
                      "one, so the tuned values were not adopted.")
     else:
