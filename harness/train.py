@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         notes.append(f"warning: {short}; the learning curve will barely show learning")
     for note in notes:
         console.print(note if note.startswith("warning:") else f"note: {note}")
-    budget = f"{exp.total_timesteps:,} steps" if trains(exp.algo) else "no training steps (evaluations only)"
+    budget = exp.budget() if trains(exp.algo) else "no training steps (evaluations only)"
     console.print(f"[bold]{exp.name}[/]: {exp.algo} on {exp.env_id}, {budget}, "
                   f"config {exp.config_id()}, seeds {args.seeds}, {min(workers, len(seeds))} worker(s)")
     outcomes = train_seeds(exp, seeds, results, workers=workers, force=args.force,

@@ -138,7 +138,7 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
     for n in (recover_zombies(study) if cfg.storage_url is None else []):  # RDB storages: Optuna's heartbeat
         console.print(f"trial {n} was left running by a dead worker: marked FAIL, its parameters queued again")
     base, s = cfg.base, cfg.settings
-    console.print(f"[bold]{cfg.spec.name}[/]: {base.algo} on {base.env_id}, {base.total_timesteps:,} steps per run, "
+    console.print(f"[bold]{cfg.spec.name}[/]: {base.algo} on {base.env_id}, {base.budget()} per run, "
                   f"{s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''} per trial; "
                   f"{finished_count(study)}/{s.trials} trials finished; {workers} worker(s); storage "
                   f"{cfg.describe_storage()}")
