@@ -430,3 +430,19 @@ def test_a_tie_is_called_a_tie(tmp_path):
     assert "No evidence that tuning helped" in said[2]
     assert said[4] == ("best.toml holds the study file's own configuration: the tuned one validated exactly as high "
                        "(a tie), and a tie keeps what the study file has.")
+
+
+def test_candidates_are_the_n_best_distinct_tuned_trials_and_none_for_n_0():
+    from optuna.distributions import FloatDistribution
+    from optuna.trial import create_trial
+
+    from harness.tuning.study import candidates
+
+    params = parse_space({"gamma": {"uniform": [0.9, 0.99]}})
+    study = optuna.create_study(direction="maximize")
+    dist = {"gamma": FloatDistribution(0.9, 0.99)}
+    for value, gamma, attrs in [(5.0, 0.95, {"baseline": True}), (9.0, 0.91, {}), (7.0, 0.92, {}), (8.0, 0.91, {})]:
+        study.add_trial(create_trial(value=value, params={"gamma": gamma}, distributions=dist, user_attrs=attrs))
+    assert candidates(study, params, 0) == []
+    assert [c.trial for c in candidates(study, params, 2)] == [1, 2]  # trial 3 repeats trial 1's configuration
+    assert [c.trial for c in candidates(study, params, 5)] == [1, 2]  # the baseline is never a candidate

@@ -207,16 +207,17 @@ class Candidate:
 
 def candidates(study: optuna.Study, params: list[Param], n: int) -> list[Candidate]:
     """The n best COMPLETE tuned trials with distinct configurations, best first (the baseline is never one)."""
-    out, seen = [], set()
+    out: list[Candidate] = []
+    seen: set[str] = set()
     for t in complete_trials(study):
+        if len(out) >= n:
+            break
         key = json.dumps(t.params, sort_keys=True)
         if key in seen:
             continue
         seen.add(key)
         if not is_baseline(t):
             out.append(Candidate(t.number, float(t.value or 0.0), decode(params, t.params)))
-        if len(out) == n:
-            break
     return out
 
 
