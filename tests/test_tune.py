@@ -34,6 +34,31 @@ def test_space_parses_every_kind_and_checks_names():
     assert nest({"policy_kwargs.net_arch": [64], "gamma": 0.9}) == {"policy_kwargs": {"net_arch": [64]}, "gamma": 0.9}
 
 
+def test_a_joint_choice_sets_its_parameters_together_and_holds_the_baseline():
+    import optuna
+
+    from harness.tuning.baseline import baseline_values, optuna_params
+    from harness.tuning.space import decode, sample
+
+    space = parse_space({"train_freq,gradient_steps": {"choice": [[256, 128], [4, 1], [4, 4]]},
+                         "gamma": {"uniform": [0.9, 0.99]}})
+    exp = build_experiment("cartpole_dqn")
+    check_space(exp, space)
+    own, problems = baseline_values(exp, space)
+    assert problems == [] and own["train_freq,gradient_steps"] == [256, 128]
+    stored = optuna_params(space, own)
+    assert stored["train_freq,gradient_steps"] == "[256, 128]"  # Optuna stores the choice by its JSON label
+    assert decode(space, stored) == {"train_freq": 256, "gradient_steps": 128, "gamma": 0.99}
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
+    drawn = [sample(study.ask(), space) for _ in range(12)]
+    assert {(d["train_freq"], d["gradient_steps"]) for d in drawn} <= {(256, 128), (4, 1), (4, 4)}
+    assert all("train_freq,gradient_steps" not in d for d in drawn)
+    outside = parse_space({"train_freq,gradient_steps": {"choice": [[4, 1], [8, 8]]}})
+    assert "is not in the choices" in baseline_values(exp, outside)[1][0]
+    with pytest.raises(UserError, match="gradient_steps: expected an integer"):
+        check_space(exp, parse_space({"train_freq,gradient_steps": {"choice": [[4, "many"]]}}))
+
+
 @pytest.mark.parametrize("table,message", [
     ({}, "no [search] table"),
     ({"batch_size": {"choice": []}}, "non-empty list"),
@@ -42,6 +67,8 @@ def test_space_parses_every_kind_and_checks_names():
     ({"learning_rate": {"log_uniform": [0, 1]}}, "needs low > 0"),
     ({"gamma": 0.9}, "expected a table"),
     ({"batch_size": {"int": [1.5, 4]}}, "int bounds must be integers"),
+    ({"train_freq,gradient_steps": {"choice": [[4, 1], [8]]}}, "needs each choice a list of 2 values"),
+    ({"train_freq,gradient_steps": {"int": [1, 8]}}, "are a joint choice"),
 ])
 def test_bad_spaces(table, message):
     with pytest.raises(UserError) as info:
@@ -345,7 +372,7 @@ def test_enqueue_claim_is_trial_1_and_must_be_a_point_of_the_space(tmp_path):
 
     text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
     for old, new, message in [
-        ('learning_rate = {log_uniform = [1e-4, 5e-2]}', 'learning_rate = {log_uniform = [1e-4, 1e-2]}',
+        ('learning_rate = {log_uniform = [1e-5, 5e-2]}', 'learning_rate = {log_uniform = [1e-5, 1e-2]}',
          "the claim's learning_rate = 0.02 is outside its [search] range"),
         ('policy_kwargs.activation_fn = {choice = ["relu", "tanh", "sigmoid"]}\n', '',
          "policy_kwargs.activation_fn is not searched"),

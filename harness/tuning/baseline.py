@@ -95,7 +95,8 @@ def baseline_values(base: Experiment, params: list[Param]) -> tuple[dict[str, An
     exists only when the second is empty."""
     values, problems = {}, []
     for p in params:
-        v = own_value(base, p.name)
+        own = [own_value(base, n) for n in p.names]
+        v = own if len(own) > 1 and _UNKNOWN not in own else own[0] if len(own) == 1 else _UNKNOWN
         if v is _UNKNOWN:
             problems.append(f"{p.name} is searched but the study file does not set it and its default is not a "
                             "plain value (set it in [hyperparams])")

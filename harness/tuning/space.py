@@ -7,9 +7,12 @@
     train_freq = {int = [1, 256], step = 1}          # {log_int = [lo, hi]} samples integers on a log scale
     policy_kwargs.net_arch = {choice = [[32], [64], [32, 16], [64, 32]]}
     policy_kwargs.activation_fn = {choice = ["relu", "tanh", "sigmoid"]}
+    "train_freq,gradient_steps" = {choice = [[256, 128], [4, 1], [4, 4]]}   # a joint choice: set together
 
 Each entry becomes one Optuna parameter named by its dotted path, so trial parameters, trials.csv and best.toml all
-use SB3's names. The whole space is validated before any trial runs: every name must be a hyperparameter the
+use SB3's names. A key naming several parameters, comma-separated, is a joint choice: each choice gives one value
+per name, set together (hyperparameters that only make sense in pairs, such as DQN's train_freq and gradient_steps,
+whose product is the training's cost: searched apart, 1 and 128 would be 20 times the work of either's default). The whole space is validated before any trial runs: every name must be a hyperparameter the
 algorithm accepts, every choice a value it accepts, ranges non-empty. No conditional parameters: a study that
 needs two structures is two study files.
 """
@@ -46,6 +49,15 @@ class Param:
     """Grid step of uniform or int ranges (None: continuous, or 1 for ints)."""
     choices: tuple[Any, ...] = ()
     """The values of a choice, as written (lists are offered to Optuna by their JSON text)."""
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The hyperparameters this parameter sets: one, or several for a joint choice."""
+        return tuple(self.name.split(","))
+
+    def spread(self, value: Any) -> dict[str, Any]:
+        """{hyperparameter: value} of one value of this parameter (a joint choice's value sets each name)."""
+        return dict(zip(self.names, value)) if len(self.names) > 1 else {self.name: value}
 
     def suggest(self, trial: optuna.Trial) -> Any:
         if self.kind == "choice":
@@ -102,8 +114,15 @@ def parse_space(table: dict[str, Any]) -> list[Param]:
             labels = [_label(c) for c in arg]
             if len(set(map(str, labels))) != len(labels):
                 raise UserError(f"{where}: choice lists a value twice: {arg!r}")
+            names = name.split(",")
+            if len(names) > 1 and not all(isinstance(c, list) and len(c) == len(names) for c in arg):
+                raise UserError(f"{where}: a joint choice of {len(names)} parameters needs each choice a list of "
+                                f"{len(names)} values (one per name), got {arg!r}")
             params.append(Param(name, kind, choices=tuple(arg)))
             continue
+        if "," in name:
+            raise UserError(f"{where}: several parameters in one key are a joint choice: give {{choice = "
+                            "[[a, b], ...]}}, not a range")
         if not (isinstance(arg, list) and len(arg) == 2 and all(_number(x) for x in arg)):
             raise UserError(f"{where}: {kind} needs [low, high] numbers, got {arg!r}")
         low, high = arg
@@ -135,15 +154,20 @@ def check_space(exp: Experiment, params: list[Param]) -> None:
             probes = [int(x) for x in probes]
         for value in probes:
             try:
-                apply_params(copy.deepcopy(exp), {p.name: value})
+                apply_params(copy.deepcopy(exp), p.spread(value))
             except UserError as exc:
                 raise UserError(f"[search] {p.name}: {exc}") from None
 
 
 def sample(trial: optuna.Trial, params: list[Param]) -> dict[str, Any]:
-    return {p.name: p.suggest(trial) for p in params}
+    """One configuration: {hyperparameter: value}, a joint choice spread over its names."""
+    return {k: v for p in params for k, v in p.spread(p.suggest(trial)).items()}
 
 
 def decode(params: list[Param], stored: dict[str, Any]) -> dict[str, Any]:
+    """A stored trial's parameters as {hyperparameter: value} (choices by value, joint choices spread)."""
     by_name = {p.name: p for p in params}
-    return {k: by_name[k].decode(v) if k in by_name else v for k, v in stored.items()}
+    out: dict[str, Any] = {}
+    for k, v in stored.items():
+        out.update(by_name[k].spread(by_name[k].decode(v)) if k in by_name else {k: v})
+    return out
