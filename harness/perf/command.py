@@ -89,6 +89,8 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--sampler-seeds", default="0,1,2", help="tuning-power: sampler seeds (default 0,1,2)")
     p.add_argument("--protocols", default="current,round2",
                    help="tuning-power: protocols to measure, comma-separated: current (make run's), round2")
+    p.add_argument("--validation-seeds", default=None,
+                   help="tuning-power: validate on these seeds instead of the study file's (e.g. 20-25)")
     p.add_argument("--power-dir", default=None, metavar="DIR",
                    help="tuning-power: where its studies go and are resumed from (default results/tuning-power)")
     p.add_argument("--no-run", action="store_true",
@@ -171,7 +173,9 @@ def main(argv: list[str] | None = None) -> int:
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
                 sampler_seeds=sampler_seeds, protocols=protocols,
-                power_dir=Path(args.power_dir) if args.power_dir else None, power_run=not args.no_run, zoo=zoo)
+                power_dir=Path(args.power_dir) if args.power_dir else None, power_run=not args.no_run, zoo=zoo,
+                validation_seeds=parse_reporting_seeds(args.validation_seeds, "--validation-seeds")
+                if args.validation_seeds else None)
         emit("")
     out = results_dir(args.results, args.published) / "bench.md"
     old = out.read_text() if out.is_file() else ""

@@ -89,8 +89,11 @@ def finished(root: Path, protocol: str, seed: int) -> bool:
     return (out / "cost.json").is_file() and (out / "validation.json").is_file()
 
 
-def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -> Outcome:
-    """One sampler seed of one protocol: the real command into its own folder, or its finished study read back."""
+def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
+                 validation_seeds: list[int] | None = None) -> Outcome:
+    """One sampler seed of one protocol: the real command into its own folder, or its finished study read back.
+    `validation_seeds`: instead of the study file's (a finished study validated on others is refused)."""
+    from harness.common.errors import UserError
     from harness.tuning import scoring, validation
 
     out = study_folder(root, protocol.name, seed)
@@ -99,6 +102,8 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -
         cmd = [sys.executable, "-m", "harness.tune", protocol.study, "--study-name", "cartpole_dqn",
                "--results", str(out.parent.parent), "--sampler-seed", str(seed), "--no-ablation",
                "--no-full-budget"]
+        if validation_seeds:
+            cmd += ["--validation-seeds", ",".join(map(str, validation_seeds))]
         say(f"<!-- {protocol.name}, sampler seed {seed}: {' '.join(cmd[1:])} -->")
         proc = subprocess.run(cmd, cwd=PROJECT_ROOT, capture_output=True, text=True)
         (out.parent.parent / "tune.log").write_text(proc.stdout + proc.stderr)
@@ -110,6 +115,9 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -
     if v is None:
         raise RuntimeError(f"{out}: validation has no tuned configuration beside the baseline")
     tuned, base = v.tuned, v.baseline
+    if validation_seeds and list(tuned.seeds) != list(validation_seeds):
+        raise UserError(f"{out} was validated on seeds {tuned.seeds}, not {validation_seeds}: give another "
+                        "--power-dir, or the seeds it used")
     # the verdict's own cost: a study that also ran the ablation (make run) counts everything but it
     stages = cost.get("stage_seconds", {})
     wall = float(cost["total_seconds"]) - float(stages.get("ablation", 0.0))
@@ -120,7 +128,8 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print) -
                    run_cpu_seconds(out), with_ablation)
 
 
-def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit, run: bool = True) -> list[Outcome]:
+def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit, run: bool = True,
+                  validation_seeds: list[int] | None = None) -> list[Outcome]:
     """The table: per protocol and sampler seed, the verdict, both validated scores, the difference with its CI,
     wall time and env steps; then per protocol how often tuning helped and the goal was met. `run=False` reads
     back the finished studies only and says which were not run."""
@@ -128,7 +137,8 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
     emit("")
     emit("Each row is a fresh `harness.tune cartpole_dqn` study (trials, race, validation; no ablation: it does not "
          "change the verdict) with that sampler seed; *tuned* and *baseline* are the validated scores (the "
-         "objective: mean of the last evaluations at 20,000 steps) on the validation seeds, 95% bootstrap CIs. "
+         "objective: mean of the last evaluations at 20,000 steps) on the validation seeds (the study file's, or "
+         "--validation-seeds), 95% bootstrap CIs. "
          f"Goal: the verdict is \"tuning helped\" (CI of the difference above 0) and the tuned score >= {GOAL_SCORE:g}, "
          "for every sampler seed. Wall: the command's own on this machine (2 workers), trials to report, the "
          "ablation's share left out where a study ran one; env steps likewise (trials, race, validation). *Runs' "
@@ -147,7 +157,8 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
             if not run and not finished(root, name, seed):
                 emit(f"| {name} | {seed} | not run (no finished study in {root}) | | | | | | | | |")
                 continue
-            o = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True))
+            o = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True),
+                             validation_seeds=validation_seeds)
             rows.append(o)
             d, lo, hi = o.difference
             words = {"better": "tuning helped", "worse": "tuning did not help (worse)",

@@ -452,7 +452,8 @@ def reports_section(emit: Emit) -> None:
 def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_trials: int, tune_timesteps: int,
             solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-1999",
             sampler_seeds: list[int] | None = None, protocols: list[str] | None = None,
-            power_dir: Path | None = None, power_run: bool = True, zoo: Any = None) -> None:
+            power_dir: Path | None = None, power_run: bool = True, zoo: Any = None,
+            validation_seeds: list[int] | None = None) -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
@@ -489,7 +490,8 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         from harness.perf.power import power_section
 
         power_section(sampler_seeds or [0, 1, 2], protocols or ["current", "round2"],
-                      power_dir or PROJECT_ROOT / "results" / "tuning-power", emit, run=power_run)
+                      power_dir or PROJECT_ROOT / "results" / "tuning-power", emit, run=power_run,
+                      validation_seeds=validation_seeds)
     elif name == "zoo":
         from harness.perf.zoo import zoo_section
 
