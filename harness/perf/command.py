@@ -50,6 +50,16 @@ zoo:      the classic rows (CartPole-v1 and LunarLander-v3 x DQN, A2C, PPO) besi
           (default: each row's seeds in the classic suite), --timesteps (both sides, a quick check), --workers.
           Resumable: RL Zoo's runs are folders under <results>/zoo/ with a `complete` marker. Not part of the
           default set (about 6 CPU-hours for the published seeds).
+tuners:   harness.tune beside RL Zoo's own tuner on the same budget (harness.perf.tuners; needs the [zoo] extra):
+          per sampler seed (--sampler-seeds, default 0,1,2), make run's protocol (the tuning-power study in
+          --power-dir, made when missing) and `python -m rl_zoo3.train -optimize` (its space and defaults, TPE and
+          a median pruner, --seed = the sampler seed, two jobs) run until it has spent the training env steps of our
+          trials and race, with its defaults and with intermediate evaluations for its pruner (--zoo-variants);
+          each pick and the study file's own configuration retrained by our run() on the same fresh seeds
+          (--validation-seeds, default 200-205); per pick the trials, env steps, CPU, wall, the number the tuner
+          reports, the validated score, the drop, the difference against the baseline, and ours minus RL Zoo's with
+          a verdict; RL Zoo's conversion of its pick checked by its own training on two of the seeds. --study (a
+          DQN study, default cartpole_dqn). Resumable. Not part of the default set (about an hour per sampler seed).
 
 Sections are kept between runs: `python -m harness.perf solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
@@ -64,11 +74,11 @@ from pathlib import Path
 from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
-from harness.common.paths import results_dir
+from harness.common.paths import PROJECT_ROOT, results_dir
 
 SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study", "tuning-power", "zoo")
-LONG = ("tuning-power", "zoo")
+            "study", "tuning-power", "zoo", "tuners")
+LONG = ("tuning-power", "zoo", "tuners")
 """Sections only run when named: they train for hours."""
 
 
@@ -90,7 +100,12 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--protocols", default="current,round2",
                    help="tuning-power: protocols to measure, comma-separated: current (make run's), round2")
     p.add_argument("--validation-seeds", default=None,
-                   help="tuning-power: validate on these seeds instead of the study file's (e.g. 20-25)")
+                   help="tuning-power: validate on these seeds instead of the study file's (e.g. 20-25); tuners: "
+                        "the fresh seeds both picks are retrained on (default 200-205)")
+    p.add_argument("--study", default="cartpole_dqn",
+                   help="tuners: the DQN study (a name in studies/ or a study file's path; default cartpole_dqn)")
+    p.add_argument("--zoo-variants", default="defaults,pruning",
+                   help="tuners: RL Zoo's tuner with its defaults, with pruning, or both (default defaults,pruning)")
     p.add_argument("--power-dir", default=None, metavar="DIR",
                    help="tuning-power: where its studies go and are resumed from (default results/tuning-power)")
     p.add_argument("--no-run", action="store_true",
@@ -142,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     protocols = [p.strip() for p in args.protocols.split(",") if p.strip()]
     if not protocols or any(p not in PROTOCOLS for p in protocols):
         raise UserError(f"bad --protocols {args.protocols!r}; allowed: {', '.join(PROTOCOLS)}")
+    from harness.perf.tuners import DEFAULT_VALIDATION_SEEDS, VARIANTS, TunersOptions
     from harness.perf.zoo import ZooOptions, parse_rows
 
     if args.workers < 1:
@@ -151,6 +167,15 @@ def main(argv: list[str] | None = None) -> int:
     zoo = ZooOptions(results=results_dir(args.results, args.published), rows=parse_rows(args.rows),
                      seeds=parse_reporting_seeds(args.seeds, "--seeds") if args.seeds else None, timesteps=args.timesteps,
                      workers=args.workers, run=not args.no_run)
+    variants = tuple(v.strip() for v in args.zoo_variants.split(",") if v.strip())
+    if not variants or set(variants) - {v.name for v in VARIANTS}:
+        raise UserError(f"bad --zoo-variants {args.zoo_variants!r}; allowed: {', '.join(v.name for v in VARIANTS)}")
+    power_dir = Path(args.power_dir) if args.power_dir else None
+    tuners = TunersOptions(study=args.study, sampler_seeds=sampler_seeds,
+                           validation_seeds=parse_reporting_seeds(args.validation_seeds or DEFAULT_VALIDATION_SEEDS,
+                                                                  "--validation-seeds"),
+                           power_dir=power_dir or PROJECT_ROOT / "results" / "tuning-power", variants=variants,
+                           run=not args.no_run)
     from harness.perf.sections import measure
     from harness.training.provenance import git_state, machine, package_versions
 
@@ -173,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
                 sampler_seeds=sampler_seeds, protocols=protocols,
-                power_dir=Path(args.power_dir) if args.power_dir else None, power_run=not args.no_run, zoo=zoo,
+                power_dir=power_dir, power_run=not args.no_run, zoo=zoo, tuners=tuners,
                 validation_seeds=parse_reporting_seeds(args.validation_seeds, "--validation-seeds")
                 if args.validation_seeds else None)
         emit("")

@@ -453,7 +453,7 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
             solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-1999",
             sampler_seeds: list[int] | None = None, protocols: list[str] | None = None,
             power_dir: Path | None = None, power_run: bool = True, zoo: Any = None,
-            validation_seeds: list[int] | None = None) -> None:
+            validation_seeds: list[int] | None = None, tuners: Any = None) -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
@@ -496,5 +496,9 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         from harness.perf.zoo import zoo_section
 
         zoo_section(zoo, emit)
+    elif name == "tuners":
+        from harness.perf.tuners import tuners_section
+
+        tuners_section(tuners, emit)
     else:
         raise ValueError(f"unknown section {name!r}")

@@ -91,17 +91,25 @@ def read_zoo_run(path: Path, row: str, seed: int) -> ZooRun:
 
 def run_zoo(row: str, seed: int, results: Path, timesteps: int | None = None, force: bool = False) -> ZooRun:
     """RL Zoo's training of `row` with `seed`, then our final evaluation of its final model (see the module)."""
-    from harness.training import runfolder
-
     path = zoo_dir(results, row, seed, timesteps)
     if (path / COMPLETE).is_file() and not force:
         return read_zoo_run(path, row, seed)
+    return train_with_zoo(experiment(row, timesteps), seed, path, row)
+
+
+def train_with_zoo(exp: Experiment, seed: int, path: Path, label: str, params: dict[str, Any] | None = None) -> ZooRun:
+    """RL Zoo's own training of `exp`'s (algo, env) with `seed` into the run folder `path` (wiped first), its
+    hyperparameters file with `params` on top (RL Zoo's `-params key:value`, which it parses itself), then our final
+    evaluation of its final model; `complete` written last."""
+    from harness.training import runfolder
+
     require_zoo()
-    exp = experiment(row, timesteps)
     with runfolder.lock(path):
         runfolder.reset(path)
         cmd = zoo_command(exp, seed, path / RL_ZOO_LOGS)
-        meta: dict[str, Any] = {"row": row, "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
+        if params:
+            cmd += ["-params", *(f"{k}:{zoo_value(v)}" for k, v in params.items())]
+        meta: dict[str, Any] = {"row": label, "env_id": exp.env_id, "algo": exp.algo, "seed": seed,
                                 "total_timesteps": exp.total_timesteps, "command": shlex.join(cmd[1:]),
                                 "started_at": utc_now(), "status": "running", "packages": _versions()}
         write_json(path / "meta.json", meta, durable=False)
@@ -113,7 +121,7 @@ def run_zoo(row: str, seed: int, results: Path, timesteps: int | None = None, fo
             meta.update(status="failed", error=f"rl_zoo3.train exited {done.returncode} (see train.log)")
             write_json(path / "meta.json", meta, durable=False)
             tail = (path / "train.log").read_text().strip().splitlines()[-1:] or ["(no output)"]
-            raise RuntimeError(f"RL Zoo's training of {row} seed {seed} failed: {tail[0]} ({path / 'train.log'})")
+            raise RuntimeError(f"RL Zoo's training of {label} seed {seed} failed: {tail[0]} ({path / 'train.log'})")
         model_path = path / RL_ZOO_LOGS / exp.algo / f"{exp.env_id}_1" / f"{exp.env_id}.zip"
         final, timesteps_done = evaluate_zoo_model(exp, seed, model_path)
         config = model_path.parent / exp.env_id / "config.yml"
@@ -125,8 +133,15 @@ def run_zoo(row: str, seed: int, results: Path, timesteps: int | None = None, fo
         write_json(path / "final.json", final, durable=False)
         write_json(path / "meta.json", meta, durable=False)
         write_text(path / COMPLETE, utc_now() + "\n")
-    return ZooRun(row=row, seed=seed, path=path, score=final["mean_return"], wall_seconds=meta["wall_seconds"],
+    return ZooRun(row=label, seed=seed, path=path, score=final["mean_return"], wall_seconds=meta["wall_seconds"],
                   skipped=False)
+
+
+def zoo_value(value: Any) -> str:
+    """A hyperparameter as RL Zoo's `-params key:value` reads it (Python literal syntax; a dict as dict(...))."""
+    if isinstance(value, dict):
+        return "dict(" + ", ".join(f"{k}={zoo_value(v)}" for k, v in value.items()) + ")"
+    return repr(value)
 
 
 def evaluate_zoo_model(exp: Experiment, seed: int, model_path: Path) -> tuple[dict[str, Any], int]:

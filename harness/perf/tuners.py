@@ -1,0 +1,397 @@
+"""`python -m harness.perf tuners`: `harness.tune` beside RL Zoo's own tuner, on the same budget, both picks retrained
+on the same fresh seeds.
+
+A student choosing a tuner compares `harness.tune` with `python -m rl_zoo3.train ... -optimize`, SB3's zoo's tuner,
+built on the same Optuna (TPE, a median pruner). For each sampler seed:
+
+- **Ours**: make run's protocol at that sampler seed, the study `harness.perf tuning-power` makes (trials, race,
+  validation; reused when it is there). Its pick is what its best.toml holds; the number it reports for it is the
+  validated score on the study's own validation seeds.
+- **RL Zoo's**, run by its own code as its README tells a user: `python -m rl_zoo3.train --algo dqn --env
+  CartPole-v1 -n 20000 -optimize --sampler tpe --pruner median --seed S --n-jobs 2`, its own search space
+  (rl_zoo3/hyperparams_opt.py) and defaults, into a journal storage in its own folder. It runs until it has spent at
+  least the training env steps of our search stages (trials and race) at the same sampler seed: `--max-total-trials`
+  raised round by round, resumable. Two variants: its defaults (one evaluation of 5 episodes at the end of each
+  trial, so nothing is pruned early), and with intermediate evaluations for its pruner (`--n-evaluations` at our
+  evaluation grid, `--n-startup-trials 5`). Its pick is its best trial, converted to hyperparameters by RL Zoo's own
+  `convert_offpolicy_params` (gamma from one_minus_gamma, the batch size from its power, its net_arch names,
+  gradient_steps from train_freq and subsample_steps); the number it reports is that trial's value.
+- **Validation, the same for both**: each pick and the study file's own configuration retrained by our `run()` on
+  the same fresh seeds (default 200-205: no tuner trained on them), scored by the study's objective and by the final
+  evaluation.
+- **The conversion checked**: RL Zoo's own `rl_zoo3.train` with each converted pick on the first two validation
+  seeds, its final model scored by our final evaluation, beside our run of the same seed.
+
+Folders: `<power-dir>/tuners/zoo/<variant>/sampler_<S>/` (journal.log, RL Zoo's logs, zoo.log, meta.json, `complete`
+last), `<power-dir>/tuners/studies/<study>/validation/` (our run folders), `<power-dir>/tuners/conversion/`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import resource
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from harness.common.errors import UserError
+from harness.common.fileio import write_json, write_text
+from harness.common.format import utc_now
+
+Emit = Callable[[str], None]
+ZOO_STUDY = "zoo"
+COMPLETE = "complete"
+DEFAULT_VALIDATION_SEEDS = "200-205"
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    about: str
+    pruning: bool
+
+
+VARIANTS = (
+    Variant("defaults", "RL Zoo's defaults: one evaluation (5 episodes) at the end of each trial, so its median "
+                        "pruner stops nothing early", pruning=False),
+    Variant("pruning", "with intermediate evaluations for its pruner: --n-evaluations at our evaluation grid "
+                       "(every eval_freq steps), --n-startup-trials 5", pruning=True),
+)
+
+
+@dataclass
+class Pick:
+    """One tuner's search at one sampler seed, and what it picked."""
+
+    tuner: str
+    sampler_seed: int
+    trials: int
+    pruned: int
+    env_steps: int
+    """Training env steps of the search (ours: trials and race; RL Zoo: every trial, to where it stopped)."""
+    cpu_seconds: float
+    wall_seconds: float
+    reported: float
+    """The number the tuner reports for its pick (ours: validated on its own seeds; RL Zoo: the best trial's value)."""
+    hyperparams: dict[str, Any]
+    """The pick as dotted hyperparameters on top of the study's base (empty: the study file's own)."""
+    zoo_params: dict[str, Any] = field(default_factory=dict)
+    """RL Zoo's pick as its converted hyperparameters (what `-params` gives rl_zoo3.train)."""
+    note: str = ""
+
+
+# ---- our side -----------------------------------------------------------------------------------------------------
+
+def our_pick(study: str, seed: int, power_dir: Path, emit: Emit) -> Pick:
+    """make run's protocol at `seed`: the tuning-power study (run when missing), read back."""
+    from harness.perf.power import run_cpu_seconds, run_protocol, study_folder
+    from harness.tuning import scoring, validation
+
+    protocol = _protocol(study)
+    o = run_protocol(protocol, seed, power_dir, say=emit)
+    out = study_folder(power_dir, protocol.name, seed)
+    v = validation.decode(scoring.read(out / "validation.json"))
+    winner = v.winner
+    assert winner is not None  # run_protocol refuses a study without a verdict
+    cost = json.loads((out / "cost.json").read_text())
+    steps = cost.get("env_steps", {})
+    stages = cost.get("stage_seconds", {})
+    import pandas as pd
+
+    trials = pd.read_csv(out / "trials.csv")
+    states = trials["state"].value_counts().to_dict()
+    return Pick(tuner="harness.tune", sampler_seed=seed, trials=len(trials), pruned=int(states.get("PRUNED", 0)),
+                env_steps=int(steps.get("trials", 0)) + int(steps.get("race", 0)),
+                cpu_seconds=run_cpu_seconds(out, ("trials", "race")),
+                wall_seconds=float(stages.get("trials", 0.0)) + float(stages.get("race", 0.0)),
+                reported=winner.mean, hyperparams={} if winner.baseline else dict(winner.hyperparams),
+                note=("its best.toml holds the study file's own configuration" if winner.baseline
+                      else f"trial {winner.trial}") + f"; its own verdict: {o.answer}")
+
+
+def _protocol(study: str) -> Any:
+    """make run's protocol for `study` as tuning-power names it (its folder under --power-dir)."""
+    from harness.perf.power import PROTOCOLS, Protocol
+
+    return PROTOCOLS["current"] if study == "cartpole_dqn" else Protocol(Path(study).stem, study, study)
+
+
+# ---- RL Zoo's side ------------------------------------------------------------------------------------------------
+
+def zoo_folder(power_dir: Path, variant: Variant, seed: int) -> Path:
+    return power_dir / "tuners" / "zoo" / variant.name / f"sampler_{seed}"
+
+
+def zoo_tune_command(base: Any, variant: Variant, seed: int, folder: Path, total_trials: int) -> list[str]:
+    """RL Zoo's tuner as its README runs it, at our budget per trial, two jobs, into a journal in `folder`."""
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", base.algo, "--env", base.env_id,
+           "-n", str(base.total_timesteps), "-optimize", "--sampler", "tpe", "--pruner", "median",
+           "--seed", str(seed), "--n-jobs", "2", "--max-total-trials", str(total_trials),
+           "--storage", str(folder / "journal.log"), "--study-name", ZOO_STUDY, "-f", str(folder / "logs"),
+           "--no-optim-plots", "--num-threads", "1", "--device", "cpu", "--vec-env", "dummy"]
+    if variant.pruning:
+        cmd += ["--n-evaluations", str(max(1, base.total_timesteps // base.eval_freq)), "--n-startup-trials", "5"]
+    return cmd
+
+
+def zoo_study(folder: Path) -> Any:
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(folder / "journal.log")))
+    return optuna.load_study(study_name=ZOO_STUDY, storage=storage)
+
+
+def zoo_env_steps(study: Any, timesteps: int, n_evaluations: int) -> int:
+    """Training env steps RL Zoo's trials took: a complete trial its whole budget, a pruned one up to its last
+    evaluation (RL Zoo reports evaluation k at step k x timesteps / n_evaluations), a failed one nothing."""
+    from optuna.trial import TrialState
+
+    every = timesteps // n_evaluations
+    total = 0
+    for t in study.trials:
+        if t.state == TrialState.COMPLETE:
+            total += timesteps
+        elif t.state == TrialState.PRUNED:
+            total += (max(t.intermediate_values) * every) if t.intermediate_values else timesteps
+    return total
+
+
+def _fail_running(folder: Path) -> None:
+    """Trials left RUNNING by an interrupted RL Zoo process (nothing else runs on its journal): failed, so that
+    --max-total-trials, which counts running trials, does not count them."""
+    from optuna.trial import TrialState
+
+    study = zoo_study(folder)
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        study.tell(t.number, state=TrialState.FAIL)
+
+
+def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir: Path, emit: Emit) -> Path:
+    """RL Zoo's tuner at `seed` until its trials have spent at least `budget` training env steps (resumable)."""
+    from harness.perf.zoo import require_zoo
+
+    folder = zoo_folder(power_dir, variant, seed)
+    if (folder / COMPLETE).is_file():
+        return folder
+    require_zoo()
+    folder.mkdir(parents=True, exist_ok=True)
+    meta_path = folder / "meta.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {
+        "variant": variant.name, "sampler_seed": seed, "budget_env_steps": budget, "rounds": [],
+        "cpu_seconds": 0.0, "wall_seconds": 0.0, "started_at": utc_now()}
+    n_eval = max(1, base.total_timesteps // base.eval_freq) if variant.pruning else 1
+    while True:
+        have = trials = counted = 0
+        if (folder / "journal.log").is_file():
+            _fail_running(folder)
+            study = zoo_study(folder)
+            have, trials = zoo_env_steps(study, base.total_timesteps, n_eval), len(study.trials)
+            counted = sum(t.state.name in ("COMPLETE", "PRUNED") for t in study.trials)  # what RL Zoo counts
+        if have >= budget:
+            break
+        # the trials still missing, at a full trial each
+        target = counted + math.ceil((budget - have) / base.total_timesteps)
+        cmd = zoo_tune_command(base, variant, seed, folder, target)
+        emit(f"  RL Zoo ({variant.name}), sampler seed {seed}: {have:,} of {budget:,} env steps spent; running to "
+             f"{target} trials: {shlex.join(cmd[1:])}")
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        with open(folder / "zoo.log", "a") as log:
+            done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        meta["cpu_seconds"] += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        meta["wall_seconds"] += time.perf_counter() - start
+        meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": done.returncode,
+                               "ended_at": utc_now()})
+        write_json(meta_path, meta, durable=False)
+        if done.returncode != 0:
+            tail = (folder / "zoo.log").read_text().strip().splitlines()[-1:] or ["(no output)"]
+            raise RuntimeError(f"RL Zoo's tuner (sampler seed {seed}) exited {done.returncode}: {tail[0]} "
+                               f"({folder / 'zoo.log'})")
+    meta.update(ended_at=utc_now(), env_steps=have, trials=trials)
+    write_json(meta_path, meta, durable=False)
+    write_text(folder / COMPLETE, utc_now() + "\n")
+    return folder
+
+
+def zoo_pick(base: Any, variant: Variant, seed: int, folder: Path) -> Pick:
+    """RL Zoo's finished search read back: its best trial, converted by RL Zoo's own code."""
+    from optuna.trial import TrialState
+    from rl_zoo3.hyperparams_opt import convert_offpolicy_params
+
+    from harness.common.dotted import flatten
+
+    study = zoo_study(folder)
+    meta = json.loads((folder / "meta.json").read_text())
+    best = study.best_trial
+    params = convert_offpolicy_params(dict(best.params))
+    n_eval = max(1, base.total_timesteps // base.eval_freq) if variant.pruning else 1
+    return Pick(tuner=f"RL Zoo ({variant.name})", sampler_seed=seed, trials=len(study.trials),
+                pruned=sum(t.state == TrialState.PRUNED for t in study.trials),
+                env_steps=zoo_env_steps(study, base.total_timesteps, n_eval), cpu_seconds=float(meta["cpu_seconds"]),
+                wall_seconds=float(meta["wall_seconds"]), reported=float(best.value),
+                hyperparams=flatten(params), zoo_params=params, note=f"trial {best.number}")
+
+
+# ---- validation, the same for both --------------------------------------------------------------------------------
+
+def validation_config(study: str, power_dir: Path) -> Any:
+    from harness.tuning import config
+
+    return config.load(study, power_dir / "tuners", {}, command="python -m harness.perf tuners")
+
+
+def experiment_of(cfg: Any, pick: Pick) -> Any:
+    from harness.tuning.space import apply_params
+
+    return apply_params(cfg.base, pick.hyperparams) if pick.hyperparams else cfg.base
+
+
+def check_conversion(cfg: Any, pick: Pick, seeds: list[int], power_dir: Path) -> dict[int, float]:
+    """RL Zoo's own training of its converted pick on `seeds`, scored by our final evaluation: seed -> score."""
+    from harness.perf.zoo import ZooRun, read_zoo_run, train_with_zoo
+
+    exp = experiment_of(cfg, pick)
+    out = {}
+    for s in seeds:
+        path = (power_dir / "tuners" / "conversion" / pick.tuner.split("(")[1].rstrip(")")
+                / f"sampler_{pick.sampler_seed}" / f"seed_{s}")
+        z: ZooRun = (read_zoo_run(path, pick.tuner, s) if (path / COMPLETE).is_file()
+                     else train_with_zoo(exp, s, path, pick.tuner, params=pick.zoo_params))
+        out[s] = z.score
+    return out
+
+
+# ---- the section --------------------------------------------------------------------------------------------------
+
+@dataclass
+class TunersOptions:
+    study: str = "cartpole_dqn"
+    sampler_seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    validation_seeds: list[int] = field(default_factory=lambda: list(range(200, 206)))
+    power_dir: Path = Path("results/tuning-power")
+    variants: tuple[str, ...] = ("defaults", "pruning")
+    run: bool = True
+
+
+def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
+    from harness.perf.zoo import require_zoo
+    from harness.reports.stats import mean_difference_ci, side_of_zero, welch_p
+    from harness.tuning import scoring
+
+    require_zoo()
+    cfg = validation_config(opts.study, opts.power_dir)
+    base = cfg.base
+    if base.algo != "dqn":
+        raise UserError(f"tuners: {opts.study} trains {base.algo}; only DQN studies are compared so far (RL Zoo's "
+                        "sample_dqn_params and its conversion)")
+    used = set(cfg.settings.validation_seed_list) | set(opts.sampler_seeds)
+    clash = sorted(set(opts.validation_seeds) & used)
+    if clash:
+        raise UserError(f"--validation-seeds {clash} were used by a tuner (the study's validation seeds "
+                        f"{cfg.settings.validation_seed_list}, RL Zoo's --seed = the sampler seeds): choose fresh ones")
+    variants = [v for v in VARIANTS if v.name in opts.variants]
+    picks: list[Pick] = []
+    from harness.perf.power import finished
+
+    for seed in opts.sampler_seeds:
+        if not opts.run and not finished(opts.power_dir, _protocol(opts.study).name, seed):
+            emit(f"  harness.tune, sampler seed {seed}: not run (no finished study in {opts.power_dir})")
+            continue
+        ours = our_pick(opts.study, seed, opts.power_dir, emit)
+        picks.append(ours)
+        for variant in variants:
+            folder = zoo_folder(opts.power_dir, variant, seed)
+            if opts.run:
+                run_zoo_tuner(base, variant, seed, ours.env_steps, opts.power_dir, emit)
+            elif not (folder / COMPLETE).is_file():
+                emit(f"  RL Zoo ({variant.name}), sampler seed {seed}: not run (no finished search in {folder})")
+                continue
+            picks.append(zoo_pick(base, variant, seed, folder))
+    exps = [base] + [experiment_of(cfg, p) for p in picks]
+    n_runs = len({e.config_id() for e in exps}) * len(opts.validation_seeds)
+    emit(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {opts.validation_seeds} "
+         f"({n_runs} runs; those already there are read back)")
+    scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=2, report=emit)
+    conversion = {(p.tuner, p.sampler_seed): check_conversion(cfg, p, opts.validation_seeds[:2], opts.power_dir)
+                  for p in picks if p.zoo_params}
+
+    baseline = scored[base.config_id()]
+    metric = cfg.spec.objective.describe()
+    emit("## harness.tune beside RL Zoo's tuner, on the same budget (harness.perf tuners)")
+    emit("")
+    emit(f"Study `{opts.study}` at {base.total_timesteps:,} steps per run. For each sampler seed: ours is make run's "
+         "protocol (the `harness.perf tuning-power` study: trials, race, validation); RL Zoo's is `python -m "
+         "rl_zoo3.train -optimize --sampler tpe --pruner median --seed S --n-jobs 2`, its own space and defaults, "
+         "run until its trials had spent at least the training env steps of our trials and race at that seed "
+         "(*env steps*). Each pick and the study file's own configuration (the baseline) retrained by our run() on "
+         f"the same fresh seeds {opts.validation_seeds} (no tuner trained on them); *validated*: {metric} "
+         "[95% bootstrap CI]; *final*: the mean final evaluation. *Reported*: the number the tuner gives for its pick "
+         "(ours: validated on its own validation seeds; RL Zoo: its best trial's value, one unseeded run, 5 "
+         "episodes); *drop*: reported minus validated. *Runs' CPU*: ours the runs' own CPU clocks, RL Zoo's its "
+         "process (start-up included). RL Zoo variants:")
+    emit("")
+    for v in variants:
+        emit(f"- {v.name}: {v.about}")
+    emit("")
+    emit(f"Baseline (the study file's own configuration) validated: {baseline.mean:.1f} [{baseline.ci[0]:.1f}, "
+         f"{baseline.ci[1]:.1f}], final {sum(baseline.final) / len(baseline.final):.1f}.")
+    emit("")
+    emit("| tuner | sampler seed | trials (pruned) | env steps | runs' CPU | wall | reported | validated [95% CI] | "
+         "final | drop | vs baseline [95% CI] |")
+    emit("|---|---|---|---|---|---|---|---|---|---|---|")
+    got: dict[tuple[str, int], Any] = {}
+    for p in picks:
+        s = scored.get(experiment_of(cfg, p).config_id())
+        got[(p.tuner, p.sampler_seed)] = s
+        if s is None:
+            emit(f"| {p.tuner} | {p.sampler_seed} | every validation run failed | | | | | | | | |")
+            continue
+        d, lo, hi = mean_difference_ci(s.values, baseline.values)
+        emit(f"| {p.tuner} | {p.sampler_seed} | {p.trials} ({p.pruned}) | {p.env_steps:,} | "
+             f"{p.cpu_seconds / 60:.1f} min | {p.wall_seconds / 60:.1f} min | {p.reported:.1f} | {s.mean:.1f} "
+             f"[{s.ci[0]:.1f}, {s.ci[1]:.1f}] | {sum(s.final) / len(s.final):.1f} | {p.reported - s.mean:+.1f} | "
+             f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] |")
+    emit("")
+    emit("Ours minus RL Zoo's, validated on the same seeds (RL Zoo's better-validated variant at each sampler seed; "
+         "difference of means with its bootstrap CI; *better* / *worse* when the CI excludes 0):")
+    emit("")
+    emit("| sampler seed | ours | RL Zoo's (variant) | ours - RL Zoo [95% CI] | Welch p | verdict |")
+    emit("|---|---|---|---|---|---|")
+    for seed in opts.sampler_seeds:
+        mine = got.get(("harness.tune", seed))
+        theirs = [(p, got[(p.tuner, seed)]) for p in picks
+                  if p.sampler_seed == seed and p.zoo_params and got.get((p.tuner, seed)) is not None]
+        if mine is None or not theirs:
+            emit(f"| {seed} | not both validated | | | | |")
+            continue
+        p, best = max(theirs, key=lambda x: x[1].mean)
+        d, lo, hi = mean_difference_ci(mine.values, best.values)
+        words = {1: "ours better", -1: "RL Zoo's better", 0: "cannot be told apart"}[side_of_zero((d, lo, hi))]
+        emit(f"| {seed} | {mine.mean:.1f} | {best.mean:.1f} ({p.tuner.split('(')[1].rstrip(')')}) | {d:+.1f} "
+             f"[{lo:+.1f}, {hi:+.1f}] | {welch_p(mine.values, best.values):.3g} | {words} |")
+    emit("")
+    emit("The picks (hyperparameters on top of the study file's; RL Zoo's converted by its convert_offpolicy_params):")
+    emit("")
+    for p in picks:
+        hp = ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(p.hyperparams.items())) or "the study file's own"
+        emit(f"- {p.tuner}, sampler seed {p.sampler_seed} ({p.note}): {hp}")
+    emit("")
+    emit(f"The conversion checked: RL Zoo's own rl_zoo3.train with each converted pick (`-params`), seeds "
+         f"{opts.validation_seeds[:2]}, its final model scored by our final evaluation, beside our run of the same "
+         "configuration and seed (the same numbers mean the same policy):")
+    emit("")
+    emit("| pick | seed | RL Zoo's training | ours | same |")
+    emit("|---|---|---|---|---|")
+    for (tuner, seed), zoo_scores in conversion.items():
+        s = got.get((tuner, seed))
+        for k, z in zoo_scores.items():
+            o = s.final[s.seeds.index(k)] if s is not None and k in s.seeds else float("nan")
+            emit(f"| {tuner}, sampler seed {seed} | {k} | {z:.1f} | {o:.1f} | {'yes' if abs(z - o) < 1e-6 else 'no'} |")
+    return picks

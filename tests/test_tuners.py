@@ -1,0 +1,131 @@
+"""`python -m harness.perf tuners`: harness.tune and RL Zoo's own tuner on the same budget, both picks retrained on
+the same fresh seeds, RL Zoo's conversion of its pick checked by its own training."""
+import json
+import os
+
+import pytest
+from conftest import run_cli, run_main
+
+from harness.perf.command import main as perf_main
+from harness.perf.tuners import VARIANTS, zoo_env_steps, zoo_tune_command
+
+# RL Zoo's own hyperparameters for CartPole-v1 DQN (those of studies/cartpole_dqn.toml), so that our run of RL Zoo's
+# converted pick trains what RL Zoo's training of it does; a budget of 1,500 steps (RL Zoo learns from step 1,000).
+TINY = """description = "a tiny DQN study for harness.perf tuners"
+[experiment]
+env_id = "CartPole-v1"
+algo = "dqn"
+total_timesteps = 1500
+eval_freq = 250
+eval_episodes = 2
+final_eval_episodes = 2
+[hyperparams]
+learning_rate = 2.3e-3
+batch_size = 64
+buffer_size = 100_000
+learning_starts = 1_000
+gamma = 0.99
+target_update_interval = 10
+train_freq = 256
+gradient_steps = 128
+exploration_fraction = 0.16
+exploration_final_eps = 0.04
+policy_kwargs.net_arch = [256, 256]
+[search]
+learning_rate = {log_uniform = [1e-4, 1e-2]}
+"train_freq,gradient_steps" = {choice = [[256, 128], [16, 8]]}
+[objective]
+last = 2
+[tune]
+trials = 2
+seeds_per_trial = 1
+race = 2
+race_seeds = 2
+validation_seeds = "0-1"
+pruner = "none"
+"""
+
+
+def _needs_zoo():
+    try:
+        import rl_zoo3  # noqa: F401
+    except ImportError:
+        if os.environ.get("CI"):  # make setup installs the zoo extra: in CI its absence is a failure
+            pytest.fail("RL Zoo is required in CI (pip install -e '.[zoo]')")
+        pytest.skip("RL Zoo is not installed (pip install -e '.[zoo]')")
+
+
+def test_rl_zoos_tuner_runs_as_its_readme_says_with_pruning_as_a_variant():
+    from harness.experiment import build_experiment
+    from harness.experiment.overrides import apply_sets
+
+    base = apply_sets(build_experiment("cartpole_dqn"), [("total_timesteps", 20_000), ("eval_freq", 2_000)])
+    defaults, pruning = VARIANTS
+    cmd = " ".join(zoo_tune_command(base, defaults, 7, __import__("pathlib").Path("/x"), 36)[1:])
+    assert cmd.startswith("-m rl_zoo3.train --algo dqn --env CartPole-v1 -n 20000 -optimize --sampler tpe "
+                          "--pruner median --seed 7 --n-jobs 2 --max-total-trials 36")
+    assert "--n-evaluations" not in cmd  # its default: one evaluation per 100,000 steps, so 1 here
+    assert zoo_tune_command(base, pruning, 7, __import__("pathlib").Path("/x"), 36)[-4:] == [
+        "--n-evaluations", "10", "--n-startup-trials", "5"]
+
+
+def test_rl_zoos_env_steps_count_a_pruned_trial_to_its_last_evaluation():
+    import optuna
+
+    study = optuna.create_study(direction="maximize")
+    for k in range(3):
+        t = study.ask()
+        if k == 0:
+            study.tell(t, 100.0)  # complete: its whole budget
+        elif k == 1:
+            t.report(10.0, 1), t.report(12.0, 2), t.report(9.0, 3)
+            study.tell(t, state=optuna.trial.TrialState.PRUNED)  # stopped at evaluation 3 of 10: 6,000 steps
+        else:
+            study.tell(t, state=optuna.trial.TrialState.FAIL)  # nothing
+    assert zoo_env_steps(study, 20_000, 10) == 20_000 + 6_000
+
+
+def test_bad_tuners_input_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    _needs_zoo()
+    code, _, err = run_main(perf_main, "tuners", "--zoo-variants", "everything", results=tmp_path,
+                            monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "bad --zoo-variants 'everything'; allowed: defaults, pruning" in err
+    code, _, err = run_main(perf_main, "tuners", "--study", "cartpole_ppo", "--power-dir", str(tmp_path / "p"),
+                            results=tmp_path, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "only DQN studies" in err
+    code, _, err = run_main(perf_main, "tuners", "--validation-seeds", "0-5", "--power-dir", str(tmp_path / "p"),
+                            results=tmp_path, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "were used by a tuner" in err
+    assert not (tmp_path / "p").exists() and not (tmp_path / "bench.md").exists()
+
+
+@pytest.mark.slow
+def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_path):
+    _needs_zoo()
+    study = tmp_path / "tiny_tuners.toml"
+    study.write_text(TINY)
+    power = tmp_path / "power"
+    args = ("harness.perf", "tuners", "--study", str(study), "--sampler-seeds", "3", "--validation-seeds", "200-201",
+            "--zoo-variants", "defaults", "--power-dir", str(power), "--results", str(tmp_path))
+    res = run_cli(*args)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    bench = (tmp_path / "bench.md").read_text()
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in bench.splitlines()
+            if line.startswith(("| harness.tune | 3", "| RL Zoo (defaults) | 3"))}
+    assert set(rows) == {"harness.tune", "RL Zoo (defaults)"}
+    ours_steps, zoo_steps = (int(rows[t][3].replace(",", "")) for t in ("harness.tune", "RL Zoo (defaults)"))
+    # ours: 2 trials (trial 0 the baseline) + the 1 tuned trial raced on 2 seeds, ~1,500 steps each; RL Zoo: as
+    # many 1,500-step trials as it takes to spend at least as many
+    assert 4 * 1500 <= ours_steps < 4 * 1600 and ours_steps <= zoo_steps < ours_steps + 1500
+    meta = json.loads((power / "tuners" / "zoo" / "defaults" / "sampler_3" / "meta.json").read_text())
+    assert meta["trials"] == -(-ours_steps // 1500) and meta["rounds"][0]["command"].startswith(
+        "-m rl_zoo3.train --algo dqn --env CartPole-v1 -n 1500 -optimize")
+    assert "| 3 | " in bench.split("Ours minus RL Zoo's")[1]  # the comparison row, with a verdict
+    # RL Zoo's own training of its converted pick trains what our run of it does: the same score, seed for seed
+    conversion = [line for line in bench.split("The conversion checked")[1].splitlines()
+                  if line.startswith("| RL Zoo (defaults), sampler seed 3 |")]
+    assert len(conversion) == 2 and all(line.rstrip(" |").endswith("yes") for line in conversion), conversion
+    # read back, nothing trained: the same table
+    again = run_cli(*args, "--no-run")
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.count("| RL Zoo (defaults) | 3 |") == 1 and "running to" not in again.stdout
