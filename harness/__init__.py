@@ -1,1 +1,22 @@
 """RL benchmark harness: experiments from `studies/*.toml`, trained by SB3, recorded as run folders in `results/`."""
+import os as _os
+import sys as _sys
+
+
+def _interrupted(kind, value, tb, _previous=_sys.excepthook):  # noqa: ANN001 - sys.excepthook's signature
+    """Ctrl-C before a command's own handler runs (while Python imports torch, in it or in a process it started):
+    the command's one line, "interrupted", instead of a traceback of whatever was importing; a child process
+    prints nothing (its parent says it). Anything else: the usual traceback."""
+    if not issubclass(kind, KeyboardInterrupt):
+        return _previous(kind, value, tb)
+    if "--multiprocessing-fork" not in _sys.argv:
+        _sys.stderr.write("interrupted\n")
+    return None
+
+
+# Only when the harness runs as a command (`python -m harness...`, whose argv[0] is "-m" while the package is
+# imported; the `harness` console script) or as a process one started (multiprocessing's spawned children): a
+# notebook or a script that imports harness keeps its own excepthook.
+if _sys.argv[:1] == ["-m"] or _os.path.basename(_sys.argv[0] if _sys.argv else "") == "harness" \
+        or "--multiprocessing-fork" in _sys.argv:
+    _sys.excepthook = _interrupted

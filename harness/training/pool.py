@@ -19,6 +19,7 @@ whole batch (the others are killed), and an exception raised by `lockstep` ends 
 from __future__ import annotations
 
 import multiprocessing
+import os
 import multiprocessing.connection
 import time
 import traceback
@@ -28,7 +29,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Protocol
 
-from harness.common.cli import interrupt_on_sigterm
+from harness.common.cli import child_ready, children_start_quietly
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.experiment.experiment import Experiment
@@ -95,15 +96,27 @@ class LockStep(Protocol):
         ...
 
 
+def failure(exc: Exception, job: Job, results: Path) -> str:
+    """How a run that raised `exc` is reported: the error in one line, and (for a bug, not a UserError, which may be
+    about a folder not the run's) its traceback written into the run folder as traceback.txt, named in the line.
+    Called inside the `except` that caught it, in whichever process ran it."""
+    message = f"{type(exc).__name__}: {exc}"
+    path = job.folder(results)
+    if not isinstance(exc, UserError) and path.is_dir():
+        write_text(path / TRACEBACK, traceback.format_exc())
+        message += f" (traceback: {path / TRACEBACK})"
+    return message
+
+
 def _child(job: Job, results: Path, force: bool, command: str | None, conn: Connection, lockstep: bool) -> None:
     """A worker process: one run; tells the parent how it ended (and, in lock-step, each evaluation)."""
-    interrupt_on_sigterm()
 
     def hook(timesteps: int, mean: float) -> bool:
         conn.send(("eval", timesteps, mean))
         return conn.recv() == "go"
 
     try:
+        child_ready()
         run(job.exp, job.seed, results, force=force, command=command, path=job.path, save_model=job.save_model,
             on_evaluation=hook if lockstep else None, stop_when=job.stop_when)
         conn.send(("done",))
@@ -112,11 +125,7 @@ def _child(job: Job, results: Path, force: bool, command: str | None, conn: Conn
     except (BrokenPipeError, EOFError, ConnectionResetError):  # the parent is gone (killed): nobody to tell
         raise SystemExit(1) from None
     except Exception as exc:  # noqa: BLE001 - reported to the parent; the traceback goes into the run folder
-        message = f"{type(exc).__name__}: {exc}"
-        path = job.folder(results)
-        if not isinstance(exc, UserError) and path.is_dir():  # a UserError may be about a folder not ours
-            write_text(path / TRACEBACK, traceback.format_exc())
-            message += f" (traceback: {path / TRACEBACK})"
+        message = failure(exc, job, results)
         try:
             conn.send(("error", message))
         except (BrokenPipeError, EOFError, ConnectionResetError):
@@ -221,17 +230,15 @@ def _run_batch(jobs: list[Job], results: Path, force: bool,
                          save_model=job.save_model, stop_when=job.stop_when)
             out.append((i, None, result))
         except Exception as exc:  # noqa: BLE001 - reported with the run; the batch goes on
-            message = f"{type(exc).__name__}: {exc}"
-            path = job.folder(results)
-            if not isinstance(exc, UserError) and path.is_dir():
-                write_text(path / TRACEBACK, traceback.format_exc())
-                message += f" (traceback: {path / TRACEBACK})"
-            out.append((i, message, None))
+            out.append((i, failure(exc, job, results), None))
     return out
 
 
 def _worker_init() -> None:
-    interrupt_on_sigterm()
+    try:
+        child_ready()
+    except KeyboardInterrupt:  # a Ctrl-C held while this worker started: end it quietly (the parent says it)
+        os._exit(130)
 
 
 def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, command: str | None,
@@ -256,8 +263,9 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
         waiting[executor.submit(_run_batch, batch, results, force, command)] = batch
 
     try:
-        while batches and len(waiting) < 2 * max(workers, 1):
-            submit()
+        with children_start_quietly():  # the executor starts its processes as work is submitted
+            while batches and len(waiting) < 2 * max(workers, 1):
+                submit()
         while waiting:
             done, _ = cf.wait(list(waiting), timeout=1.0, return_when=cf.FIRST_COMPLETED)
             for fut in done:
@@ -324,7 +332,7 @@ def _in_process(job: Job, results: Path, force: bool, command: str | None, progr
     except Exception as exc:  # noqa: BLE001 - recorded and reported; the other seeds go on
         if lockstep is not None:
             raise
-        return Outcome(job.exp, job.seed, error=f"{type(exc).__name__}: {exc}")
+        return Outcome(job.exp, job.seed, error=failure(exc, job, results))
     return Outcome(job.exp, job.seed, result=result)
 
 
@@ -377,7 +385,8 @@ class _Children:
         proc = self.ctx.Process(target=_child, args=(job, self.results, self.force, self.command, child,
                                                      self.lockstep is not None),
                                 name=f"{job.exp.name}-seed{job.seed}", daemon=self.lockstep is not None)
-        proc.start()
+        with children_start_quietly():
+            proc.start()
         child.close()
         started = Running(job.exp, job.seed, process=proc, job=job, conn=parent)
         self.running.append(started)

@@ -16,6 +16,7 @@ import optuna
 from rich.console import Console
 from rich.table import Table
 
+from harness.common.cli import children_start_quietly
 from harness.tuning import ablation, claims, outputs, racing, scoring, validation
 from harness.tuning.config import TuneConfig
 from harness.tuning.result import StudyResult
@@ -30,7 +31,7 @@ from harness.tuning.study import (
     open_study,
     recover_zombies,
 )
-from harness.tuning.worker import worker
+from harness.tuning.worker import worker_process
 
 
 def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False) -> StudyResult:
@@ -143,9 +144,10 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
                   f"{finished_count(study)}/{s.trials} trials finished; {workers} worker(s); storage "
                   f"{cfg.describe_storage()}")
     ctx = multiprocessing.get_context("spawn")
-    procs = [ctx.Process(target=worker, args=(cfg, i)) for i in range(workers)]
-    for proc in procs:
-        proc.start()
+    procs = [ctx.Process(target=worker_process, args=(cfg, i)) for i in range(workers)]
+    with children_start_quietly():
+        for proc in procs:
+            proc.start()
     try:
         watch(cfg, procs, console)
     except KeyboardInterrupt:

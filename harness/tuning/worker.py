@@ -73,11 +73,25 @@ class StopAfterFailures:
 class _NotRunFilter(logging.Filter):
     """Optuna logs every FAIL with its exception; a trial that did not run because the budget was taken is not a
     failure, so its record (told by the exception's type) is dropped, as is the "failed with value None" line that
-    follows every failure (the reason is on the line before, and on the trial)."""
+    follows every failure (the reason is on the line before, and on the trial). So is an interrupted trial's
+    traceback: Ctrl-C is not a failure to explain (the command says "interrupted", the report "interrupted")."""
 
     def filter(self, record: logging.LogRecord) -> bool:
         exc = record.exc_info[1] if record.exc_info else None
-        return not isinstance(exc, NotRun) and not record.getMessage().endswith("failed with value None.")
+        return (not isinstance(exc, NotRun | KeyboardInterrupt)
+                and not record.getMessage().endswith("failed with value None."))
+
+
+def worker_process(cfg: TuneConfig, index: int = 0) -> None:
+    """A tuning process's main (`harness.tune` starts one per worker): `worker`, with Ctrl-C or SIGTERM ending it
+    quietly with status 130 (its trial is failed as interrupted; the command says "interrupted" once)."""
+    from harness.common.cli import child_ready
+
+    try:
+        child_ready()
+        worker(cfg, index)
+    except KeyboardInterrupt:
+        raise SystemExit(130) from None
 
 
 def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) -> None:
