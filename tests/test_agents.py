@@ -133,3 +133,33 @@ def test_bad_plugin_names_are_clear(results, monkeypatch, capsys):
         code, _, err = run_main(main, "rooms_qlearning", "--algo", algo, results=results, monkeypatch=monkeypatch,
                                 capsys=capsys)
         assert code == 2 and message in err, err
+
+
+def test_a_students_broken_agent_file_is_one_line_naming_the_file_and_line(tmp_path, results, monkeypatch, capsys):
+    """A syntax error, a file whose top-level code raises, an agent with no greedy: refused before a run starts."""
+    from harness.train import main
+
+    (tmp_path / "typo_agent.py").write_text("from harness.course import Agent\nclass A(Agent)\n    pass\n")
+    (tmp_path / "raising_agent.py").write_text("import math\nX = math.sqrt(-1)\n")
+    (tmp_path / "lazy_agent.py").write_text("from harness.course import Agent\nclass A(Agent):\n    pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for algo, message in [("typo_agent:A", "typo_agent.py:2: SyntaxError: expected ':'"),
+                          ("raising_agent:A", "importing raising_agent raised ValueError: math domain error "
+                                              f"({tmp_path / 'raising_agent.py'}:2)"),
+                          ("lazy_agent:A", "A does not define greedy(self, obs) -> action")]:
+        code, out, err = run_main(main, "rooms_qlearning", "--algo", algo, "--seeds", "0", results=results,
+                                  monkeypatch=monkeypatch, capsys=capsys)
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+        assert "Traceback" not in out + err
+    assert not (results / "runs").exists()  # nothing written
+
+
+def test_one_seed_of_a_crashing_agent_writes_its_traceback_like_two_seeds(results, monkeypatch, capsys):
+    from harness.train import main
+
+    code, out, _ = run_main(main, "rooms_qlearning", "--algo", "crashing_agents:Raises", "--seeds", "0",
+                            results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 1
+    [trace] = results.glob("runs/rooms_qlearning__Raises/*/seed_0/traceback.txt")
+    assert "this agent always fails" in trace.read_text() and "crashing_agents.py" in trace.read_text()
+    assert "traceback.txt" in out.replace("\n", "")

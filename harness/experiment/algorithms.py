@@ -108,12 +108,25 @@ def _import_algo(name: str) -> AlgoSpec:
         module = importlib.import_module(module_name)
     except ImportError as exc:
         raise UserError(f"--algo {name!r}: cannot import {module_name} ({exc})") from None
+    except SyntaxError as exc:  # the student's file: where, and what Python says
+        raise UserError(f"--algo {name!r}: {exc.filename}:{exc.lineno}: SyntaxError: {exc.msg}") from None
+    except Exception as exc:  # noqa: BLE001 - the module's own top-level code raised: its line, not our traceback
+        import traceback
+
+        frame = traceback.extract_tb(exc.__traceback__)[-1]
+        raise UserError(f"--algo {name!r}: importing {module_name} raised {type(exc).__name__}: {exc} "
+                        f"({frame.filename}:{frame.lineno})") from None
     cls = getattr(module, class_name, None)
     if not isinstance(cls, type):
         raise UserError(f"--algo {name!r}: {module_name} has no class {class_name}")
     missing = [m for m in PROTOCOL if not callable(getattr(cls, m, None))]
     if missing:
         raise UserError(f"--algo {name!r}: {class_name} lacks {', '.join(missing)} (subclass harness.course.Agent)")
+    from harness.course.agent import Agent
+
+    if issubclass(cls, Agent) and cls.greedy is Agent.greedy:  # the one method an agent must write
+        raise UserError(f"--algo {name!r}: {class_name} does not define greedy(self, obs) -> action, the action it "
+                        "takes when not exploring (evaluations play it; see harness/course/agent.py)")
     return AlgoSpec(name, cls, getattr(cls, "family", "custom"))
 
 

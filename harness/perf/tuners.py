@@ -182,7 +182,7 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
     require_zoo()
     folder.mkdir(parents=True, exist_ok=True)
     meta_path = folder / "meta.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {
+    meta: dict[str, Any] = json.loads(meta_path.read_text()) if meta_path.is_file() else {
         "variant": variant.name, "sampler_seed": seed, "budget_env_steps": budget, "rounds": [],
         "cpu_seconds": 0.0, "wall_seconds": 0.0, "started_at": utc_now()}
     n_eval = max(1, base.total_timesteps // base.eval_freq) if variant.pruning else 1

@@ -19,8 +19,8 @@ whole batch (the others are killed), and an exception raised by `lockstep` ends 
 from __future__ import annotations
 
 import multiprocessing
-import os
 import multiprocessing.connection
+import os
 import time
 import traceback
 from collections.abc import Callable, Sequence
