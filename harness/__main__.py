@@ -43,6 +43,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"harness: unknown command {name!r}{suggest(name, COMMANDS)}; "
                          f"allowed: {', '.join(COMMANDS)} (see harness --help)\n")
         return 2
+    from harness.common import cli
+
+    cli.INVOKED_AS = "harness "  # `harness train --help` says "usage: harness train", not "python -m harness.train"
     module = importlib.import_module(MODULES.get(name, f"harness.{name}"))
     return int(module.main(rest) or 0)
 

@@ -125,7 +125,10 @@ def test_one_console_command_lists_and_dispatches_every_command():
     for name in ("train", "tune", "benchmark", "leaderboard", "compare", "solve", "enjoy", "list", "perf"):
         assert name in COMMANDS and any(line.split()[:1] == [name] for line in proc.stdout.splitlines())
     old = run_cli("harness", "bench", "--help")  # perf's old name still works, and says the new one
-    assert old.returncode == 0 and "harness.bench is now harness.perf" in old.stderr and "usage:" in old.stdout
+    assert old.returncode == 0 and "harness.bench is now harness.perf" in old.stderr and "usage: harness perf" in old.stdout
+    helped = run_cli("harness", "train", "--help")  # the usage names the command as it was typed
+    assert helped.returncode == 0 and helped.stdout.startswith("usage: harness train ")
+    assert run_cli("harness.train", "--help").stdout.startswith("usage: python -m harness.train ")
     solved = run_cli("harness", "solve", "course/Rooms-v0")
     assert solved.returncode == 0 and "go to 4" in solved.stdout  # the same command as python -m harness.solve
     wrong = run_cli("harness", "trian")

@@ -9,7 +9,7 @@ import signal
 import sys
 from collections.abc import Callable, Iterator
 from types import FrameType
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -17,8 +17,20 @@ if TYPE_CHECKING:
 from harness.common.errors import EXIT_USAGE, UserError
 
 
+INVOKED_AS = "python -m harness."
+"""How the user named the command: `harness COMMAND` sets it to "harness " (harness/__main__.py), so usage lines and
+errors name the command as it was typed."""
+
+
 class ArgumentParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line (what was wrong, where to look) and exit status 2."""
+    """argparse, but a usage error is one line (what was wrong, where to look) and exit status 2, and the program
+    named as the user typed it (`python -m harness.train` or `harness train`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        prog = kwargs.get("prog")
+        if isinstance(prog, str) and prog.startswith("python -m harness."):
+            kwargs["prog"] = INVOKED_AS + prog[len("python -m harness."):]
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
