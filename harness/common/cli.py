@@ -16,7 +16,6 @@ if TYPE_CHECKING:
 
 from harness.common.errors import EXIT_USAGE, UserError
 
-
 INVOKED_AS = "python -m harness."
 """How the user named the command: `harness COMMAND` sets it to "harness " (harness/__main__.py), so usage lines and
 errors name the command as it was typed."""
