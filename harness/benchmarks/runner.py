@@ -16,6 +16,7 @@ from rich.table import Table
 from rich.text import Text
 
 from harness.cluster.dask_pool import run_on_cluster
+from harness.common import format as fmt
 from harness.common.cli import default_workers
 from harness.common.errors import UserError
 from harness.common.fileio import write_json
@@ -108,7 +109,7 @@ def run_suite(suite: suites.Suite, seeds: list[int] | None, results: Path, *, wo
     where = f"on the Dask cluster at {address} ({workers} worker thread(s))" if cluster is not None else \
         f"{workers} worker(s)"
     counts = sorted({len(own) for _, own in planned})
-    per = f"{counts[0]} seeds" if len(counts) == 1 else f"{counts[0]}-{counts[-1]} seeds each"
+    per = fmt.count(counts[0], "seed") if len(counts) == 1 else f"{counts[0]}-{counts[-1]} seeds each"
     console.print(f"[bold]suite {suite.name}[/]: {len(planned)} experiments x {per} = {len(jobs)} runs, "
                   f"{where}, results in {results}")
 

@@ -20,3 +20,30 @@ def utc_now() -> str:
 def count(n: int, word: str, plural: str | None = None) -> str:
     """`1 env`, `2 envs`, `1,000 runs`: a number and its noun, agreeing."""
     return f"{n:,} {word if n == 1 else plural or word + 's'}"
+
+
+def value(v: object) -> str:
+    """A hyperparameter's value for a table: floats to 4 significant digits (0.09765, 2.3e-05; best.toml and the
+    JSON files keep every digit), lists and tables as JSON ([64, 64]), names as they are (tanh)."""
+    import json
+
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+def params(values: dict[str, object]) -> str:
+    """`batch_size=32, learning_rate=0.003409, policy_kwargs.net_arch=[32]`: a configuration on one line, by name."""
+    return ", ".join(f"{k}={value(v)}" for k, v in sorted(values.items()))
+
+
+def seeds(values: list[int] | tuple[int, ...]) -> str:
+    """`0-4` for a range, `0,2,7` otherwise, `none` for none: how the commands take seeds, and how tables show them."""
+    values = list(values)
+    if not values:
+        return "none"
+    if values == list(range(values[0], values[-1] + 1)):
+        return f"{values[0]}-{values[-1]}" if len(values) > 1 else str(values[0])
+    return ",".join(map(str, values))

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from harness.common import format as fmt
 from harness.common.errors import UserError
 from harness.common.fileio import write_json, write_text
 from harness.common.format import utc_now
@@ -316,7 +317,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
             picks.append(zoo_pick(base, variant, seed, folder))
     exps = [base] + [experiment_of(cfg, p) for p in picks]
     n_runs = len({e.config_id() for e in exps}) * len(opts.validation_seeds)
-    emit(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {opts.validation_seeds} "
+    emit(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {fmt.seeds(opts.validation_seeds)} "
          f"({n_runs} runs; those already there are read back)")
     scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=2, report=emit)
     conversion = {(p.tuner, p.sampler_seed): check_conversion(cfg, p, opts.validation_seeds[:2], opts.power_dir)
@@ -331,7 +332,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
          "rl_zoo3.train -optimize --sampler tpe --pruner median --seed S --n-jobs 2`, its own space and defaults, "
          "run until its trials had spent at least the training env steps of our trials and race at that seed "
          "(*env steps*). Each pick and the study file's own configuration (the baseline) retrained by our run() on "
-         f"the same fresh seeds {opts.validation_seeds} (no tuner trained on them); *validated*: {metric} "
+         f"the same fresh seeds {fmt.seeds(opts.validation_seeds)} (no tuner trained on them); *validated*: {metric} "
          "[95% bootstrap CI]; *final*: the mean final evaluation. *Reported*: the number the tuner gives for its pick "
          "(ours: validated on its own validation seeds; RL Zoo: its best trial's value, one unseeded run, 5 "
          "episodes); *drop*: reported minus validated. *Runs' CPU*: ours the runs' own CPU clocks, RL Zoo's its "
@@ -380,11 +381,11 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     emit("The picks (hyperparameters on top of the study file's; RL Zoo's converted by its convert_offpolicy_params):")
     emit("")
     for p in picks:
-        hp = ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(p.hyperparams.items())) or "the study file's own"
+        hp = fmt.params(p.hyperparams) or "the study file's own"
         emit(f"- {p.tuner}, sampler seed {p.sampler_seed} ({p.note}): {hp}")
     emit("")
     emit(f"The conversion checked: RL Zoo's own rl_zoo3.train with each converted pick (`-params`), seeds "
-         f"{opts.validation_seeds[:2]}, its final model scored by our final evaluation, beside our run of the same "
+         f"{fmt.seeds(opts.validation_seeds[:2])}, its final model scored by our final evaluation, beside our run of the same "
          "configuration and seed (the same numbers mean the same policy):")
     emit("")
     emit("| pick | seed | RL Zoo's training | ours | same |")

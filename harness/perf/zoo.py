@@ -27,9 +27,10 @@ from typing import Any
 
 from harness.common.errors import UserError
 from harness.common.fileio import write_json, write_text
+from harness.common.format import seeds as seed_text
 from harness.common.format import utc_now
 from harness.experiment.experiment import Experiment
-from harness.reports.zoo import COMPLETE, REPORTED, compare, reported_text, seed_text, zoo_dir, zoo_score, zoo_scores
+from harness.reports.zoo import COMPLETE, REPORTED, compare, reported_text, zoo_dir, zoo_score, zoo_scores
 
 ROWS = tuple(REPORTED)
 """The classic rows: study files whose [hyperparams] are RL Zoo's for that (algo, env)."""

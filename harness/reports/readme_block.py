@@ -17,8 +17,9 @@ import pandas as pd
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.format import duration
+from harness.common.format import seeds as seed_text
 from harness.reports.rows import shipped
-from harness.reports.zoo import REPORTED, compare, seed_text, zoo_line, zoo_scores
+from harness.reports.zoo import REPORTED, compare, zoo_line, zoo_scores
 from harness.training.provenance import describe_machine
 
 START, END = "<!-- published:start -->", "<!-- published:end -->"

@@ -150,10 +150,3 @@ def zoo_line(results: Path) -> str:
             f"{days[0]}{' to ' + days[-1] if len(days) > 1 else ''}.")
 
 
-def seed_text(seeds: list[int]) -> str:
-    """0-4 for a range, 0,2,7 otherwise."""
-    if not seeds:
-        return "none"
-    if seeds == list(range(seeds[0], seeds[-1] + 1)):
-        return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
-    return ",".join(map(str, seeds))

@@ -9,6 +9,7 @@ from typing import Any
 import optuna
 from rich.console import Console
 
+from harness.common import format as fmt
 from harness.common.dotted import flatten, nest
 from harness.common.fileio import write_text, write_toml
 from harness.experiment.experiment import EXPERIMENT_FIELDS, PARAMS_EXPERIMENT_FIELDS
@@ -50,7 +51,7 @@ def tell(r: StudyResult, console: Console) -> None:
     b = v.winner
     if b is not None:
         console.print(f"best.toml: {'the study file' + chr(39) + 's own configuration' if b.baseline else f'trial {b.trial}'}, "
-                      f"validated {b.mean:.2f} [{b.ci[0]:.2f}, {b.ci[1]:.2f}] on seeds {b.seeds} -> {out / 'best.toml'}")
+                      f"validated {b.mean:.2f} [{b.ci[0]:.2f}, {b.ci[1]:.2f}] on seeds {fmt.seeds(b.seeds)} -> {out / 'best.toml'}")
     console.print(f"report: {out / 'report.md'}")
 
 

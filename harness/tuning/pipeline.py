@@ -16,6 +16,7 @@ import optuna
 from rich.console import Console
 from rich.table import Table
 
+from harness.common import format as fmt
 from harness.common.cli import children_start_quietly
 from harness.tuning import ablation, claims, outputs, racing, scoring, validation
 from harness.tuning.config import TuneConfig
@@ -191,7 +192,7 @@ def top_table(study: optuna.Study, n: int = 10) -> Table:
         table.add_column(col)
     for t in complete_trials(study)[:n]:
         table.add_row(str(t.number), f"{t.value:.2f}", ", ".join(f"{v:.0f}" for v in t.user_attrs.get("seed_values", [])),
-                      ", ".join(f"{k}={v}" for k, v in sorted(t.params.items())))
+                      fmt.params(t.params))
     return table
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from optuna.trial import TrialState
 
+from harness.common import format as fmt
 from harness.experiment.evaluations import learning_starts
 from harness.experiment.seeds import TUNING_SEED_BASE
 from harness.tuning.ablation import AblationResult
@@ -16,6 +17,7 @@ from harness.tuning.claims import Exploratory, Importances
 from harness.tuning.config import TuneConfig
 from harness.tuning.racing import Race
 from harness.tuning.result import StudyResult
+from harness.tuning.space import decode
 from harness.tuning.study import complete_trials, fail_reason, is_not_run
 from harness.tuning.validation import Validation
 
@@ -105,7 +107,7 @@ def race_lines(race: Race, cfg: TuneConfig) -> list[str]:
              "being chosen.", "",
              "| trial | tuning value | racing mean [95% CI] | per racing seed | hyperparameters |", "|---|---|---|---|---|"]
     for i, e in enumerate(race.entrants):
-        hp = ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(e.hyperparams.items()))
+        hp = fmt.params(e.hyperparams)
         mark = " (chosen)" if i == 0 else ""
         lines.append(f"| {e.trial}{mark} | {e.tuning_value:.1f} | {e.mean:.1f} [{e.ci[0]:.1f}, {e.ci[1]:.1f}] | "
                      f"{', '.join(f'{x:.1f}' for x in e.values)} | {hp} |")
@@ -128,7 +130,7 @@ def ablation_lines(result: AblationResult, cfg: TuneConfig, episode_length: floa
               if "claim" in plan.starts else "") +
              ("From the start point as it was, one factor at a time set to the claim's value and to its "
               "alternative, everything else held. " if set(plan.starts) - {"claim"} else "") +
-             f"Each configuration trained on seeds {list(plan.seeds)} (disjoint from tuning, racing and validation "
+             f"Each configuration trained on seeds {fmt.seeds(list(plan.seeds))} (disjoint from tuning, racing and validation "
              f"seeds) at {steps} steps. Difference = mean score with the claim's value minus with the alternative, "
              "95% bootstrap CI: *supported* above 0, *refuted* below, else *inconclusive*; *not tested* when the "
              "two values act the same (the same effective runs, or identical scores on every seed).", ""]
@@ -202,7 +204,7 @@ def validated_lines(cfg: TuneConfig, v: Validation) -> list[str]:
     timed = objective.for_time
     lines = ["## Validated on fresh seeds", "",
              f"The study file's own configuration (the baseline) and the top tuned configurations, retrained on "
-             f"seeds {best.seeds} at {best.budget:,} steps. *Score*: {objective.describe()} "
+             f"seeds {fmt.seeds(best.seeds)} at {best.budget:,} steps. *Score*: {objective.describe()} "
              "(the objective; evaluations of an untrained policy never count); *final*: the final evaluation "
              "of the last policy (what the leaderboard ranks by), beside it."
              + (f" *Stayed solved*: runs whose every evaluation after the first >= {objective.threshold:g}, "
@@ -211,7 +213,7 @@ def validated_lines(cfg: TuneConfig, v: Validation) -> list[str]:
              + ("stayed solved | " if timed else "") + "hyperparameters |",
              "|---|---|---|---|---|---|" + ("---|" if timed else "") + "---|"]
     for x in v.validated:
-        hp = ", ".join(f"{k}={json.dumps(val)}" for k, val in sorted(x.hyperparams.items()))
+        hp = fmt.params(x.hyperparams)
         final = f"{sum(x.final) / len(x.final):.1f}" if x.final else ""
         tv = "" if x.tuning_value is None else f"{x.tuning_value:.2f}"
         stayed = f"{sum(x.stayed)} of {len(x.stayed)} | " if timed else ""
@@ -224,7 +226,7 @@ def validated_lines(cfg: TuneConfig, v: Validation) -> list[str]:
 def top_lines(r: StudyResult) -> list[str]:
     lines = ["## Top trials", "", "| trial | value | per seed | hyperparameters |", "|---|---|---|---|"]
     for t in complete_trials(r.study)[:10]:
-        hp = ", ".join(f"{k}={v}" for k, v in sorted(t.params.items()))
+        hp = fmt.params(decode(r.cfg.spec.params, t.params))
         per_seed = ", ".join(f"{x:.1f}" for x in t.user_attrs.get("seed_values", []))
         what = " (baseline)" if t.user_attrs.get("baseline") else (
             f" ({t.user_attrs['enqueued']})" if t.user_attrs.get("enqueued") else "")

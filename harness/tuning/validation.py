@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from harness.common import format as fmt
 from harness.experiment.experiment import Experiment
 from harness.experiment.seeds import TUNING_SEED_BASE
 from harness.reports.stats import (
@@ -71,7 +72,7 @@ class Verdict:
                 "worse": "Tuning did not help: the tuned configuration is worse than the study file's own",
                 "no evidence of a difference": "No evidence that tuning helped: the tuned configuration and the "
                                                "study file's own cannot be told apart"}[self.answer]
-        return (f"{what} at {self.budget:,} steps on seeds {self.tuned.seeds} ({metric}): "
+        return (f"{what} at {self.budget:,} steps on seeds {fmt.seeds(self.tuned.seeds)} ({metric}): "
                 f"{self.tuned.mean:.1f} vs {self.baseline.mean:.1f}, difference {d:+.1f} [{lo:+.1f}, {hi:+.1f}], "
                 f"P(improvement) {p:.2f} [{plo:.2f}, {phi:.2f}], Welch p = {welch}.")
 
