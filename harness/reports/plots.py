@@ -21,6 +21,22 @@ from numpy.typing import ArrayLike  # noqa: E402
 from harness.reports.stats import bootstrap_ci, iqm  # noqa: E402
 
 
+def steps_axis(ax: Axes, axis: str = "x") -> None:
+    """An axis of env steps people can read: about five ticks, written 0, 5k, 10k, 1.5M (never 1000012500 run
+    together, never an offset such as 1e6 in the corner)."""
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    def short(v: float, _pos: object = None) -> str:
+        for size, unit in ((1e6, "M"), (1e3, "k")):
+            if abs(v) >= size:
+                return f"{v / size:g}{unit}"
+        return f"{v:g}"
+
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_major_locator(MaxNLocator(nbins=5, integer=True))
+    target.set_major_formatter(FuncFormatter(short))
+
+
 def learning_curves(curves: dict[str, pd.DataFrame], title: str, path: Path, reference: float | None = None,
                     untrained: Mapping[str, float] | None = None, labels: Mapping[str, str] | None = None) -> Path:
     """IQM across seeds at each evaluation with its 95% bootstrap band, one line per row, x = env steps, written
@@ -39,6 +55,8 @@ def draw_curves(ax: Axes, curves: dict[str, pd.DataFrame], title: str = "", refe
     untrained = untrained or {}
     labels = labels or {}
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    lines: list[float] = []  # every IQM and level drawn: what the y axis must show
+    band_low = np.inf
     for i, (label, frame) in enumerate(curves.items()):
         colour = (colours or {}).get(label, cycle[i % len(cycle)])
         if frame.empty:
@@ -51,12 +69,26 @@ def draw_curves(ax: Axes, curves: dict[str, pd.DataFrame], title: str = "", refe
             level = untrained.get(label, mid[0])
             ax.axhline(level, linestyle=":", linewidth=2, color=colour,
                        label=f"{shown} (n={frame.shape[1]}, {what}: {level:.4g})")
+            lines.append(float(level))
             continue
         band = np.array([bootstrap_ci(row, statistic=iqm, n_resamples=2000) for row in frame.to_numpy()])
+        lines += [float(m) for m in mid if np.isfinite(m)]
+        band_low = min(band_low, float(np.nanmin(band[:, 0])))
         ax.plot(x, mid, color=colour, label=f"{shown} (n={frame.shape[1]})")
         ax.fill_between(x, band[:, 0], band[:, 1], color=colour, alpha=0.2)
     if reference is not None:
         ax.axhline(reference, color="grey", linestyle="--", linewidth=1, label="reference")
+        lines.append(float(reference))
+    if lines and np.isfinite(band_low):
+        # one seed's early collapse can stretch a band far below every line (LunarLander's A2C: -2,500 under
+        # curves near 0): the axis follows the lines, and says where it cut the band
+        low, high = min(lines), max(lines)
+        floor = low - 0.5 * max(high - low, 1e-9)
+        if band_low < floor:
+            ax.set_ylim(bottom=floor)
+            ax.annotate(f"CI band cut at {floor:,.0f} (lowest {band_low:,.0f})", xy=(0.01, 0.01),
+                        xycoords="axes fraction", fontsize=7, color="dimgrey")
+    steps_axis(ax)
     ax.set_xlabel("env steps")
     ax.set_ylabel("evaluation return (IQM over seeds, 95% CI)")
     if title:

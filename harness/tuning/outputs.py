@@ -33,7 +33,8 @@ def write(r: StudyResult) -> None:
     if r.ablation is not None:
         scoring.write(out / "ablation.json", ablation.encode(r.ablation))
     write_trials_csv(r.study, out / "trials.csv")
-    made = plots.write_plots(r.study, out, validated_best=v.winner.trial if v.winner is not None else None)
+    made = plots.write_plots(r.study, out, validated_best=v.winner.trial if v.winner is not None else None,
+                             validated=v.validated)
     write_text(out / "report.md", report.render(r, made))
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -12,9 +13,11 @@ from optuna.trial import TrialState
 from harness.common.fileio import write_text
 
 
-def history(study: optuna.Study, validated_best: int | None) -> Any:
+def history(study: optuna.Study, validated_best: int | None, validated: Sequence[Any] = ()) -> Any:
     """Trial values by trial number, the running best of the tuning values, the baseline trial and the trial
-    whose configuration validated best (which need not be the tuning best: validation rejects lucky trials)."""
+    whose configuration validated best (which need not be the tuning best: validation rejects lucky trials); and
+    each configuration validation retrained (`validated`: records with trial, mean, ci, baseline) at its validated
+    score with its CI, beside its trial, so the picture shows the numbers the verdict compares."""
     import matplotlib.pyplot as plt
 
     from harness.tuning.baseline import is_baseline
@@ -41,7 +44,15 @@ def history(study: optuna.Study, validated_best: int | None) -> Any:
                        label=f"baseline: the study file's own (trial {t.number})")
         if validated_best is not None and t.number == validated_best:
             ax.scatter([t.number], [t.value], s=200, marker="*", color="tab:orange", zorder=3,
-                       label=f"validated best (trial {t.number})")
+                       label=f"validated best (trial {t.number}), at its tuning value")
+    for v in validated:
+        if v.trial is None:
+            continue
+        colour = "black" if v.baseline else "tab:orange"
+        ax.errorbar([v.trial + 0.35], [v.mean], yerr=[[v.mean - v.ci[0]], [v.ci[1] - v.mean]], fmt="s",
+                    color=colour, markersize=6, capsize=3, zorder=4,
+                    label=f"{'baseline' if v.baseline else f'trial {v.trial}'} validated on fresh seeds: "
+                          f"{v.mean:.1f} [{v.ci[0]:.1f}, {v.ci[1]:.1f}]")
     from matplotlib.ticker import MaxNLocator
 
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -74,6 +85,9 @@ def intermediate(study: optuna.Study, top: int = 5) -> Any:
             steps = sorted(t.intermediate_values)
             ax.plot(steps, [t.intermediate_values[s] for s in steps], color="black", linestyle="--", linewidth=1.5,
                     label=f"baseline (trial {t.number})")
+    from harness.reports.plots import steps_axis
+
+    steps_axis(ax)
     ax.set_xlabel("env steps")
     ax.set_ylabel("mean evaluation return over the trial's seeds")
     ax.set_title(f"{study.study_name}: intermediate values (grey: all {len(study.trials)} trials)")
@@ -83,7 +97,8 @@ def intermediate(study: optuna.Study, top: int = 5) -> Any:
     return ax
 
 
-def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None = None) -> list[str]:
+def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None = None,
+                validated: Sequence[Any] = ()) -> list[str]:
     """PNG (ours: history and intermediate values; optuna.visualization's matplotlib backend: importances) and one
     offline HTML (plotly) per study."""
     import matplotlib
@@ -98,7 +113,8 @@ def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None =
     out_dir.mkdir(parents=True, exist_ok=True)
     made = []
     complete = [t for t in study.trials if t.state == TrialState.COMPLETE]
-    plots = [("optimization_history", lambda st: history(st, validated_best), vis.plot_optimization_history)]
+    plots = [("optimization_history", lambda st: history(st, validated_best, validated),
+              vis.plot_optimization_history)]
     if any(t.intermediate_values for t in study.trials):  # a study tuned for time reports none
         plots.append(("intermediate_values", intermediate, vis.plot_intermediate_values))
     if len(complete) >= 2 and len(study.best_trial.params) >= 1:
@@ -113,6 +129,9 @@ def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None =
         except (ValueError, RuntimeError) as exc:  # e.g. importances need variance
             print(f"note: no {name} plot ({exc})")
             continue
+        if name == "param_importances" and len(complete) < 30:  # the figure carries report.md's caveat
+            ax.set_xlabel(f"{ax.get_xlabel()}\n(caveat: {len(complete)} complete trials are too few to rank "
+                          "parameters;\nthis describes these trials, the ablation measures factors)", fontsize=9)
         fig = ax.figure if hasattr(ax, "figure") else ax.flatten()[0].figure
         fig.set_size_inches(9, 5)
         fig.tight_layout()
