@@ -372,7 +372,7 @@ def test_enqueue_claim_is_trial_1_and_must_be_a_point_of_the_space(tmp_path):
 
     text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
     for old, new, message in [
-        ('learning_rate = {log_uniform = [1e-5, 5e-2]}', 'learning_rate = {log_uniform = [1e-5, 1e-2]}',
+        ('learning_rate = {log_uniform = [1e-4, 5e-2]}', 'learning_rate = {log_uniform = [1e-4, 1e-2]}',
          "the claim's learning_rate = 0.02 is outside its [search] range"),
         ('policy_kwargs.activation_fn = {choice = ["relu", "tanh", "sigmoid"]}\n', '',
          "policy_kwargs.activation_fn is not searched"),
