@@ -42,3 +42,48 @@ def test_without_lockstep_a_failure_costs_one_run(tmp_path):
     outcomes = {o.exp.name: o for o in run_many([(bad, 0), (good, 0)], tmp_path, workers=2)}
     assert outcomes["rooms_qlearning"].ok and not outcomes["rooms_qlearning__Raises"].ok
     assert outcomes["rooms_qlearning__Raises"].error.startswith("RuntimeError: this agent always fails (traceback: ")
+
+
+@pytest.mark.slow
+def test_long_lived_workers_end_when_their_parent_is_sigkilled(tmp_path):
+    """A command SIGKILLed mid-batch cannot stop its workers: they must not go on training for nobody (a killed
+    `harness.perf tuning-power` once left two running for half an hour)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "from pathlib import Path\n"
+        "from harness.experiment import build_experiment\n"
+        "from harness.experiment.overrides import apply_sets\n"
+        "from harness.training.pool import run_many\n"
+        "exp = apply_sets(build_experiment('cartpole_dqn'), [('total_timesteps', 500_000)])\n"
+        "if __name__ == '__main__':  # the workers are spawned: they import this file\n"
+        f"    run_many([(exp, s) for s in range(4)], Path({str(tmp_path / 'results')!r}), workers=2,"
+        " long_lived=True)\n")
+    parent = subprocess.Popen([sys.executable, str(script)], cwd=tmp_path)
+
+    def children() -> list[int]:
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(parent.pid)], capture_output=True, text=True)
+        return [int(p) for p in out.stdout.split()]
+
+    deadline = time.monotonic() + 120
+    while len(children()) < 2 and time.monotonic() < deadline:  # the executor's workers (and its resource tracker)
+        time.sleep(0.2)
+    workers = children()
+    assert workers, "the pool never started its workers"
+    time.sleep(3.0)  # into their runs
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 20
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        alive = [p for p in alive if os.path.exists(f"/proc/{p}") and
+                 open(f"/proc/{p}/stat").read().split()[2] != "Z"]
+        time.sleep(0.2)
+    for p in alive:  # do not leave them to the rest of the suite
+        os.kill(p, signal.SIGKILL)
+    assert not alive, f"workers {alive} outlived their SIGKILLed parent"

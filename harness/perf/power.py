@@ -19,6 +19,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from harness.common.paths import PROJECT_ROOT
 
@@ -105,11 +106,13 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
         if validation_seeds:
             cmd += ["--validation-seeds", ",".join(map(str, validation_seeds))]
         say(f"<!-- {protocol.name}, sampler seed {seed}: {' '.join(cmd[1:])} -->")
-        proc = subprocess.run(cmd, cwd=PROJECT_ROOT, capture_output=True, text=True)
-        (out.parent.parent / "tune.log").write_text(proc.stdout + proc.stderr)
-        if proc.returncode != 0:
-            raise RuntimeError(f"{protocol.name} sampler seed {seed}: harness.tune exited {proc.returncode}: "
-                               f"{(proc.stderr.strip().splitlines() or ['?'])[-1]}")
+        out.parent.parent.mkdir(parents=True, exist_ok=True)
+        log = out.parent.parent / "tune.log"
+        with open(log, "w") as sink:
+            code = run_stoppably(cmd, sink)
+        if code != 0:
+            raise RuntimeError(f"{protocol.name} sampler seed {seed}: harness.tune exited {code}: "
+                               f"{(log.read_text().strip().splitlines() or ['?'])[-1]} ({log})")
     cost = json.loads((out / "cost.json").read_text())
     v = validation.decode(scoring.read(out / "validation.json")).verdict
     if v is None:
@@ -126,6 +129,24 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
     return Outcome(protocol.name, seed, v.answer, v.sentence("the objective"), tuned.mean, tuned.ci, tuned.trial,
                    base.mean, base.ci, v.difference, tuned.seeds, wall, int(sum(steps.values())), reused,
                    run_cpu_seconds(out), with_ablation)
+
+
+def run_stoppably(cmd: list[str], sink: Any) -> int:
+    """Run a command to its end, its output into `sink`. Interrupted (Ctrl-C, SIGTERM), it is asked to stop the way
+    a user would (SIGTERM: a harness command marks its runs interrupted and stops its own workers) and waited
+    for, rather than SIGKILLed as subprocess.run does, which would leave its worker processes running."""
+    import signal
+
+    proc = subprocess.Popen(cmd, cwd=PROJECT_ROOT, stdout=sink, stderr=subprocess.STDOUT)
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        raise
 
 
 def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit, run: bool = True,

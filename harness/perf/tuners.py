@@ -31,7 +31,6 @@ import json
 import math
 import resource
 import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -175,6 +174,7 @@ def _fail_running(folder: Path) -> None:
 
 def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir: Path, emit: Emit) -> Path:
     """RL Zoo's tuner at `seed` until its trials have spent at least `budget` training env steps (resumable)."""
+    from harness.perf.power import run_stoppably
     from harness.perf.zoo import require_zoo
 
     folder = zoo_folder(power_dir, variant, seed)
@@ -204,16 +204,16 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         with open(folder / "zoo.log", "a") as log:
-            done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
+            code = run_stoppably(cmd, log)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         meta["cpu_seconds"] += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
         meta["wall_seconds"] += time.perf_counter() - start
-        meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": done.returncode,
+        meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": code,
                                "ended_at": utc_now()})
         write_json(meta_path, meta, durable=False)
-        if done.returncode != 0:
+        if code != 0:
             tail = (folder / "zoo.log").read_text().strip().splitlines()[-1:] or ["(no output)"]
-            raise RuntimeError(f"RL Zoo's tuner (sampler seed {seed}) exited {done.returncode}: {tail[0]} "
+            raise RuntimeError(f"RL Zoo's tuner (sampler seed {seed}) exited {code}: {tail[0]} "
                                f"({folder / 'zoo.log'})")
     meta.update(ended_at=utc_now(), env_steps=have, trials=trials)
     write_json(meta_path, meta, durable=False)

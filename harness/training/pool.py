@@ -239,6 +239,24 @@ def _worker_init() -> None:
         child_ready()
     except KeyboardInterrupt:  # a Ctrl-C held while this worker started: end it quietly (the parent says it)
         os._exit(130)
+    _exit_with_parent()
+
+
+def _exit_with_parent() -> None:
+    """A long-lived worker ends when the process that started it is gone (SIGKILLed, so it could not stop its
+    workers): otherwise it would finish its runs for nobody and wait for work forever. Its unfinished run folder is
+    retrained when the command is run again, like any interrupted run."""
+    import threading
+
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
 
 
 def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, command: str | None,
