@@ -239,10 +239,10 @@ def _worker_init() -> None:
         child_ready()
     except KeyboardInterrupt:  # a Ctrl-C held while this worker started: end it quietly (the parent says it)
         os._exit(130)
-    _exit_with_parent()
+    exit_with_parent()
 
 
-def _exit_with_parent() -> None:
+def exit_with_parent() -> None:
     """A long-lived worker ends when the process that started it is gone (SIGKILLed, so it could not stop its
     workers): otherwise it would finish its runs for nobody and wait for work forever. Its unfinished run folder is
     retrained when the command is run again, like any interrupted run."""
@@ -302,7 +302,7 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
         # no more batches: each worker exits once its current one has ended (else an interrupted worker waits
         # for work that never comes, and the joins below wait out their timeouts)
         executor.shutdown(wait=False, cancel_futures=True)
-        _stop(procs)
+        stop_processes(procs)
         raise
     finally:
         executor.shutdown(wait=False, cancel_futures=True)
@@ -325,7 +325,7 @@ def died(how: str) -> str:
     return f"the training process died ({how}); its run folder is not complete: re-run to train it again"
 
 
-def _stop(procs: Sequence[Any], grace: float = 5.0) -> None:
+def stop_processes(procs: Sequence[Any], grace: float = 5.0) -> None:
     """Stop runs the way Ctrl-C does: a moment (`grace` s) for them to write `interrupted`, then SIGTERM (a
     KeyboardInterrupt in the run), then SIGKILL for any that still do not end."""
     until = time.monotonic() + grace
@@ -373,7 +373,7 @@ def _in_children(todo: list[Job], results: Path, workers: int, force: bool, comm
     except KeyboardInterrupt:
         # Ctrl-C reached the children too (one process group); `kill` of this process alone did not: after a
         # moment, stop them the same way (SIGTERM -> KeyboardInterrupt there), so every folder says interrupted
-        _stop([j.process for j in pool.running if j.process is not None])
+        stop_processes([j.process for j in pool.running if j.process is not None])
         raise
     except BaseException:  # a lock-step callback gave up on the batch (a diverged trial): nothing else is wanted
         for j in pool.running:

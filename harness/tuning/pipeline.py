@@ -152,8 +152,11 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
     try:
         watch(cfg, procs, console)
     except KeyboardInterrupt:
-        for proc in procs:
-            proc.join(timeout=30)
+        # Ctrl-C reached the workers too (one process group); `kill` of this process alone did not: stop them the
+        # same way after a moment (SIGTERM -> KeyboardInterrupt there: their trials say interrupted)
+        from harness.training.pool import stop_processes
+
+        stop_processes(procs, grace=10.0)
         raise
     for proc in procs:
         proc.join()
