@@ -254,3 +254,22 @@ def test_enjoy_and_leaderboard_name_what_is_unknown(results, monkeypatch, capsys
     assert code == 2 and "no run of rooms_qlearning seed 0 has a config-id starting 'zzz'; its configs: " in err
     code, _, err = run_main(leaderboard, "--env", "Nope", results=results, monkeypatch=monkeypatch, capsys=capsys)
     assert code == 2 and "unknown env 'Nope'" in err and "course/Rooms-v0" in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [1.5, 4.0, 7.0])
+def test_ctrl_c_at_any_moment_of_a_tune_is_one_line(tmp_path, delay):
+    """Ctrl-C as a terminal sends it (SIGINT to the whole process group) while the command imports torch, while its
+    tuning workers start and import, and while trials run: one line, "interrupted", never a traceback of whatever
+    was importing (the moments are spread over a start-up of several seconds; which one each delay hits varies with
+    the machine's load, so three are tried)."""
+    proc = subprocess.Popen([sys.executable, "-m", "harness.tune", "rooms_qlearning", "--trials", "6"], cwd=ROOT,
+                            env={**os.environ, "HARNESS_RESULTS": str(tmp_path)}, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: (signal.signal(signal.SIGINT, signal.SIG_DFL), os.setpgrp()))
+    time.sleep(delay)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode in (130, -signal.SIGINT), err
+    assert err.strip() in ("interrupted", ""), err[-2000:]
+    assert "Traceback" not in err
