@@ -203,14 +203,17 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
              f"{target} trials: {shlex.join(cmd[1:])}")
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        with open(folder / "zoo.log", "a") as log:
-            code = run_stoppably(cmd, log)
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        meta["cpu_seconds"] += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-        meta["wall_seconds"] += time.perf_counter() - start
-        meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": code,
-                               "ended_at": utc_now()})
-        write_json(meta_path, meta, durable=False)
+        code: int | str = "interrupted"
+        try:
+            with open(folder / "zoo.log", "a") as log:
+                code = run_stoppably(cmd, log)
+        finally:  # an interrupted round's cost counts too: the search resumes from its trials
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            meta["cpu_seconds"] += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            meta["wall_seconds"] += time.perf_counter() - start
+            meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": code,
+                                   "ended_at": utc_now()})
+            write_json(meta_path, meta, durable=False)
         if code != 0:
             tail = (folder / "zoo.log").read_text().strip().splitlines()[-1:] or ["(no output)"]
             raise RuntimeError(f"RL Zoo's tuner (sampler seed {seed}) exited {code}: {tail[0]} "
