@@ -9,14 +9,17 @@ def _interrupted(kind, value, tb, _previous=_sys.excepthook):  # noqa: ANN001 - 
     prints nothing (its parent says it). Anything else: the usual traceback."""
     if not issubclass(kind, KeyboardInterrupt):
         return _previous(kind, value, tb)
-    if "--multiprocessing-fork" not in _sys.argv:
+    if not _CHILD:
         _sys.stderr.write("interrupted\n")
     return None
 
 
+# A process a command started: spawned by multiprocessing, or forked from its forkserver (which imports harness
+# for its children: harness.common.processes).
+_CHILD = "--multiprocessing-fork" in _sys.argv or (_sys.argv[:1] == ["-c"] and "multiprocessing.forkserver" in _sys.modules)
+
 # Only when the harness runs as a command (`python -m harness...`, whose argv[0] is "-m" while the package is
-# imported; the `harness` console script) or as a process one started (multiprocessing's spawned children): a
-# notebook or a script that imports harness keeps its own excepthook.
-if _sys.argv[:1] == ["-m"] or _os.path.basename(_sys.argv[0] if _sys.argv else "") == "harness" \
-        or "--multiprocessing-fork" in _sys.argv:
+# imported; the `harness` console script) or as a process one started: a notebook or a script that imports
+# harness keeps its own excepthook.
+if _sys.argv[:1] == ["-m"] or _os.path.basename(_sys.argv[0] if _sys.argv else "") == "harness" or _CHILD:
     _sys.excepthook = _interrupted

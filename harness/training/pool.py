@@ -1,8 +1,8 @@
 """The one pool: every batch of runs goes through `run_many` — `harness.train --seeds`, a benchmark suite's jobs,
 a tuning trial's seeds and the validation of tuned configurations.
 
-Each job is one `run(experiment, seed)`. With several jobs and workers, each runs in its own spawned process (one
-torch thread, set by `run`), at most `workers` at a time, except small runs (a course agent on a course world:
+Each job is one `run(experiment, seed)`. With several jobs and workers, each runs in its own process (forked
+from a server that has imported torch once: `harness.common.processes`; one torch thread, set by `run`), at most `workers` at a time, except small runs (a course agent on a course world:
 `is_small`), which run up to BATCH_RUNS to a task on `workers` long-lived processes, each still its own run folder
 with its `complete` marker, a failing one failing alone; a single job, or any number with one worker, runs in
 this process unless `processes=True`. A child's result is its run folder; an error comes back as one line (the
@@ -29,6 +29,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Protocol
 
+from harness.common import processes
 from harness.common.cli import child_ready, children_start_quietly
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
@@ -270,7 +271,7 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
     size = size or max(1, min(BATCH_RUNS, -(-len(jobs) // (max(workers, 1) * 4))))
     batches = [jobs[i:i + size] for i in range(0, len(jobs), size)]
     outcomes: list[Outcome] = []
-    ctx = multiprocessing.get_context("spawn")
+    ctx = processes.context()
     executor = cf.ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=ctx, initializer=_worker_init)
     waiting: dict[cf.Future, list[Job]] = {}
 
@@ -394,7 +395,7 @@ class _Children:
     def __init__(self, results: Path, force: bool, command: str | None, lockstep: LockStep | None,
                  report: Callable[[Outcome], None]):
         self.results, self.force, self.command, self.lockstep, self.report = results, force, command, lockstep, report
-        self.ctx = multiprocessing.get_context("spawn")
+        self.ctx = processes.context()
         self.running: list[Running] = []
         self.outcomes: list[Outcome] = []
 

@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.table import Table
 
 from harness.common import format as fmt
+from harness.common import processes
 from harness.common.cli import children_start_quietly
 from harness.tuning import ablation, claims, outputs, racing, scoring, validation
 from harness.tuning.config import TuneConfig
@@ -144,7 +145,7 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
                   f"{s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''} per trial; "
                   f"{finished_count(study)}/{s.trials} trials finished; {workers} worker(s); storage "
                   f"{cfg.describe_storage()}")
-    ctx = multiprocessing.get_context("spawn")
+    ctx = processes.context()
     procs = [ctx.Process(target=worker_process, args=(cfg, i)) for i in range(workers)]
     with children_start_quietly():
         for proc in procs:
