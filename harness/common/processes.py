@@ -2,8 +2,8 @@
 
 A run in a freshly spawned process pays 10-12 s of CPU before its first step (torch and SB3 imported, then
 torch's optimiser imports torch._dynamo on first use): more than a 600-step run trains, and a tuning trial starts
-one process per seed. A forkserver imports all that once per command and forks each child from it (about 1 s of
-CPU and wall to a child's first step here; `python -m harness.perf overhead` prints the figures). A child
+one process per seed. A forkserver imports all that once per command and forks each child from it
+(`python -m harness.perf startup` measures both ways; results/bench.md has the figures). A child
 starts as a spawned one does, from a clean single-threaded server, not from this process's state: the runs it
 makes are the same, seed for seed (tests/data/tiny_study.json pins it). Where a platform has no forkserver
 (Windows), processes are spawned.

@@ -4,6 +4,9 @@ overhead: training FPS through the harness's run() (evaluation switched off, so 
           against harness/plain_sb3.py, a plain SB3 script with identical hyperparameters and seed. Each side runs
           in a fresh process with one torch thread, alternating, `--repeats` times; the figure is the ratio of
           medians.
+startup:  what a run in its own process costs before it trains (harness.perf.startup): four tiny cartpole_dqn runs,
+          two child processes at a time, each batch a fresh command, children spawned (before) against forked
+          from harness.common.processes' forkserver (now): wall and CPU seconds, median over --repeats.
 envsteps: raw env steps per second (random actions, resets included) of every course env and of gymnasium's
           FrozenLake-v1, each made as users make it (gym.make, with its registered wrappers), measured in one run;
           the figure is the median of `--repeats` timings of 20,000 steps each.
@@ -76,7 +79,7 @@ from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.paths import PROJECT_ROOT, results_dir
 
-SECTIONS = ("overhead", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
+SECTIONS = ("overhead", "startup", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
             "study", "tuning-power", "zoo", "tuners")
 LONG = ("tuning-power", "zoo", "tuners")
 """Sections only run when named: they train for hours."""

@@ -480,6 +480,10 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         solve_section([s.strip() for s in solve_study.split(",") if s.strip()], emit, repeats=repeats)
     elif name == "parallel":
         parallel_section(repeats, emit)
+    elif name == "startup":
+        from harness.perf.startup import startup_section
+
+        startup_section(repeats, emit)
     elif name == "cluster":
         cluster_section(repeats, emit)
     elif name == "smallruns":
