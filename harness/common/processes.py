@@ -11,7 +11,7 @@ makes are the same, seed for seed (tests/data/tiny_study.json pins it). Where a 
 from __future__ import annotations
 
 import multiprocessing
-from multiprocessing.context import BaseContext
+from multiprocessing.context import ForkServerContext, SpawnContext
 
 PRELOAD = [
     "harness.training.run",   # torch, SB3, gymnasium, the harness's experiments and run folders
@@ -21,7 +21,7 @@ PRELOAD = [
 ]
 
 
-def context() -> BaseContext:
+def context() -> ForkServerContext | SpawnContext:
     """The multiprocessing context for every child process the harness starts."""
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
