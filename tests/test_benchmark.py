@@ -49,6 +49,10 @@ def test_a_suite_entry_may_have_its_own_seeds_and_seeds_on_the_command_line_repl
     assert given == {"cartpole_ppo": [5], "cartpole_dqn": [5]}
     classic = {exp.name: seeds for exp, seeds in suites.experiments_with_seeds(suites.load_suite("classic"))}
     assert classic["lunarlander_dqn"] == list(range(10)) and classic["lunarlander_ppo"] == list(range(5))
+    # `params`: the committed study's best.toml, its own configuration and budget, on seeds it did not choose on
+    tuned = [(exp, seeds) for exp, seeds in suites.experiments_with_seeds(suites.load_suite("classic"))
+             if exp.name == "cartpole_dqn" and exp.total_timesteps == 20_000]
+    assert len(tuned) == 1 and tuned[0][1] == [10, 11, 12, 13, 14]
 
 
 @pytest.mark.parametrize("text, message", [
@@ -62,6 +66,7 @@ def test_a_suite_entry_may_have_its_own_seeds_and_seeds_on_the_command_line_repl
     ('experiments = ["cartpole_ppo"]\nresults = "../elsewhere"\n', "relative folder name"),
     ('experiments = ["cartpole_ppo"]\nseeds = "4-0"\n', "reversed"),
     ('[[runs]]\nexperiment = "cartpole_ppo"\nseeds = "x"\n', "].seeds: bad seeds"),
+    ('[[runs]]\nexperiment = "cartpole_ppo"\nparams = 3\n', "].params must be the path of a best.toml, got 3"),
 ])
 def test_bad_suite_files_are_refused_with_the_reason(tmp_path, text, message):
     with pytest.raises(UserError, match=message.replace("(", r"\(").replace(")", r"\)")):

@@ -11,6 +11,8 @@
     timesteps = 2_000                      # like --timesteps
     set = ["eval_freq=1000"]               # like --set, one string per override
     seeds = "0-9"                          # optional: this experiment's own seeds (else the suite's)
+    params = "results/published/studies/cartpole_dqn/best.toml"   # like --params: a study's best.toml
+                                           # (a path relative to the project's root, or absolute)
 
 `--seeds` on the command line replaces every seed spec of the suite, its default and the entries' own.
 """
@@ -20,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from harness.common.errors import UserError, suggest
-from harness.common.paths import STUDIES_DIR
+from harness.common.paths import PROJECT_ROOT, STUDIES_DIR
 from harness.experiment.experiment import Experiment
 from harness.experiment.files import read_toml
 from harness.experiment.overrides import build_experiment
@@ -31,7 +33,7 @@ SUITE_KEYS = {"description", "include", "experiments", "runs", "results", "seeds
 FIGURES = ("testbed",)
 """Pictures a suite may draw when it finishes (`figure = "testbed"`: Sutton & Barto's Figure 2.2)."""
 DEFAULT_SEEDS = "0-4"
-RUN_KEYS = {"experiment", "timesteps", "set", "seeds"}
+RUN_KEYS = {"experiment", "timesteps", "set", "seeds", "params"}
 
 
 @dataclass
@@ -46,6 +48,8 @@ class Entry:
     """Like --set, one "key=value" string per override."""
     seeds: str | None = None
     """This entry's own seed spec (None: the suite's)."""
+    params: str | None = None
+    """Like --params: a best.toml whose configuration this entry trains (relative to the project's root)."""
 
 
 @dataclass
@@ -106,8 +110,11 @@ def load_suite(name: str, suites_dir: Path = SUITES_DIR, _stack: tuple[str, ...]
                 parse_seeds(str(own))
             except UserError as exc:
                 raise UserError(f"{where}: runs[{i}].seeds: {exc}") from None
+        params = r.get("params")
+        if params is not None and (not isinstance(params, str) or not params.endswith(".toml")):
+            raise UserError(f"{where}: runs[{i}].params must be the path of a best.toml, got {params!r}")
         entries.append(Entry(str(r["experiment"]), steps, _str_list(r.get("set", []), f"{where}: runs[{i}].set"),
-                             None if own is None else str(own)))
+                             None if own is None else str(own), params))
     if not entries:
         raise UserError(f"{where} lists no experiments")
     results = data.get("results")
@@ -142,7 +149,8 @@ def experiments_with_seeds(suite: Suite, seeds: list[int] | None = None) -> list
     out: dict[tuple[str, str], tuple[Experiment, set[int]]] = {}
     for e in suite.entries:
         try:
-            exp = build_experiment(e.experiment, timesteps=e.timesteps, sets=e.sets, check_env=True)
+            exp = build_experiment(e.experiment, timesteps=e.timesteps, sets=e.sets, check_env=True,
+                                   params_file=None if e.params is None else str(PROJECT_ROOT / e.params))
         except UserError as exc:
             raise UserError(f"suite {suite.name}, experiment {e.experiment}: {exc}") from None
         own = seeds if seeds is not None else parse_seeds(e.seeds or suite.seeds)
