@@ -61,21 +61,22 @@ def test_long_lived_workers_end_when_their_parent_is_sigkilled(tmp_path):
         "from harness.experiment.overrides import apply_sets\n"
         "from harness.training.pool import run_many\n"
         "exp = apply_sets(build_experiment('cartpole_dqn'), [('total_timesteps', 500_000)])\n"
-        "if __name__ == '__main__':  # the workers are spawned: they import this file\n"
+        "if __name__ == '__main__':  # the workers import this file\n"
         f"    run_many([(exp, s) for s in range(4)], Path({str(tmp_path / 'results')!r}), workers=2,"
         " long_lived=True)\n")
     parent = subprocess.Popen([sys.executable, str(script)], cwd=tmp_path)
 
-    def children() -> list[int]:
-        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(parent.pid)], capture_output=True, text=True)
-        return [int(p) for p in out.stdout.split()]
+    def descendants(pid: int) -> list[int]:  # the workers are the forkserver's children, the parent's grandchildren
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True)
+        kids = [int(p) for p in out.stdout.split()]
+        return kids + [d for k in kids for d in descendants(k)]
 
     deadline = time.monotonic() + 120
-    while len(children()) < 2 and time.monotonic() < deadline:  # the executor's workers (and its resource tracker)
+    started = tmp_path / "results" / "runs" / "cartpole_dqn"
+    while len(list(started.glob("*/seed_*/meta.json"))) < 2 and time.monotonic() < deadline:  # both into a run
         time.sleep(0.2)
-    workers = children()
-    assert workers, "the pool never started its workers"
-    time.sleep(3.0)  # into their runs
+    workers = descendants(parent.pid)
+    assert len(list(started.glob("*/seed_*/meta.json"))) >= 2, "the pool never started its runs"
     os.kill(parent.pid, signal.SIGKILL)
     parent.wait()
     deadline = time.monotonic() + 20
