@@ -146,10 +146,11 @@ def test_a_scheduler_lost_mid_suite_ends_in_one_line_and_keeps_what_came_home(tm
         bench = subprocess.Popen([sys.executable, "-m", "harness.benchmark", str(suite_file), "--cluster",
                                   cluster.address, "--results", str(results), "--no-leaderboard"], cwd=ROOT,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 300  # a loaded machine takes its time to start a worker
         while time.monotonic() < deadline and not any(runfolder.is_complete(p)
                                                       for p in runfolder.iter_run_dirs(results)):
             time.sleep(0.2)
+        assert any(runfolder.is_complete(p) for p in runfolder.iter_run_dirs(results)), "no run came home"
         cluster.scheduler.send_signal(signal.SIGKILL)
         lost = time.monotonic()
         out, err = bench.communicate(timeout=60)
