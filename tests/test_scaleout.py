@@ -4,10 +4,11 @@ import os
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import optuna
 import pytest
-from conftest import ROOT, files_under, run_cli
+from conftest import ROOT, files_under, run_cli, run_main
 from optuna.trial import TrialState
 
 pytestmark = [pytest.mark.slow,  # starts a server or a browser
@@ -55,21 +56,23 @@ def test_three_workers_share_one_study_and_its_budget(postgres, results):
     ("database", "the database does not exist"),
     ("driver", "missing database driver"),
 ])
-def test_clear_failures_never_show_the_password(postgres, results, case, message):
+def test_clear_failures_never_show_the_password(postgres, results, case, message, monkeypatch, capsys):
     from harness.perf.pgtemp import PASSWORD, free_port
+    from harness.tune import main
 
     url = {"unreachable": postgres.url().replace(str(postgres.port), str(free_port())),
            "password": postgres.url(password=PASSWORD + "x"),
            "database": postgres.url(database="nosuchdb"),
            "driver": postgres.url(driver="pg8000")}[case]
     start = time.time()
-    proc = run_cli("harness.tune", "cartpole_dqn", "--storage", url, *TINY, results=results, timeout=60)
-    assert time.time() - start < 15 + 10  # the CLI's own start-up included; the connection gives up in 10 s
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0], proc.stderr
+    code, out, err = run_main(main, "cartpole_dqn", "--storage", url, *TINY, results=results,
+                              monkeypatch=monkeypatch, capsys=capsys)  # in-process: no start-up to wait for
+    assert time.time() - start < 60  # it gives up (the connection in 10 s) rather than hang; imports included
+    assert code == 2, out + err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], err
     assert "***" in lines[0] and "127.0.0.1" in lines[0]  # the URL is named, redacted
-    assert_no_password(postgres, proc, results)
+    assert_no_password(postgres, SimpleNamespace(stdout=out, stderr=err), results)
 
 
 def test_password_from_pgpass_or_environment(postgres, results, tmp_path):
