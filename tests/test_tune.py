@@ -326,7 +326,8 @@ def test_direction_contradicting_the_stored_study_is_refused(results, tmp_path):
     study_file = tmp_path / "mystudy.toml"
     text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
     study_file.write_text(text)
-    ok = run_cli("harness.tune", str(study_file), "--trials", "1", *TINY, results=results, timeout=600)
+    ok = run_cli("harness.tune", str(study_file), "--trials", "1", *TINY, "--race", "0", "--top-k", "0",
+                 results=results, timeout=600)  # the trial stored is all it needs: no race, no validation
     assert ok.returncode == 0, ok.stderr
     journal = results / "studies" / "mystudy" / "journal.log"
     before = journal.read_bytes()
