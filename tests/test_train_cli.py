@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import pytest
 from conftest import ROOT, files_under, run_cli, run_main
@@ -179,33 +180,41 @@ def test_list_to_a_pipe_is_100_columns_one_line_per_experiment():
 
 
 @pytest.mark.slow
-def test_advice_points_the_right_way(results):
+def test_advice_points_the_right_way(results, monkeypatch, capsys):
     """The random agent takes no training: no "raise --timesteps" advice, and tune says what is missing; a
     misspelt experiment in compare is named as such, with the one meant; --tensorboard on complete runs says why
-    it wrote nothing."""
-    random = run_cli("harness.train", "rooms_random", "--seeds", "0-1", results=results)
+    it wrote nothing. In-process (each command's main): what it checks is what they print."""
+    from harness.compare import main as compare
+    from harness.train import main as train
+    from harness.tune import main as tune_main
+
+    def cli(main, *args):
+        code, out, err = run_main(main, *args, results=results, monkeypatch=monkeypatch, capsys=capsys)
+        return SimpleNamespace(returncode=code, stdout=out, stderr=err)
+
+    random = cli(train, "rooms_random", "--seeds", "0-1")
     assert random.returncode == 0, random.stderr
     assert "timesteps" not in random.stdout + random.stderr and "no training steps" in random.stdout
     assert "score 64.40 (exact; sampled" in random.stdout  # its one number, the exact expected return
     header = next(line for line in random.stdout.splitlines() if line.startswith("rooms_random: random on"))
     assert header.endswith("seeds 0-1, 2 worker(s)"), header  # piped: a line stays whole, however long
-    tune = run_cli("harness.tune", "rooms_random", results=results)
+    tune = cli(tune_main, "rooms_random")
     assert tune.returncode == 2 and "has no [search] table" in tune.stderr and "timesteps" not in tune.stderr
-    typo = run_cli("harness.compare", "rooms_random", "rooms_randm", results=results)
+    typo = cli(compare, "rooms_random", "rooms_randm")
     assert typo.returncode == 2 and "no experiment 'rooms_randm' (did you mean: rooms_random" in typo.stderr
     assert "harness.train rooms_randm" not in typo.stderr
-    learned = run_cli("harness.train", "rooms_qlearning", "--seeds", "0-1", results=results)
+    learned = cli(train, "rooms_qlearning", "--seeds", "0-1")
     assert learned.returncode == 0, learned.stderr
-    both = run_cli("harness.compare", "rooms_qlearning", "rooms_random", results=results)
+    both = cli(compare, "rooms_qlearning", "rooms_random")
     assert both.returncode == 0, both.stderr
     out = both.stdout.splitlines()
     table = out[1:next(i for i, line in enumerate(out) if line.startswith("(* = exact")) + 1]  # compact by default:
     # it fits 80 columns and gives every seed's score
     assert all(len(line) <= 80 for line in table), table
     assert "  IQM 64.4* [64.4, 64.4], normalised 0.00; per seed: 64.4, 64.4" in table
-    wide = run_cli("harness.compare", "rooms_qlearning", "rooms_random", "--wide", results=results)
+    wide = cli(compare, "rooms_qlearning", "rooms_random", "--wide")
     assert "steps_to_reference" in wide.stdout and "steps_to_reference" not in both.stdout
-    again = run_cli("harness.train", "rooms_random", "--seeds", "0-1", "--tensorboard", results=results)
+    again = cli(train, "rooms_random", "--seeds", "0-1", "--tensorboard")
     assert again.returncode == 0 and "--tensorboard wrote no logs for seed(s) 0, 1: they were already complete" \
         in again.stdout, again.stdout
 
