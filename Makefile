@@ -3,7 +3,7 @@ VENV   ?= .venv
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PY      = $(VENV)/bin/python
 
-.PHONY: setup run test quick lint clean
+.PHONY: setup run test quick lint publish clean
 
 setup: $(VENV)/.installed
 
@@ -31,6 +31,12 @@ quick: setup
 lint: setup
 	$(PY) -m ruff check harness envs tests examples
 	$(PY) -m mypy
+
+# every published artefact from the runs: the full suite's missing runs (complete ones are kept), then the tables,
+# pictures and the README block of results/published/ (tests/test_published_agree.py checks they agree)
+publish: setup
+	$(PY) -m harness.benchmark full --published
+	$(PY) -m harness.leaderboard --published --readme results/published/README.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -296,6 +296,26 @@ def shipped(df: pd.DataFrame) -> pd.DataFrame:
     return df[[own_config_id(n) == c for n, c in zip(df["experiment"], df["config"])]]
 
 
+def _study_whose_pick(name: str, config_id: str, run_path: Any) -> str | None:
+    """The study folder (results/.../studies/NAME, as a path from the results root's parent) whose best.toml is
+    this configuration, looked for in the results root the run is in: a published tuned row names its study."""
+    from pathlib import Path
+
+    from harness.experiment import build_experiment
+
+    path = Path(run_path)
+    for root in path.parents:
+        best = root / "studies" / name / "best.toml"
+        if (root / "runs").is_dir() and best.is_file():
+            try:
+                if build_experiment(name, params_file=best).config_id() == config_id:
+                    return str(best.parent.relative_to(root.parent))
+            except UserError:
+                return None
+            return None
+    return None
+
+
 def what_differs(g: Group) -> str:
     """A row's configuration in words: "shipped" (the study file's own), else what made it (tuning) and what
     differs from the study file (budget, fields, hyperparameters), so a tuned row is not only a hash."""
@@ -315,8 +335,11 @@ def what_differs(g: Group) -> str:
     parts = []
     import re
 
+    study = _study_whose_pick(g.name, g.config_id, run.path)
     tuned = re.search(r"harness[./]tune(?:\.py)?\s+(\S+)", str(run.meta.get("command") or ""))
-    if tuned:
+    if study is not None:
+        parts.append(f"tuned by harness.tune {g.name} ({study})")
+    elif tuned:
         parts.append(f"tuned by harness.tune {tuned.group(1)}")
     if exp.total_timesteps != own.total_timesteps:
         parts.append(f"{exp.total_timesteps:,} steps (study file {own.total_timesteps:,})")
