@@ -24,6 +24,8 @@ def df(tmp_path_factory):
     for name in PICK:
         shutil.copytree(PUBLISHED / name, results / "runs" / name)
     shutil.copytree(PUBLISHED.parent / "zoo", results / "zoo")
+    (results / "studies" / "cartpole_dqn").mkdir(parents=True)  # the committed study's pick: its tuned row
+    shutil.copy(PUBLISHED.parent / "studies" / "cartpole_dqn" / "best.toml", results / "studies" / "cartpole_dqn")
     board = load_board(results, warn=pytest.fail).df
     board.attrs["results"] = results
     return board
@@ -31,7 +33,7 @@ def df(tmp_path_factory):
 
 def test_the_table_holds_tuned_configurations_beside_the_shipped_one(df):
     dqn = df[df["experiment"] == "cartpole_dqn"]
-    assert len(dqn) == 4 and "555db8c46e" in set(dqn["config"])  # the shipped one and three tuned at 20k steps
+    assert len(dqn) == 2 and "555db8c46e" in set(dqn["config"])  # the shipped one and the committed study's pick
 
 
 def test_targets_say_met_or_missed_with_the_figures(df):
@@ -103,16 +105,16 @@ def test_aggregates_pool_the_shipped_configurations_only(df):
 
     agg = aggregates(shipped(df))
     dqn = agg.by_algo[agg.by_algo["algo"] == "dqn"].iloc[0]
-    assert dqn["runs"] == 5  # cartpole_dqn's shipped configuration; its three tuned ones (15 runs) are not pooled
-    assert aggregates(df).by_algo.set_index("algo").loc["dqn", "runs"] == 20  # what pooling everything gave
+    assert dqn["runs"] == 5  # cartpole_dqn's shipped configuration; its tuned one (5 runs) is not pooled
+    assert aggregates(df).by_algo.set_index("algo").loc["dqn", "runs"] == 10  # what pooling everything gives
 
 
 def test_rows_say_what_their_configuration_is(df):
     dqn = df[df["experiment"] == "cartpole_dqn"].set_index("config")["configuration"]
     assert dqn["555db8c46e"] == "shipped"
     tuned = [v for k, v in dqn.items() if k != "555db8c46e"]
-    assert len(tuned) == 3 and all(v.startswith("tuned by harness.tune cartpole_dqn; 20,000 steps (study file "
-                                                "50,000); ") for v in tuned)
+    assert len(tuned) == 1 and tuned[0].startswith("tuned by harness.tune cartpole_dqn "
+                                                   "(studies/cartpole_dqn/best.toml); 20,000 steps (study file 50,000); ")
 
 
 def test_a_finite_horizon_reference_no_stationary_policy_reaches_says_its_cap(tmp_path):

@@ -297,8 +297,8 @@ def shipped(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _study_whose_pick(name: str, config_id: str, run_path: Any) -> str | None:
-    """The study folder (results/.../studies/NAME, as a path from the results root's parent) whose best.toml is
-    this configuration, looked for in the results root the run is in: a published tuned row names its study."""
+    """The best.toml (as a path inside the results root the run is in: studies/NAME/best.toml) whose configuration
+    this is: a tuned row names the study that picked it."""
     from pathlib import Path
 
     from harness.experiment import build_experiment
@@ -309,7 +309,7 @@ def _study_whose_pick(name: str, config_id: str, run_path: Any) -> str | None:
         if (root / "runs").is_dir() and best.is_file():
             try:
                 if build_experiment(name, params_file=best).config_id() == config_id:
-                    return str(best.parent.relative_to(root.parent))
+                    return str(best.relative_to(root))
             except UserError:
                 return None
             return None

@@ -1,0 +1,57 @@
+"""The published results agree with each other: every published run is a configuration the published suite makes
+(a study file's, or a committed best.toml's through the suite's `params`), made from a clean tree; the committed
+study reports link only files that are there
+(an uncommitted file, such as the interactive plots.html, is named in backticks with how to make it, not linked)."""
+import json
+import re
+
+import pytest
+from conftest import ROOT
+
+from harness.experiment import suites
+
+PUBLISHED = ROOT / "results" / "published"
+
+
+def published_configurations() -> set[tuple[str, str]]:
+    return {(exp.name, exp.config_id()) for exp in suites.experiments(suites.load_suite("full"))}
+
+
+def test_every_published_run_is_a_configuration_the_full_suite_makes():
+    allowed = published_configurations()
+    runs = {(p.parent.name, p.name) for p in (PUBLISHED / "runs").glob("*/*") if p.is_dir()}
+    assert runs, "no published runs"
+    assert sorted(runs - allowed) == [], "published runs no study file or committed best.toml describes"
+    assert sorted(allowed - runs) == [], "configurations of the full suite without published runs"
+
+
+def test_the_tuned_row_is_the_committed_studys_pick():
+    from harness.experiment import build_experiment
+
+    best = PUBLISHED / "studies" / "cartpole_dqn" / "best.toml"
+    exp = build_experiment("cartpole_dqn", params_file=best)
+    assert (PUBLISHED / "runs" / "cartpole_dqn" / exp.config_id()).is_dir()
+
+
+@pytest.mark.xfail(strict=True, reason="lunarlander_dqn 95262be9f9 seeds 5-8 were trained by `harness.perf zoo` from a "
+                   "dirty tree (a2221619): delete them and run `make publish` (about 40 CPU-minutes); strict, so "
+                   "this marker must go when they are retrained")
+def test_no_published_run_comes_from_a_dirty_tree():
+    dirty = sorted(str(m.parent.relative_to(PUBLISHED)) for m in (PUBLISHED / "runs").glob("*/*/seed_*/meta.json")
+                   if json.loads(m.read_text()).get("git", {}).get("dirty"))
+    assert dirty == []
+
+
+@pytest.mark.xfail(strict=True, reason="the three committed study reports were rendered before report.md stopped linking "
+                   "the uncommitted plots.html; their journals are not committed, so only re-running the studies "
+                   "(`harness.tune NAME --published`) re-renders them; strict, so this marker must go then")
+def test_committed_study_reports_link_only_files_that_are_there():
+    missing = []
+    for report in sorted((PUBLISHED / "studies").glob("*/report.md")):
+        text = report.read_text()
+        for target in re.findall(r"\]\(([^)\s#]+)[^)]*\)", text):  # links and pictures
+            if re.match(r"^[a-z]+://", target) or target.startswith(("results/", "/")):
+                continue
+            if not (report.parent / target).exists():
+                missing.append(f"{report.relative_to(PUBLISHED)}: {target}")
+    assert missing == []
