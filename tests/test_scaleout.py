@@ -15,8 +15,9 @@ pytestmark = [pytest.mark.slow,  # starts a server or a browser
               pytest.mark.xdist_group("postgres")]  # one PostgreSQL server for them all, in one process
 
 TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
-        "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "0", "--race", "0", "--pruner", "none"]
-# trials only: what these tests check is the shared study, not the stages after it (cartpole_dqn's [tune] races)
+        "--set", "learning_starts=100", "--seeds-per-trial", "1", "--top-k", "0", "--race", "0", "--pruner", "none"]
+# trials only, one seed each (trained in the tuning worker's process): what these tests check is the shared study
+# and its workers, not the stages after it (cartpole_dqn's [tune] races) or a trial's seeds (test_tune checks those)
 
 
 def load(url, name):

@@ -111,7 +111,10 @@ def finished(study):
 
 @pytest.mark.slow
 def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
-    proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, results=results, timeout=900)
+    # one seed per trial: trained in the tuning worker's own process, as make run's are (the pinned tiny study's
+    # trials have two seeds, in lock-step)
+    proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, "--seeds-per-trial", "1", results=results,
+                   timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Warning" not in proc.stdout + proc.stderr  # Optuna's importance caveats go into report.md
     out = results / "studies" / "cartpole_dqn"
@@ -122,10 +125,11 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     first = {t.number: t.value for t in finished(study)}
     assert len(first) == 3
     for t in finished(study):
-        assert len(t.user_attrs["seed_values"]) == 2 and min(t.user_attrs["seeds"]) >= TUNING_SEED_BASE
-        assert t.value == pytest.approx(sum(t.user_attrs["seed_values"]) / 2)
+        assert len(t.user_attrs["seed_values"]) == 1 and min(t.user_attrs["seeds"]) >= TUNING_SEED_BASE
+        assert t.value == pytest.approx(t.user_attrs["seed_values"][0])
 
-    again = run_cli("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, results=results, timeout=900)
+    again = run_cli("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, "--seeds-per-trial", "1", results=results,
+                    timeout=900)
     assert again.returncode == 0, again.stdout + again.stderr
     study = optuna.load_study(study_name="cartpole_dqn", storage=storage)
     numbers = [t.number for t in finished(study)]
@@ -160,7 +164,7 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     assert train.returncode == 0, train.stderr
     assert "already complete" not in train.stdout
 
-    report_only = run_cli("harness.tune", "cartpole_dqn", "--report", *TINY, results=results)
+    report_only = run_cli("harness.tune", "cartpole_dqn", "--report", *TINY, "--seeds-per-trial", "1", results=results)
     assert report_only.returncode == 0 and "top trials" in report_only.stdout
     assert len(finished(optuna.load_study(study_name="cartpole_dqn", storage=storage))) == 5
 
@@ -293,7 +297,7 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
 
     outcome = kill_one_of_two_tuning_workers(None, results, "survive", 4,  # trials only: no race, no validation
                                              [*TINY, "--timesteps", "2000", "--set", "eval_freq=500", "--race", "0",
-                                              "--top-k", "0"])
+                                              "--top-k", "0", "--seeds-per-trial", "1"])
     assert_survivor_finished_the_budget(outcome, 4)
     assert f"waiting for trial {outcome['killed']}" in outcome["stdout"]  # it said what it was waiting for
     print("kill test (journal file):", {t.number: (t.state.name, t.value) for t in outcome["study"].get_trials()})
