@@ -164,6 +164,9 @@ def aggregate_intervals(by_algo: pd.DataFrame, path: Path) -> Path:
     ax.set_xlabel("normalised IQM (0 = random, 1 = reference), 95% stratified bootstrap CI")
     ax.set_title("Across envs: normalised IQM per algorithm")
     ax.grid(axis="x", alpha=0.3)
+    if (by_algo["CI high"] > 1.0 + 1e-9).any():  # why a dot sits right of the reference line
+        ax.set_xlabel(ax.get_xlabel() + "\nabove 1: runs scored above their env's reference, which is a target\n"
+                      "(CartPole-v1's is 475; an episode reaches 500), not the best score possible")
     return _save(fig, path)
 
 
