@@ -176,3 +176,20 @@ def test_compare_picks_a_configuration_by_config_id_when_a_name_has_several(pict
     assert proc.returncode == 0, proc.stderr
     assert f"sixstate_qlearning@{long_run.config_id}" in proc.stdout
     assert sum(line.startswith("sixstate_qlearning@") for line in proc.stdout.splitlines()) == 1  # the chosen one only
+
+
+def test_a_grid_learner_is_judged_at_its_own_discount():
+    """The Russell-Norvig grid's reference is gamma = 1; value iteration at its own 0.99 plans another (correct)
+    policy, which the policies picture must not mark as mistakes."""
+    import gymnasium as gym
+
+    import envs  # noqa: F401
+    from harness.course import dp
+    from harness.reports.course_plots import optimal_actions
+
+    env = gym.make("course/GridWorld-v0", layout="russell_norvig")
+    model = dp.model_of(env)
+    _, _, planned = dp.value_iteration(model, 0.99)
+    actions = [int(a) for a in planned]
+    assert all(optimal_actions(model, actions, 0.99))
+    assert not all(optimal_actions(model, actions, 1.0))  # what the picture said before: "8/9 states optimal"

@@ -47,10 +47,19 @@ def majority_policy(seed_policies: list[list[int]]) -> tuple[list[int], list[int
     return actions, votes
 
 
+def optimal_actions(model: Any, actions: list[int], gamma: float) -> list[bool]:
+    """Per state, whether `actions[s]` is optimal for the discount `gamma` (within 1e-6 of V*; terminal: True)."""
+    V, Q, _ = dp.value_iteration(model, gamma)
+    terminal = dp.terminal_states(model)
+    return [bool(terminal[s] or Q[s, a] >= V[s] - 1e-6 * (1 + abs(V[s]))) for s, a in enumerate(actions)]
+
+
 def grid_policies(env_id: str, env_kwargs: dict, learned: dict[str, list[list[int]]], title: str,
-                  path: Path) -> Path:
+                  path: Path, gammas: dict[str, float] | None = None) -> Path:
     """The DP optimal policy over a heatmap of V*, then each learner's greedy policy (the majority over its seeds)
-    over the same heatmap: black arrows where the action is optimal (within 1e-6 of V*), red where it is not."""
+    over the same heatmap: black arrows where the action is optimal (within 1e-6 of V*), red where it is not. A
+    learner whose own discount (`gammas[label]`) differs from the reference's is judged against the optimum for
+    its own γ, and its panel says so: its task is another one, not a mistake."""
     env = gym.make(env_id, **env_kwargs)
     u = env.unwrapped
     model = dp.model_of(env)
@@ -65,10 +74,13 @@ def grid_policies(env_id: str, env_kwargs: dict, learned: dict[str, list[list[in
         (f"DP optimal (value iteration, γ={gamma:g})", [int(a) for a in pi], None, None)]
     for label, policies in learned.items():
         actions, votes = majority_policy(policies)
-        optimal = [bool(terminal[s] or Q[s, a] >= V[s] - 1e-6 * (1 + abs(V[s]))) for s, a in enumerate(actions)]
+        own = (gammas or {}).get(label)
+        judged_at = own if own is not None else gamma
+        whose = f"\njudged at its own γ={own:g}" if abs(judged_at - gamma) > 1e-12 else ""
+        optimal = optimal_actions(model, actions, judged_at)
         free = [s for s in range(model.n_states) if not terminal[s]]
         n_ok = sum(optimal[s] for s in free)
-        panels.append((f"{label}\n{n_ok}/{len(free)} states optimal (majority of {len(policies)} seeds)",
+        panels.append((f"{label}\n{n_ok}/{len(free)} states optimal (majority of {len(policies)} seeds){whose}",
                        actions, optimal, votes))
     ncols = min(len(panels), 4)
     nrows = -(-len(panels) // ncols)
@@ -84,15 +96,17 @@ def grid_policies(env_id: str, env_kwargs: dict, learned: dict[str, list[list[in
             ok = True if optimal is None else optimal[s]
             arrow = ARROWS.get(u.action_names[actions[s]], u.action_names[actions[s]])
             ax.text(c, r - 0.08, arrow, ha="center", va="center", fontsize=20, color="black" if ok else "red")
-            ax.text(c, r + 0.33, f"{V[s]:.3g}", ha="center", va="center", fontsize=7, color="dimgray")
+            dark = (V[s] - lo) / (hi - lo + 1e-9) > 0.45  # light text on the darker cells, or it cannot be read
+            small = "white" if dark else "dimgray"
+            ax.text(c, r + 0.33, f"{V[s]:.3g}", ha="center", va="center", fontsize=7, color=small)
             if votes is not None:
-                ax.text(c + 0.45, r - 0.42, f"{votes[s]}", ha="right", va="top", fontsize=6, color="dimgray")
+                ax.text(c + 0.45, r - 0.42, f"{votes[s]}", ha="right", va="top", fontsize=6, color=small)
         _walls(ax, u, name, fontsize=8)
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="V* (optimal value)")
-    fig.suptitle(f"{title}: greedy policies. Red: not optimal for V* at γ={gamma:g} (a learner's own γ may differ); "
-                 "small number: seeds choosing that action", fontsize=10)
+    fig.suptitle(f"{title}: greedy policies. Red: not optimal (for V* at γ={gamma:g}, or for the learner's own γ "
+                 "where its panel names one); small number: seeds choosing that action", fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)

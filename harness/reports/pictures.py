@@ -30,8 +30,11 @@ def env_pictures(label: str, rows: pd.DataFrame, gs: list[Group], plots: Path) -
     if course_plots.is_grid_world(exp.env_id, exp.env_kwargs):
         learned = {f"{g.name} [{g.config_id}]": [r.final["exact"]["greedy_actions"] for r in g.runs]
                    for g in gs if g.runs and all("greedy_actions" in r.final.get("exact", {}) for r in g.runs)}
+        gammas = {f"{g.name} [{g.config_id}]": float(g.runs[0].experiment.hyperparams["gamma"])
+                  for g in gs if g.runs and isinstance(g.runs[0].experiment.hyperparams.get("gamma"), int | float)}
         out.append((f"greedy policies on {label}", course_plots.grid_policies(
-            exp.env_id, exp.env_kwargs, dict(sorted(learned.items())[:8]), label, plots / f"policies_{slug}.png")))
+            exp.env_id, exp.env_kwargs, dict(sorted(learned.items())[:8]), label, plots / f"policies_{slug}.png",
+            gammas)))
     regret = course_plots.regret_curves(gs)
     if regret:
         ex = next((r.final["exact"] for g in gs for r in g.runs if r.final.get("exact")), None)
