@@ -23,6 +23,8 @@ def board(tmp_path_factory):
     for name in ["rooms_qlearning", "rooms_random", "cartpole_dqn", "cartpole_a2c", "cartpole_ppo",
                  "cartpole_random"]:
         shutil.copytree(PUBLISHED / name, results / "runs" / name)
+    (results / "studies" / "cartpole_dqn").mkdir(parents=True)  # the committed study, whose pick is a row
+    shutil.copy(PUBLISHED.parent / "studies" / "cartpole_dqn" / "best.toml", results / "studies" / "cartpole_dqn")
     return load_board(results, warn=pytest.fail)
 
 
@@ -65,7 +67,7 @@ def test_classic_curves_get_one_panel_per_algorithm_and_legends_say_what_each_co
     assert [k.split(" ")[0] for k in seen["shared"]] == ["cartpole_random"]  # drawn in every panel
     shown = set(seen["names"].values())
     assert "cartpole_dqn (shipped)" in shown and "cartpole_random" in shown
-    assert sum(s.startswith("cartpole_dqn (tuned, 20,000 steps, ") for s in shown) == 3
+    assert sum(s.startswith("cartpole_dqn (tuned, 20,000 steps, ") for s in shown) == 1  # the committed study's pick
 
 
 def test_legend_labels():

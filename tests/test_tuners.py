@@ -115,8 +115,9 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
     assert set(rows) == {"harness.tune", "RL Zoo (defaults)"}
     ours_steps, zoo_steps = (int(rows[t][3].replace(",", "")) for t in ("harness.tune", "RL Zoo (defaults)"))
     # ours: 2 trials (trial 0 the baseline) + the 1 tuned trial raced on 2 seeds, ~1,500 steps each; RL Zoo: as
-    # many 1,500-step trials as it takes to spend at least as many
-    assert 4 * 1500 <= ours_steps < 4 * 1600 and ours_steps <= zoo_steps < ours_steps + 1500
+    # many 1,500-step trials as it takes to spend at least as many, and at most one more: RL Zoo stops its study
+    # with Optuna's MaxTrialsCallback, called as a trial ends, by which time its other job may have started one)
+    assert 4 * 1500 <= ours_steps < 4 * 1600 and ours_steps <= zoo_steps < ours_steps + 2 * 1500
     meta = json.loads((power / "tuners" / "zoo" / "defaults" / "sampler_3" / "meta.json").read_text())
     assert meta["trials"] == -(-ours_steps // 1500) and meta["rounds"][0]["command"].startswith(
         "-m rl_zoo3.train --algo dqn --env CartPole-v1 -n 1500 -optimize")
