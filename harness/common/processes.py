@@ -3,7 +3,8 @@
 A run in a freshly spawned process pays 10-12 s of CPU before its first step (torch and SB3 imported, then
 torch's optimiser imports torch._dynamo on first use): more than a 600-step run trains, and a tuning trial starts
 one process per seed. A forkserver imports all that once per command and forks each child from it
-(`python -m harness.perf startup` measures both ways; results/bench.md has the figures). A child
+(`python -m harness.perf startup` measures both ways; results/published/bench.md has the figures: about half
+the wall and the CPU for four tiny runs). A child
 starts as a spawned one does, from a clean single-threaded server, not from this process's state: the runs it
 makes are the same, seed for seed (tests/data/tiny_study.json pins it). Where a platform has no forkserver
 (Windows), processes are spawned.
