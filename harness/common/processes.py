@@ -1,6 +1,6 @@
 """The one way the harness starts processes: multiprocessing's forkserver, with what every run needs imported once.
 
-A run in a freshly spawned process pays 10-12 s of CPU before its first step (torch and SB3 imported, then
+A run in a freshly spawned process pays seconds of CPU before its first step (torch and SB3 imported, then
 torch's optimiser imports torch._dynamo on first use): more than a 600-step run trains, and a tuning trial starts
 one process per seed. A forkserver imports all that once per command and forks each child from it
 (`python -m harness.perf startup` measures both ways; results/published/bench.md has the figures: about half
