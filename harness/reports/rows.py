@@ -296,24 +296,27 @@ def shipped(df: pd.DataFrame) -> pd.DataFrame:
     return df[[own_config_id(n) == c for n, c in zip(df["experiment"], df["config"])]]
 
 
-def _study_whose_pick(name: str, config_id: str, run_path: Any) -> str | None:
+def _study_whose_pick(run: Any) -> str | None:
     """The best.toml (as a path inside the results root the run is in: studies/NAME/best.toml) whose configuration
-    this is: a tuned row names the study that picked it."""
+    this run trained: a tuned row names the study that picked it. Compared field by field with the run's resolved
+    experiment, not rebuilt (building an experiment validates it against SB3, and reports never import torch)."""
+    import tomllib
     from pathlib import Path
 
-    from harness.experiment import build_experiment
+    from harness.common.dotted import flatten
 
-    path = Path(run_path)
-    for root in path.parents:
-        best = root / "studies" / name / "best.toml"
-        if (root / "runs").is_dir() and best.is_file():
-            try:
-                if build_experiment(name, params_file=best).config_id() == config_id:
-                    return str(best.relative_to(root))
-            except UserError:
-                return None
-            return None
-    return None
+    root = next((p for p in Path(run.path).parents if (p / "runs").is_dir()), None)
+    best = None if root is None else root / "studies" / run.experiment.name / "best.toml"
+    if best is None or not best.is_file():
+        return None
+    try:
+        data = tomllib.loads(best.read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+    mine = flatten(run.experiment.hyperparams)
+    same = all(mine.get(k) == v for k, v in flatten(data.get("hyperparams", {})).items()) and all(
+        getattr(run.experiment, k, None) == v for k, v in data.get("experiment", {}).items())
+    return str(best.relative_to(root)) if same else None
 
 
 def what_differs(g: Group) -> str:
@@ -335,7 +338,7 @@ def what_differs(g: Group) -> str:
     parts = []
     import re
 
-    study = _study_whose_pick(g.name, g.config_id, run.path)
+    study = _study_whose_pick(run)
     tuned = re.search(r"harness[./]tune(?:\.py)?\s+(\S+)", str(run.meta.get("command") or ""))
     if study is not None:
         parts.append(f"tuned by harness.tune {g.name} ({study})")
