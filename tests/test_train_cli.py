@@ -266,19 +266,34 @@ def test_enjoy_and_leaderboard_name_what_is_unknown(results, monkeypatch, capsys
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("delay", [1.5, 4.0, 7.0])
-def test_ctrl_c_at_any_moment_of_a_tune_is_one_line(tmp_path, delay):
-    """Ctrl-C as a terminal sends it (SIGINT to the whole process group) while the command imports torch, while its
-    tuning workers start and import, and while trials run: one line, "interrupted", never a traceback of whatever
-    was importing (the moments are spread over a start-up of several seconds; which one each delay hits varies with
-    the machine's load, so three are tried)."""
-    proc = subprocess.Popen([sys.executable, "-m", "harness.tune", "rooms_qlearning", "--trials", "6"], cwd=ROOT,
+@pytest.mark.parametrize("command", [["harness.tune", "rooms_qlearning", "--trials", "6"],
+                                     ["harness.train", "rooms_a2c", "--seeds", "1-2"]], ids=["tune", "train"])
+@pytest.mark.parametrize("delay", [1.5, 4.0, 7.0, 10.0])
+def test_ctrl_c_at_any_moment_is_one_line_and_nothing_outlives_the_command(tmp_path, command, delay):
+    """Ctrl-C as a terminal sends it (SIGINT to the whole process group) while the command imports torch, while the
+    forkserver imports it and the first children are asked for, and while trials or runs go on: one line,
+    "interrupted", never a traceback of whatever was importing, and no process of the command left behind (a
+    child asked for before the Ctrl-C but forked after it once trained to the end, for nobody). Which moment each
+    delay hits varies with the machine's load, so several are tried."""
+    proc = subprocess.Popen([sys.executable, "-m", *command], cwd=ROOT,
                             env={**os.environ, "HARNESS_RESULTS": str(tmp_path)}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: (signal.signal(signal.SIGINT, signal.SIG_DFL), os.setpgrp()))
     time.sleep(delay)
     os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=120)  # returns once every process holding its stdout and stderr is gone
     assert proc.returncode in (130, -signal.SIGINT), err
     assert err.strip() in ("interrupted", ""), err[-2000:]
     assert "Traceback" not in err
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        left = subprocess.run(["ps", "-o", "pid,etime,cmd", "-g", str(proc.pid)], capture_output=True, text=True)
+        pytest.fail(f"processes of the interrupted command still run 10 s after it ended:\n{left.stdout}")
+    complete = list(tmp_path.glob("runs/*/*/seed_*/complete"))
+    assert not complete or command[0] == "harness.tune", f"runs completed after the Ctrl-C: {complete}"

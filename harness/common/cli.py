@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import functools
 import signal
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from types import FrameType
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -43,27 +42,6 @@ def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
 def interrupt_on_sigterm() -> None:
     """`kill PID` (SIGTERM) stops a command the way Ctrl-C does: runs are marked interrupted, records written."""
     signal.signal(signal.SIGTERM, _raise_interrupt)
-
-
-@contextlib.contextmanager
-def children_start_quietly() -> Iterator[None]:
-    """Around starting child processes: SIGINT is ignored here meanwhile, so each child starts with it ignored (an
-    ignored signal stays ignored across fork and exec; a blocked one does not survive Python's start-up). A Ctrl-C
-    while a child imports torch then does not print the traceback of whatever it was importing: this process
-    stops it (SIGTERM ends a starting child silently) once it has the Ctrl-C itself, and the child takes Ctrl-C
-    again when it calls `child_ready`. A Ctrl-C in the moment the processes are forked is lost: press it again."""
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
-
-
-def child_ready() -> None:
-    """In a child started under `children_start_quietly`, once it can handle an interruption: SIGTERM and Ctrl-C
-    raise KeyboardInterrupt from here on. Call it inside the `try` that catches KeyboardInterrupt."""
-    interrupt_on_sigterm()
-    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def cli(main: Callable[..., int | None]) -> Callable[..., int]:

@@ -8,10 +8,23 @@ the wall and the CPU for four tiny runs). A child
 starts as a spawned one does, from a clean single-threaded server, not from this process's state: the runs it
 makes are the same, seed for seed (tests/data/tiny_study.json pins it). Where a platform has no forkserver
 (Windows), processes are spawned.
+
+Ctrl-C: a terminal sends SIGINT to the whole process group, children too. A child must not print the traceback of
+whatever it was importing when it came, so every child starts with SIGINT ignored and takes it again in
+`child_ready`, once it can end quietly. The forkserver is started with SIGINT ignored (it passes that on to every
+child it forks); this process keeps its own Ctrl-C throughout, also while it waits seconds for the server's imports
+before the first child exists.
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import multiprocessing.connection
+import multiprocessing.util
+import os
+import signal
+import threading
+from collections.abc import Iterator
 from multiprocessing.context import ForkServerContext, SpawnContext
 
 PRELOAD = [
@@ -28,4 +41,79 @@ def context() -> ForkServerContext | SpawnContext:
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(PRELOAD)  # only read when this process's forkserver starts (once)
+    from multiprocessing import forkserver
+
+    with _sigint_ignored():  # the server inherits it, and passes it on to every child (until `child_ready`)
+        forkserver.ensure_running()  # returns at once; the server imports PRELOAD before it forks the first child
+    pid: int | None = getattr(forkserver._forkserver, "_forkserver_pid", None)  # no public way to ask
+    if pid is not None and pid not in _STOPPED_AT_EXIT:
+        _STOPPED_AT_EXIT.add(pid)
+        multiprocessing.util.Finalize(None, _stop_server, args=(pid,), exitpriority=0)
     return ctx
+
+
+_STOPPED_AT_EXIT: set[int] = set()
+
+
+def _stop_server(pid: int) -> None:
+    """At this process's exit (a command's, or a tuning worker's), its forkserver goes too. It would go by itself
+    once it reads that nobody is left, but not while it is still importing PRELOAD: a command interrupted in its
+    first seconds would leave it importing for seconds more, holding the command's stdout open (`| tee` waits). The
+    children it forked are not its to end: each watches its own parent (`exit_with_parent`)."""
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(pid, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def starting(ctx: ForkServerContext | SpawnContext) -> Iterator[None]:
+    """Around starting children of `ctx`. A forkserver's children start with SIGINT ignored already, so this process
+    keeps its Ctrl-C (a KeyboardInterrupt here: stop the children started so far). Spawned children inherit the
+    disposition of this process, so SIGINT is ignored here meanwhile: a Ctrl-C in that moment is lost."""
+    if isinstance(ctx, ForkServerContext):
+        yield
+    else:
+        with _sigint_ignored():
+            yield
+
+
+def child_ready() -> None:
+    """In a child process, once it can handle an interruption: SIGTERM and Ctrl-C raise KeyboardInterrupt from here
+    on, and the child ends when the process that started it is gone (`exit_with_parent`). Call it inside the `try`
+    that catches KeyboardInterrupt."""
+    from harness.common.cli import interrupt_on_sigterm
+
+    exit_with_parent()
+    interrupt_on_sigterm()
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def exit_with_parent() -> None:
+    """A child ends when the process that started it is gone: SIGKILLed, so it could not stop its children, or
+    interrupted while the forkserver was still importing, so the child it had asked for is forked after it left.
+    Otherwise the child would train or tune for nobody (holding the command's stdout open). An unfinished run
+    folder it leaves is retrained when the command is run again, like any interrupted run."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+    if multiprocessing.connection.wait([parent.sentinel], timeout=0):  # gone before this child began
+        os._exit(130)
+
+    def watch() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored meanwhile (an ignored signal stays ignored across fork and exec; a blocked one does not survive
+    Python's start-up). Only the main thread can set a handler, and only it receives signals: elsewhere, nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)

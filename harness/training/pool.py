@@ -30,7 +30,6 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from harness.common import processes
-from harness.common.cli import child_ready, children_start_quietly
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.experiment.experiment import Experiment
@@ -117,7 +116,7 @@ def _child(job: Job, results: Path, force: bool, command: str | None, conn: Conn
         return conn.recv() == "go"
 
     try:
-        child_ready()
+        processes.child_ready()
         run(job.exp, job.seed, results, force=force, command=command, path=job.path, save_model=job.save_model,
             on_evaluation=hook if lockstep else None, stop_when=job.stop_when)
         conn.send(("done",))
@@ -237,27 +236,9 @@ def _run_batch(jobs: list[Job], results: Path, force: bool,
 
 def _worker_init() -> None:
     try:
-        child_ready()
+        processes.child_ready()
     except KeyboardInterrupt:  # a Ctrl-C held while this worker started: end it quietly (the parent says it)
         os._exit(130)
-    exit_with_parent()
-
-
-def exit_with_parent() -> None:
-    """A long-lived worker ends when the process that started it is gone (SIGKILLed, so it could not stop its
-    workers): otherwise it would finish its runs for nobody and wait for work forever. Its unfinished run folder is
-    retrained when the command is run again, like any interrupted run."""
-    import threading
-
-    parent = multiprocessing.parent_process()
-    if parent is None:
-        return
-
-    def watch() -> None:
-        multiprocessing.connection.wait([parent.sentinel])
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
 
 
 def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, command: str | None,
@@ -282,7 +263,7 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
         waiting[executor.submit(_run_batch, batch, results, force, command)] = batch
 
     try:
-        with children_start_quietly():  # the executor starts its processes as work is submitted
+        with processes.starting(ctx):  # the executor starts its processes as work is submitted
             while batches and len(waiting) < 2 * max(workers, 1):
                 submit()
         while waiting:
@@ -329,6 +310,7 @@ def died(how: str) -> str:
 def stop_processes(procs: Sequence[Any], grace: float = 5.0) -> None:
     """Stop runs the way Ctrl-C does: a moment (`grace` s) for them to write `interrupted`, then SIGTERM (a
     KeyboardInterrupt in the run), then SIGKILL for any that still do not end."""
+    procs = [p for p in procs if p.pid is not None]  # a Ctrl-C may come while the last one was being started
     until = time.monotonic() + grace
     for p in procs:
         p.join(timeout=max(0.0, until - time.monotonic()))
@@ -404,7 +386,7 @@ class _Children:
         proc = self.ctx.Process(target=_child, args=(job, self.results, self.force, self.command, child,
                                                      self.lockstep is not None),
                                 name=f"{job.exp.name}-seed{job.seed}", daemon=self.lockstep is not None)
-        with children_start_quietly():
+        with processes.starting(self.ctx):
             proc.start()
         child.close()
         started = Running(job.exp, job.seed, process=proc, job=job, conn=parent)

@@ -18,7 +18,6 @@ from rich.table import Table
 
 from harness.common import format as fmt
 from harness.common import processes
-from harness.common.cli import children_start_quietly
 from harness.tuning import ablation, claims, outputs, racing, scoring, validation
 from harness.tuning.config import TuneConfig
 from harness.tuning.result import StudyResult
@@ -147,10 +146,10 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
                   f"{cfg.describe_storage()}")
     ctx = processes.context()
     procs = [ctx.Process(target=worker_process, args=(cfg, i)) for i in range(workers)]
-    with children_start_quietly():
-        for proc in procs:
-            proc.start()
     try:
+        with processes.starting(ctx):
+            for proc in procs:
+                proc.start()
         watch(cfg, procs, console)
     except KeyboardInterrupt:
         # Ctrl-C reached the workers too (one process group); `kill` of this process alone did not: stop them the

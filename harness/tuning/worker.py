@@ -85,12 +85,10 @@ class _NotRunFilter(logging.Filter):
 def worker_process(cfg: TuneConfig, index: int = 0) -> None:
     """A tuning process's main (`harness.tune` starts one per worker): `worker`, with Ctrl-C or SIGTERM ending it
     quietly with status 130 (its trial is failed as interrupted; the command says "interrupted" once)."""
-    from harness.common.cli import child_ready
-    from harness.training.pool import exit_with_parent
+    from harness.common.processes import child_ready
 
     try:
         child_ready()
-        exit_with_parent()  # a worker whose command was SIGKILLed must not go on tuning (into a folder reused since)
         worker(cfg, index)
     except KeyboardInterrupt:
         raise SystemExit(130) from None
