@@ -14,6 +14,7 @@ import copy
 import json
 import re
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -204,9 +205,11 @@ def check_model(exp: Experiment) -> None:
     from harness.experiment.hyperparams import sb3_hyperparams
 
     hyperparams = sb3_hyperparams(exp)  # names and types: UserErrors of their own
-    env = make_envs(exp.env_id, resolve_env_kwargs(exp.env_kwargs, 0), 1, 0)
-    try:
-        build_model(exp.algo_spec(), exp.policy, env, None, hyperparams)  # type: ignore[arg-type]  # no seed: no RNG touched
+    env = make_envs(exp.env_id, resolve_env_kwargs(exp.env_kwargs, 0), exp.n_envs, 0)  # as many as a run has (PPO's
+    try:                                                                            # buffer is n_steps x n_envs)
+        with warnings.catch_warnings():  # what SB3 warns of, the run itself says in its turn: not twice
+            warnings.simplefilter("ignore")
+            build_model(exp.algo_spec(), exp.policy, env, None, hyperparams)  # type: ignore[arg-type]  # no seed: no RNG touched
     except (ValueError, TypeError, AssertionError, AttributeError, NotImplementedError) as exc:
         text = " ".join(str(exc).split()) or type(exc).__name__
         raise UserError(f"{exp.name}: {exp.algo} refuses this configuration on {exp.env_id}: "

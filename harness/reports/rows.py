@@ -299,7 +299,7 @@ def shipped(df: pd.DataFrame) -> pd.DataFrame:
 def _study_whose_pick(run: Any) -> str | None:
     """The best.toml (as a path inside the results root the run is in: studies/NAME/best.toml) whose configuration
     this run trained: a tuned row names the study that picked it. Compared field by field with the run's resolved
-    experiment, not rebuilt (building an experiment validates it against SB3, and reports never import torch)."""
+    experiment, not rebuilt (building an experiment validates it against SB3: one per row would be slow)."""
     import tomllib
     from pathlib import Path
 

@@ -34,9 +34,13 @@ class Importances:
 
 
 def importances(study: optuna.Study) -> Importances | None:
-    complete = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+    trials = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    complete = len(trials)
     if complete < 3:
         return None
+    if len({t.value for t in trials}) == 1:  # Optuna would rank the parameters as equal: there is nothing to rank
+        return Importances(error=f"every complete trial scored {trials[0].value:.2f}, so no parameter explains a "
+                                 "difference", complete=complete)
     try:
         with warnings.catch_warnings(record=True) as said:  # Optuna's own caveats go into the report, not
             warnings.simplefilter("always")                # onto the command's output

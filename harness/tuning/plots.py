@@ -117,7 +117,7 @@ def write_plots(study: optuna.Study, out_dir: Path, validated_best: int | None =
               vis.plot_optimization_history)]
     if any(t.intermediate_values for t in study.trials):  # a study tuned for time reports none
         plots.append(("intermediate_values", intermediate, vis.plot_intermediate_values))
-    if len(complete) >= 2 and len(study.best_trial.params) >= 1:
+    if len({t.value for t in complete}) >= 2 and len(study.best_trial.params) >= 1:  # a tie has nothing to rank
         plots.append(("param_importances", vmpl.plot_param_importances, vis.plot_param_importances))
     html_parts = []
     for name, mpl_plot, plotly_plot in plots:
