@@ -1,4 +1,5 @@
 import os
+import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,60 @@ ROOT = Path(__file__).resolve().parent.parent
 # workers inherit a COLUMNS (the terminal's width) that made rich cut table cells ("CartPole-…") and wrap lines.
 for _name in ("COLUMNS", "LINES"):
     os.environ.pop(_name, None)
+
+
+def pytest_addoption(parser):
+    parser.addoption("--cpu", type=int, default=0, metavar="N",
+                     help="after the run, the N tests that used the most CPU: their own process's and the child "
+                          "processes' they waited for (commands, forkservers, RL Zoo), setup and teardown included; "
+                          "with -n the wall time of a test says little about what it costs the others")
+
+
+def _cpu_seconds() -> float:
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_setup(item):
+    item.cpu_start = _cpu_seconds()
+    return (yield)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item):
+    item.cpu_start = _cpu_seconds()
+    return (yield)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item):
+    item.cpu_start = _cpu_seconds()
+    return (yield)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = yield
+    if hasattr(item, "cpu_start"):
+        report.user_properties.append(("cpu_seconds", _cpu_seconds() - item.cpu_start))
+    return report
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    n = config.getoption("--cpu")
+    if not n:
+        return
+    by_test: dict[str, float] = {}
+    for reports in terminalreporter.stats.values():
+        for rep in reports:
+            for key, value in getattr(rep, "user_properties", ()):
+                if key == "cpu_seconds":
+                    by_test[rep.nodeid] = by_test.get(rep.nodeid, 0.0) + value
+    total = sum(by_test.values())
+    terminalreporter.write_sep("=", f"CPU: {total:.0f} s over {len(by_test)} tests; the {n} that used the most")
+    for nodeid, seconds in sorted(by_test.items(), key=lambda kv: -kv[1])[:n]:
+        terminalreporter.write_line(f"{seconds:8.1f}s {100 * seconds / max(total, 1e-9):5.1f}%  {nodeid}")
 
 
 @pytest.fixture
@@ -41,6 +96,20 @@ def run_main(main, *args: str, results: Path | None = None, monkeypatch=None, ca
         code = int(exc.code or 0)
     out, err = capsys.readouterr()
     return code, out, err
+
+
+MAINS = {"harness.perf": "harness.perf.command"}  # where a package's `python -m` finds its main(argv)
+
+
+def run_here(module: str, *args: str, results: Path | None = None, monkeypatch=None, capsys=None):
+    """`run_cli`'s answer (returncode, stdout, stderr) from `module`'s `main(argv)` in this process: for a command's
+    output and files, which need no process of their own (a start-up imports torch: seconds of CPU each)."""
+    import importlib
+    import types
+
+    main = importlib.import_module(MAINS.get(module, module)).main
+    code, out, err = run_main(main, *args, results=results, monkeypatch=monkeypatch, capsys=capsys)
+    return types.SimpleNamespace(returncode=code, stdout=out, stderr=err)
 
 
 def files_under(path: Path) -> list[Path]:

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import run_cli, run_main
+from conftest import run_cli, run_here, run_main
 
 from harness.experiment import build_experiment
 from harness.reports import rows as board
@@ -46,8 +46,8 @@ def test_table_rows_statistics_and_baselines(course_results):
 
 
 @pytest.mark.slow
-def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results):
-    proc = run_cli("harness.leaderboard", results=course_results)
+def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results, monkeypatch, capsys):
+    proc = run_here("harness.leaderboard", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     assert "seed_8" in proc.stderr
     for name in ("leaderboard.md", "leaderboard.csv", "leaderboard.html"):
@@ -62,19 +62,19 @@ def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results):
     assert sorted(p.name for p in (course_results / "plots").glob("*.png")) == [
         "curves_course_knapsack_v0.png", "curves_course_rooms_v0.png",
         "intervals_course_knapsack_v0.png", "intervals_course_rooms_v0.png"]
-    only = run_cli("harness.leaderboard", "--env", "course/Knapsack-v0", "--min-seeds", "3", results=course_results)
+    only = run_here("harness.leaderboard", "--env", "course/Knapsack-v0", "--min-seeds", "3", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert only.returncode == 0 and "Rooms" not in only.stdout.split("written:")[0]
 
 
 @pytest.mark.slow
-def test_compare_line_and_refusals(course_results):
-    proc = run_cli("harness.compare", "rooms_qlearning", "rooms_random", results=course_results)
+def test_compare_line_and_refusals(course_results, monkeypatch, capsys):
+    proc = run_here("harness.compare", "rooms_qlearning", "rooms_random", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     assert "QLEARNING > RANDOM on course/Rooms-v0: P(QLEARNING > RANDOM) 1.00" in proc.stdout
     assert "3 vs 3 seeds" in proc.stdout and "only 3 seed(s)" in proc.stdout
-    mixed = run_cli("harness.compare", "rooms_qlearning", "knapsack_qlearning", results=course_results)
+    mixed = run_here("harness.compare", "rooms_qlearning", "knapsack_qlearning", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert mixed.returncode == 2 and "refusing to compare different envs" in mixed.stderr
-    unknown = run_cli("harness.compare", "rooms_qlearning", "nope", results=course_results)
+    unknown = run_here("harness.compare", "rooms_qlearning", "nope", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert unknown.returncode == 2 and "no experiment 'nope'" in unknown.stderr
 
 
@@ -86,20 +86,20 @@ def test_no_runs_is_a_clear_error(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.slow
-def test_enjoy_plays_text_and_records_a_gif(course_results, tmp_path):
-    proc = run_cli("harness.enjoy", "rooms_qlearning", "--episodes", "2", results=course_results)
+def test_enjoy_plays_text_and_records_a_gif(course_results, tmp_path, monkeypatch, capsys):
+    proc = run_here("harness.enjoy", "rooms_qlearning", "--episodes", "2", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
     assert sum(line.startswith("episode ") for line in lines) == 2 and "mean return 100.00 over 2 episodes" in lines
     assert "in room" in proc.stdout and "--- episode 2, step 0" in lines and "action: go to 5" in lines
     gif = tmp_path / "rooms.gif"
-    rec = run_cli("harness.enjoy", "rooms_qlearning", "--record", str(gif), results=course_results)
+    rec = run_here("harness.enjoy", "rooms_qlearning", "--record", str(gif), results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert rec.returncode == 0, rec.stderr
     import imageio.v3 as iio
 
     frames = iio.imread(gif, index=None)
     assert frames.ndim == 4 and frames.shape[0] >= 3 and frames.std() > 0
-    missing = run_cli("harness.enjoy", "rooms_dqn", results=course_results)
+    missing = run_here("harness.enjoy", "rooms_dqn", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert missing.returncode == 2 and "no complete run of rooms_dqn seed 0" in missing.stderr
     assert "python -m harness.train rooms_dqn --seeds 0" in missing.stderr
 
@@ -139,7 +139,7 @@ def test_majority_policy_counts_votes_and_breaks_ties_to_the_lowest_action():
     assert majority_policy([[2], [1]]) == ([1], [1])
 
 
-def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results):
+def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results, monkeypatch, capsys):
     from harness.reports.course_plots import regret_curves
 
     groups = board.collect(picture_results)
@@ -154,7 +154,7 @@ def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results):
     assert (ys[:, 0] == 0).all() and (np.diff(ys, axis=1) >= -1e-12).all()  # regret accumulates, never shrinks
     assert (ys[:, -1] > 0).all() and (ys[:, -1] < 600 * 0.3).all()  # below always pulling the worst arm (0.6-0.3)
 
-    proc = run_cli("harness.leaderboard", results=picture_results)
+    proc = run_here("harness.leaderboard", results=picture_results, monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     names = {p.name for p in (picture_results / "plots").glob("*.png")}
     assert {"policies_course_gridworld_v0_layout_six_state.png", "regret_course_bandit_v0.png"} <= names
@@ -164,15 +164,15 @@ def test_greedy_actions_and_regret_are_recorded_and_drawn(picture_results):
 
 
 @pytest.mark.slow
-def test_compare_picks_a_configuration_by_config_id_when_a_name_has_several(picture_results):
+def test_compare_picks_a_configuration_by_config_id_when_a_name_has_several(picture_results, monkeypatch, capsys):
     groups = [g for g in board.collect(picture_results).values() if g.name == "sixstate_qlearning"]
     assert len(groups) == 2
-    ambiguous = run_cli("harness.compare", "sixstate_qlearning", "sixstate_value_iteration", results=picture_results)
+    ambiguous = run_here("harness.compare", "sixstate_qlearning", "sixstate_value_iteration", results=picture_results, monkeypatch=monkeypatch, capsys=capsys)
     assert ambiguous.returncode == 2 and "several configurations" in ambiguous.stderr
     assert all(f"sixstate_qlearning@{g.config_id}" in ambiguous.stderr for g in groups)
     long_run = next(g for g in groups if g.runs[0].experiment.total_timesteps == 3_000)
-    proc = run_cli("harness.compare", f"sixstate_qlearning@{long_run.config_id[:6]}", "sixstate_value_iteration",
-                   results=picture_results)
+    proc = run_here("harness.compare", f"sixstate_qlearning@{long_run.config_id[:6]}", "sixstate_value_iteration",
+                   results=picture_results, monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     assert f"sixstate_qlearning@{long_run.config_id}" in proc.stdout
     assert sum(line.startswith("sixstate_qlearning@") for line in proc.stdout.splitlines()) == 1  # the chosen one only

@@ -6,7 +6,7 @@ import re
 import optuna
 import pandas as pd
 import pytest
-from conftest import ROOT, run_cli, run_main
+from conftest import ROOT, run_cli, run_here, run_main
 from optuna.trial import TrialState
 
 from harness.common.dotted import nest
@@ -110,7 +110,7 @@ def finished(study):
 
 
 @pytest.mark.slow
-def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
+def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results, monkeypatch, capsys):
     # one seed per trial: trained in the tuning worker's own process, as make run's are (the pinned tiny study's
     # trials have two seeds, in lock-step)
     proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, "--seeds-per-trial", "1", results=results,
@@ -158,13 +158,15 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results):
     assert len(list((out / "validation" / "runs").glob("cartpole_dqn/*/seed_*/complete"))) >= 2 * 2
     assert not (results / "runs").exists()
     # best.toml feeds harness.train directly
-    train = run_cli("harness.train", "cartpole_dqn", "--params", str(out / "best.toml"), "--seeds", "0-1",
-                    "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
-                    results=results)
+    train = run_here("harness.train", "cartpole_dqn", "--params", str(out / "best.toml"), "--seeds", "0",
+                     "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
+                     results=results, monkeypatch=monkeypatch, capsys=capsys)
     assert train.returncode == 0, train.stderr
-    assert "already complete" not in train.stdout
+    assert "already complete" not in train.stdout and "seed 0: final return" in train.stdout, train.stdout
+    assert len(list((results / "runs" / "cartpole_dqn").glob("*/seed_0/complete"))) == 1
 
-    report_only = run_cli("harness.tune", "cartpole_dqn", "--report", *TINY, "--seeds-per-trial", "1", results=results)
+    report_only = run_here("harness.tune", "cartpole_dqn", "--report", *TINY, "--seeds-per-trial", "1",
+                           results=results, monkeypatch=monkeypatch, capsys=capsys)
     assert report_only.returncode == 0 and "top trials" in report_only.stdout
     assert len(finished(optuna.load_study(study_name="cartpole_dqn", storage=storage))) == 5
 

@@ -100,7 +100,7 @@ def test_bad_tuners_input_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.slow
-def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_path):
+def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_path, monkeypatch, capsys):
     _needs_zoo()
     study = tmp_path / "tiny_tuners.toml"
     study.write_text(TINY)
@@ -127,6 +127,6 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
                   if line.startswith("| RL Zoo (defaults), sampler seed 3 |")]
     assert len(conversion) == 2 and all(line.rstrip(" |").endswith("yes") for line in conversion), conversion
     # read back, nothing trained: the same table
-    again = run_cli(*args, "--no-run")
-    assert again.returncode == 0, again.stderr
-    assert again.stdout.count("| RL Zoo (defaults) | 3 |") == 1 and "running to" not in again.stdout
+    code, out, err = run_main(perf_main, *args[1:], "--no-run", monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 0, err
+    assert out.count("| RL Zoo (defaults) | 3 |") == 1 and "running to" not in out

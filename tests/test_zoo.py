@@ -4,7 +4,7 @@ import json
 import os
 
 import pytest
-from conftest import run_cli
+from conftest import run_cli, run_here
 from stable_baselines3.common.utils import LinearSchedule
 
 from harness.experiment import build_experiment
@@ -37,8 +37,9 @@ def test_rl_zoos_lin_x_is_x_times_the_progress_remaining_computed_as_rl_zoo_does
     assert any(sb3(p) != lr(p) for p in progress)
 
 
-def test_bad_rows_are_refused_in_one_line(tmp_path):
-    res = run_cli("harness.perf", "zoo", "--rows", "cartpole_dqx", "--results", str(tmp_path))
+def test_bad_rows_are_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    res = run_here("harness.perf", "zoo", "--rows", "cartpole_dqx", "--results", str(tmp_path), monkeypatch=monkeypatch,
+                   capsys=capsys)
     assert res.returncode == 2
     assert res.stderr.strip().splitlines() == [
         "error: bad --rows 'cartpole_dqx': cartpole_dqx; allowed: cartpole_dqn, cartpole_a2c, cartpole_ppo, "
@@ -47,7 +48,7 @@ def test_bad_rows_are_refused_in_one_line(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path):
+def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path, monkeypatch, capsys):
     try:
         import rl_zoo3  # noqa: F401
     except ImportError:
@@ -79,6 +80,6 @@ def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path):
         # SB3 through RL Zoo's code and through ours, same seed, same CPU: the same policy, the same score (PPO's
         # linear schedules included: {linear_to_zero = x} rounds as RL Zoo's lin_x does)
         assert zoo_side == our_side, name
-    again = run_cli(*args)  # resumable: complete folders on both sides are read back, nothing is trained
+    again = run_here(*args, monkeypatch=monkeypatch, capsys=capsys)  # resumable: read back, nothing is trained
     assert again.returncode == 0 and "all 8 runs already complete (read back; nothing trained)" in again.stdout
     assert "[1/" not in again.stdout
