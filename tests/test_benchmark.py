@@ -2,7 +2,7 @@
 import json
 
 import pytest
-from conftest import ROOT, run_cli, run_main
+from conftest import ROOT, run_cli, run_here, run_main
 
 from harness.common.errors import UserError
 from harness.experiment import build_experiment, suites
@@ -88,7 +88,8 @@ def test_cli_refuses_unknown_suite_with_exit_2(results, monkeypatch, capsys):
 
 
 @pytest.mark.slow
-def test_a_suite_runs_records_failures_goes_on_resumes_and_builds_the_leaderboard(tmp_path, results):
+def test_a_suite_runs_records_failures_goes_on_resumes_and_builds_the_leaderboard(tmp_path, results, monkeypatch,
+                                                                                 capsys):
     suite = write(tmp_path, "tiny", """
 description = "two quick learners, one agent that raises and one whose process dies"
 [[runs]]
@@ -124,7 +125,8 @@ set = ["algo=tests.crashing_agents:Dies"]
     assert "RuntimeError" in (raised_folder / "traceback.txt").read_text()
     assert not (raised_folder / "complete").exists()
 
-    again = run_cli("harness.benchmark", str(suite), "--seeds", "0-1", "--workers", "2", results=results)
+    again = run_here("harness.benchmark", str(suite), "--seeds", "0-1", "--workers", "2", results=results,
+                     monkeypatch=monkeypatch, capsys=capsys)  # the resume, in this process
     record = json.loads((results / "benchmarks" / "tiny.json").read_text())
     assert record["already_complete"] == 4 and record["trained"] == 0 and record["failed"] == 4, again.stdout
 

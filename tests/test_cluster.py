@@ -10,7 +10,7 @@ import time
 
 import pandas as pd
 import pytest
-from conftest import ROOT, run_cli, run_main
+from conftest import ROOT, run_cli, run_here, run_main
 
 from harness.training import runfolder
 
@@ -85,13 +85,15 @@ def _curves(results):
 
 
 @pytest.mark.slow
-def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(tmp_path, suite_file):
+def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(tmp_path, suite_file, monkeypatch,
+                                                                               capsys):
     from distributed import Client
 
     from harness.perf import dasktemp
 
-    local = tmp_path / "local"
-    proc = benchmark(str(suite_file), "--workers", "2", results=local)
+    local = tmp_path / "local"  # the local pool, in this process (its children are processes of their own)
+    proc = run_here("harness.benchmark", str(suite_file), "--workers", "2", "--no-leaderboard", results=local,
+                    monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
 
     remote = tmp_path / "remote"
@@ -132,7 +134,8 @@ def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(t
     assert all("127.0.0.1" in w for w in survivors) and all(j["bytes_shipped"] > 0 for j in record["jobs"])
 
     # resumed (here on the local pool): nothing left to do
-    again = benchmark(str(suite_file), results=remote)
+    again = run_here("harness.benchmark", str(suite_file), "--no-leaderboard", results=remote, monkeypatch=monkeypatch,
+                     capsys=capsys)
     assert again.returncode == 0 and "6 already complete" in again.stdout
 
 

@@ -55,11 +55,12 @@ def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path, m
         if os.environ.get("CI"):  # make setup installs the zoo extra: in CI its absence is a failure, like PostgreSQL's
             pytest.fail("RL Zoo is required in CI (pip install -e '.[zoo]')")
         pytest.skip("RL Zoo is not installed (pip install -e '.[zoo]')")
-    args = ("harness.perf", "zoo", "--rows", "cartpole_dqn,cartpole_ppo", "--seeds", "0-1", "--timesteps", "2000",
+    # one seed: RL Zoo's side is a process per run (rl_zoo3.train imports torch and SB3 each time)
+    args = ("harness.perf", "zoo", "--rows", "cartpole_dqn,cartpole_ppo", "--seeds", "0", "--timesteps", "2000",
             "--results", str(tmp_path))
     res = run_cli(*args)
     assert res.returncode == 0, res.stderr
-    for seed in (0, 1):  # RL Zoo's run: its own command, its config, our final evaluation, the marker
+    for seed in (0,):  # RL Zoo's run: its own command, its config, our final evaluation, the marker
         run = tmp_path / "zoo" / "cartpole_dqn@2000" / f"seed_{seed}"
         meta, final = json.loads((run / "meta.json").read_text()), json.loads((run / "final.json").read_text())
         assert (run / "complete").is_file() and meta["status"] == "complete"
@@ -69,17 +70,17 @@ def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path, m
         ours = next((tmp_path / "runs" / "cartpole_dqn").glob(f"*/seed_{seed}"))
         assert json.loads((ours / "final.json").read_text())["episodes"] == 20
     bench = (tmp_path / "bench.md").read_text()
-    row = next(line for line in bench.splitlines() if line.startswith("| cartpole_dqn | 2,000 steps | 0-1 |"))
+    row = next(line for line in bench.splitlines() if line.startswith("| cartpole_dqn | 2,000 steps | 0 |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[3] != "not run" and cells[4] != "not run"  # both sides' IQM and CI
     assert cells[-1] == "500 (50,000 steps; reported by RL Zoo, 1 seed)"
     for name in ("cartpole_dqn", "cartpole_ppo"):
         per_seed = next(line for line in bench.splitlines() if line.startswith(f"| {name} | ") and "steps" not in line)
         zoo_side, our_side = (c.strip().split(", ") for c in per_seed.strip("|").split("|")[1:3])
-        assert len(zoo_side) == len(our_side) == 2
+        assert len(zoo_side) == len(our_side) == 1
         # SB3 through RL Zoo's code and through ours, same seed, same CPU: the same policy, the same score (PPO's
         # linear schedules included: {linear_to_zero = x} rounds as RL Zoo's lin_x does)
         assert zoo_side == our_side, name
     again = run_here(*args, monkeypatch=monkeypatch, capsys=capsys)  # resumable: read back, nothing is trained
-    assert again.returncode == 0 and "all 8 runs already complete (read back; nothing trained)" in again.stdout
+    assert again.returncode == 0 and "all 4 runs already complete (read back; nothing trained)" in again.stdout
     assert "[1/" not in again.stdout
