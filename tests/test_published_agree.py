@@ -33,9 +33,6 @@ def test_the_tuned_row_is_the_committed_studys_pick():
     assert (PUBLISHED / "runs" / "cartpole_dqn" / exp.config_id()).is_dir()
 
 
-@pytest.mark.xfail(strict=True, reason="lunarlander_dqn 95262be9f9 seeds 5-8 were trained by `harness.perf zoo` from a "
-                   "dirty tree (a2221619): delete them and run `make publish` (about 40 CPU-minutes); strict, so "
-                   "this marker must go when they are retrained")
 def test_no_published_run_comes_from_a_dirty_tree():
     dirty = sorted(str(m.parent.relative_to(PUBLISHED)) for m in (PUBLISHED / "runs").glob("*/*/seed_*/meta.json")
                    if json.loads(m.read_text()).get("git", {}).get("dirty"))
