@@ -45,6 +45,10 @@ tuning-power: make run's protocol (`harness.tune cartpole_dqn`: trials, race, va
           verdict, tuned and baseline validated scores, the difference with its CI, wall time and env steps; the
           same for round 2's protocol (--protocols current,round2). Resumable: finished studies in --power-dir
           (default results/tuning-power/) are read back. Not part of the default set (about 30 min per study).
+race-rules: which rule should choose the race's winner (harness.perf.race_rules): for each finished tuning-power
+          study in --power-dir (--sampler-seeds), every race entrant retrained on the study's validation seeds,
+          then each rule's pick (the racing mean, no race, median, mean less one SE, ...) and the oracle scored
+          against the study's baseline; per rule how often tuning helped. --workers. Resumable.
 zoo:      the classic rows (CartPole-v1 and LunarLander-v3 x DQN, A2C, PPO) beside RL Zoo's own code re-run here
           (harness.perf.zoo; needs pip install -e '.[zoo]'): per row and seed, `python -m rl_zoo3.train` with its
           own hyperparameters at the study file's budget, its final model scored by our final evaluation (same
@@ -80,8 +84,8 @@ from harness.common.fileio import write_text
 from harness.common.paths import PROJECT_ROOT, results_dir
 
 SECTIONS = ("overhead", "startup", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study", "tuning-power", "zoo", "tuners")
-LONG = ("tuning-power", "zoo", "tuners")
+            "study", "tuning-power", "race-rules", "zoo", "tuners")
+LONG = ("tuning-power", "race-rules", "zoo", "tuners")
 """Sections only run when named: they train for hours."""
 
 
@@ -119,7 +123,7 @@ def make_parser() -> ArgumentParser:
                         "lunarlander_dqn, 0-4 for the others)")
     p.add_argument("--timesteps", type=int, default=None,
                    help="zoo: train both sides at this budget instead of the study files' (a quick check)")
-    p.add_argument("--workers", type=int, default=2, help="zoo: runs at once (default 2)")
+    p.add_argument("--workers", type=int, default=2, help="zoo, race-rules: runs at once (default 2)")
     p.add_argument("--testbed-seeds", default="0-1999",
                    help="seeds of the smallruns section (default 0-1999: the whole testbed, 6000 runs)")
     add_results_flags(p, "where bench.md goes")
@@ -201,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
                 sampler_seeds=sampler_seeds, protocols=protocols,
-                power_dir=power_dir, power_run=not args.no_run, zoo=zoo, tuners=tuners,
+                power_dir=power_dir, power_run=not args.no_run, zoo=zoo, tuners=tuners, workers=args.workers,
                 validation_seeds=parse_reporting_seeds(args.validation_seeds, "--validation-seeds")
                 if args.validation_seeds else None)
         emit("")

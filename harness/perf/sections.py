@@ -453,7 +453,7 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
             solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-1999",
             sampler_seeds: list[int] | None = None, protocols: list[str] | None = None,
             power_dir: Path | None = None, power_run: bool = True, zoo: Any = None,
-            validation_seeds: list[int] | None = None, tuners: Any = None) -> None:
+            validation_seeds: list[int] | None = None, tuners: Any = None, workers: int = 2) -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
@@ -496,6 +496,11 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         power_section(sampler_seeds or [0, 1, 2], protocols or ["current", "round2"],
                       power_dir or PROJECT_ROOT / "results" / "tuning-power", emit, run=power_run,
                       validation_seeds=validation_seeds)
+    elif name == "race-rules":
+        from harness.perf.race_rules import race_rules_section
+
+        race_rules_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
+                           workers=workers, run=power_run)
     elif name == "zoo":
         from harness.perf.zoo import zoo_section
 
