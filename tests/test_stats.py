@@ -26,6 +26,27 @@ def test_probability_of_improvement_counts_pairs():
     assert probability_of_improvement([7], [7]) == 0.5
 
 
+def test_the_probability_of_improvements_ci_is_the_bootstrap_of_one_score_per_resample(monkeypatch):
+    """Scored all at once, the resamples give the numbers scoring each resample alone (by counting pairs) gives."""
+    from scipy import stats
+
+    import harness.reports.stats as module
+
+    monkeypatch.setattr(module, "N_RESAMPLES", 1000)  # 200 resamples: the one-at-a-time reference is slow
+
+    def pairs(x, y):  # P(X > Y) + P(X = Y) / 2 by counting every pair
+        return float(np.mean([(a > b) + 0.5 * (a == b) for a in x for b in y]))
+
+    rng = np.random.default_rng(3)
+    for x, y in [(rng.normal(200, 50, 6).round(), rng.normal(180, 50, 6).round()), ([3, 5, 5, 9], [1, 5, 7]),
+                 (rng.normal(0, 1, 40), rng.normal(0.3, 1, 30))]:
+        res = stats.bootstrap((np.asarray(x, float), np.asarray(y, float)), pairs, confidence_level=0.95,
+                              n_resamples=200, method="percentile", vectorized=False,
+                              rng=np.random.default_rng(module.BOOTSTRAP_SEED))
+        assert probability_of_improvement_ci(x, y) == (res.confidence_interval.low, res.confidence_interval.high)
+        assert probability_of_improvement(x, y) == pytest.approx(pairs(x, y), abs=1e-12)
+
+
 def test_welch_matches_the_formula():
     x, y = np.array([1.0, 2.0, 3.0, 4.0]), np.array([2.0, 4.0, 6.0, 8.0, 10.0])
     vx, vy = x.var(ddof=1) / len(x), y.var(ddof=1) / len(y)

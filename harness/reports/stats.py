@@ -95,9 +95,15 @@ def performance_profile(groups: Sequence[Values], taus: Values) -> tuple[np.ndar
 
 def probability_of_improvement(x: Values, y: Values) -> float:
     """P(X > Y) + P(X = Y) / 2 for a random run of X against one of Y: Mann-Whitney U / (n m), as rliable defines it."""
+    return float(_fraction_better(x, y))
+
+
+def _fraction_better(x: Any, y: Any, axis: int = -1) -> Any:
+    """Mann-Whitney U / (n m) along `axis`: vectorised, so the bootstrap scores all its resamples in one call.
+    Only U is used, so the p-value is skipped (method="asymptotic"; U is the same whatever the method)."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    u = stats.mannwhitneyu(x, y, alternative="two-sided").statistic
-    return float(u / (len(x) * len(y)))
+    u = stats.mannwhitneyu(x, y, alternative="two-sided", method="asymptotic", axis=axis).statistic
+    return u / (x.shape[axis] * y.shape[axis])
 
 
 def welch_p(x: Values, y: Values) -> float:
@@ -117,7 +123,9 @@ def probability_of_improvement_ci(x: Values, y: Values, confidence: float = 0.95
         return (float("nan"), float("nan"))
     if len(np.unique(np.concatenate([x, y]))) < 2:
         return (0.5, 0.5)
-    res = stats.bootstrap((x, y), probability_of_improvement, confidence_level=confidence,
-                          n_resamples=N_RESAMPLES // 5, method="percentile", vectorized=False,
+    # vectorised: the same resamples and numbers as scoring them one call each, ~1000 times faster (4.4 CPU-s a
+    # CI before, on 6 runs against 6)
+    res = stats.bootstrap((x, y), _fraction_better, confidence_level=confidence,
+                          n_resamples=N_RESAMPLES // 5, method="percentile", vectorized=True,
                           rng=np.random.default_rng(BOOTSTRAP_SEED))
     return (float(res.confidence_interval.low), float(res.confidence_interval.high))
