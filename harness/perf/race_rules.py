@@ -25,6 +25,7 @@ from pathlib import Path
 
 from harness.perf.power import study_folder
 from harness.tuning import racing, scoring, validation
+from harness.tuning.config import TuneConfig
 from harness.tuning.validation import Validated, Verdict
 
 Emit = Callable[[str], None]
@@ -75,7 +76,7 @@ class StudyPicks:
     """One per rule, then the oracle."""
 
 
-def load_config(study_dir: Path, seeds: list[int]):
+def load_config(study_dir: Path, seeds: list[int]) -> TuneConfig:
     """The finished study's TuneConfig, as harness.tune built it (the study file as it is now, the study's
     validation seeds)."""
     from harness.tuning import config
@@ -104,7 +105,8 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
             raise UserError(f"{study_dir}: trial {e.trial}'s configuration is {e.config_id} in race.json but "
                             f"{exps[e.trial].config_id()} from studies/cartpole_dqn.toml as it is now: the study "
                             "file changed since this study ran")
-    known = {v.trial: v for v in done.validated if not v.baseline and list(v.seeds) == seeds}
+    known: dict[int, Validated] = {v.trial: v for v in done.validated
+                                   if v.trial is not None and not v.baseline and list(v.seeds) == seeds}
     missing = [e for e in race.entrants if e.trial not in known]
     if missing and not run:
         return None
@@ -121,7 +123,10 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
     sign = 1 if race.maximize else -1
     picks = []
     for rule in RULES:
-        chosen = max(race.entrants, key=lambda e, r=rule: (sign * r.key(e), sign * e.mean))
+        def by_rule(e: racing.Entrant, r: Rule = rule) -> tuple[float, float]:
+            return sign * r.key(e), sign * e.mean
+
+        chosen = max(race.entrants, key=by_rule)
         picks.append(Pick(rule.name, chosen.trial, validation.verdict(known[chosen.trial], base)))
     best = max(race.entrants, key=lambda e: sign * known[e.trial].mean)
     picks.append(Pick("oracle", best.trial, validation.verdict(known[best.trial], base)))

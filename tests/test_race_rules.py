@@ -1,0 +1,92 @@
+"""`harness.perf race-rules`: each rule's pick from a race as it ran, scored against the study's own baseline."""
+import statistics
+
+import pytest
+
+from harness.perf.race_rules import RULES, race_rules_section, validate_field
+from harness.reports.stats import bootstrap_ci
+from harness.tuning import racing, scoring, validation
+from harness.tuning.space import apply_params
+from harness.tuning.validation import Validated
+
+SEEDS = [20, 21, 22, 23, 24, 25]
+# trial -> (tuning value, racing values, validated values): trial 3 is the lucky racer (one racing seed at 425,
+# best racing mean) that validates at the baseline's level; trial 5 races steadily and validates far higher;
+# trial 7 had the best tuning value of all and races badly.
+FIELD = {3: (300.0, [425.0, 132.0, 190.0], [150.0, 170.0, 160.0, 140.0, 180.0, 165.0]),
+         5: (250.0, [235.0, 230.0, 240.0], [260.0, 280.0, 255.0, 270.0, 265.0, 275.0]),
+         7: (340.0, [120.0, 110.0, 130.0], [100.0, 120.0, 110.0, 90.0, 105.0, 115.0])}
+BASELINE = [150.0, 160.0, 155.0, 165.0, 145.0, 170.0]
+
+
+def _record(cls, exp, values, **extra):
+    return cls(config_id=exp.config_id(), values=values, mean=statistics.fmean(values), ci=bootstrap_ci(values),
+               **extra)
+
+
+def _finished_study(root, sampler_seed=10, validated=(3, 5, 7)):
+    """A tuning-power study folder as harness.tune leaves it: race.json and validation.json (the trials in
+    `validated` among its validated configurations)."""
+    from harness.perf.race_rules import load_config
+
+    study = root / "current" / f"sampler_{sampler_seed}" / "studies" / "cartpole_dqn"
+    cfg = load_config(study, SEEDS)
+    entrants, checked = [], []
+    for trial, (tuning, racing_values, valid) in FIELD.items():
+        hp = {"learning_rate": 1e-3 * trial}
+        exp = apply_params(cfg.base, hp)
+        entrants.append(_record(racing.Entrant, exp, racing_values, trial=trial, tuning_value=tuning,
+                                hyperparams=hp, seeds=[1, 2, 3]))
+        if trial in validated:
+            checked.append(_record(Validated, exp, valid, trial=trial, tuning_value=tuning, hyperparams=hp,
+                                   seeds=SEEDS))
+    checked.append(_record(Validated, cfg.base, BASELINE, trial=0, tuning_value=150.0, hyperparams={},
+                           seeds=SEEDS, baseline=True))
+    entrants.sort(key=lambda e: e.mean, reverse=True)
+    scoring.write(study / "race.json", racing.encode(racing.Race([1, 2, 3], entrants)))
+    scoring.write(study / "validation.json", validation.encode(validation.Validation(checked)))
+    return study
+
+
+def test_each_rule_picks_from_what_the_race_knew_and_is_scored_against_the_baseline(tmp_path):
+    got = validate_field(_finished_study(tmp_path), run=False)
+    picks = {p.rule: p for p in got.picks}
+    assert [p.rule for p in got.picks] == [r.name for r in RULES] + ["oracle"]
+    # the racing mean crowns the lucky racer, which validates at the baseline's level: no evidence
+    assert picks["mean"].trial == 3 and picks["mean"].verdict.answer == "no evidence of a difference"
+    assert picks["no race"].trial == 7 and picks["no race"].verdict.answer == "worse"
+    # a rule that penalises spread picks the steady one, and so does the oracle (validated best): helped
+    for rule in ("median", "mean - 1 SE", "worst seed", "oracle"):
+        assert picks[rule].trial == 5 and picks[rule].verdict.answer == "better", rule
+    assert picks["oracle"].verdict.tuned.mean == pytest.approx(267.5)
+    assert picks["mean"].verdict.baseline.mean == pytest.approx(statistics.fmean(BASELINE))
+
+
+def test_a_field_not_yet_validated_is_not_read_back_without_running(tmp_path):
+    assert validate_field(_finished_study(tmp_path, validated=(3,)), run=False) is None
+    lines = []
+    race_rules_section([10, 11], tmp_path, lines.append, run=False)
+    assert any("sampler seed 10: not every entrant validated" in line for line in lines)
+    assert any("sampler seed 11: no finished study" in line for line in lines)
+
+
+def test_the_table_counts_how_often_each_rule_helped(tmp_path):
+    _finished_study(tmp_path, 10)
+    _finished_study(tmp_path, 11)
+    lines = []
+    race_rules_section([10, 11], tmp_path, lines.append, run=False)
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in lines if line.startswith("| ") and "helped" in line
+            or line.startswith(("| mean |", "| oracle |"))}
+    assert rows["mean"].endswith("| 0 of 2 | 160.8 |"), rows["mean"]
+    assert rows["oracle"].endswith("| 2 of 2 | 267.5 |"), rows["oracle"]
+
+
+def test_a_study_file_changed_since_the_study_is_refused(tmp_path):
+    from harness.common.errors import UserError
+
+    study = _finished_study(tmp_path)
+    data = scoring.read(study / "race.json")
+    data["entrants"][0]["config_id"] = "0000000000"
+    scoring.write(study / "race.json", data)
+    with pytest.raises(UserError, match="the study file changed since this study ran"):
+        validate_field(study, run=False)
