@@ -328,20 +328,23 @@ def test_bad_tune_input(args, message, results, monkeypatch, capsys):
 
 
 @pytest.mark.slow
-def test_direction_contradicting_the_stored_study_is_refused(results, tmp_path):
+def test_direction_contradicting_the_stored_study_is_refused(results, tmp_path, monkeypatch, capsys):
     study_file = tmp_path / "mystudy.toml"
     text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
     study_file.write_text(text)
     ok = run_cli("harness.tune", str(study_file), "--trials", "1", *TINY, "--race", "0", "--top-k", "0",
-                 results=results, timeout=600)  # the trial stored is all it needs: no race, no validation
+                 "--workers", "1", results=results, timeout=600)  # the trial stored is all it needs
     assert ok.returncode == 0, ok.stderr
     journal = results / "studies" / "mystudy" / "journal.log"
     before = journal.read_bytes()
+    # refused before anything runs, so in this process (the command's main)
     study_file.write_text(text.replace('direction = "maximize"', 'direction = "minimize"'))
-    bad = run_cli("harness.tune", str(study_file), "--trials", "2", *TINY, results=results)
+    bad = run_here("harness.tune", str(study_file), "--trials", "2", *TINY, results=results, monkeypatch=monkeypatch,
+                   capsys=capsys)
     assert bad.returncode == 2 and "was created to maximize" in bad.stderr
     study_file.write_text(text.replace("batch_size = {choice = [32, 64, 128]}", "batch_size = {choice = [16]}"))
-    bad = run_cli("harness.tune", str(study_file), "--trials", "2", *TINY, results=results)
+    bad = run_here("harness.tune", str(study_file), "--trials", "2", *TINY, results=results, monkeypatch=monkeypatch,
+                   capsys=capsys)
     assert bad.returncode == 2 and "different search space" in bad.stderr
     assert journal.read_bytes() == before
 
