@@ -104,15 +104,17 @@ def test_enjoy_plays_text_and_records_a_gif(course_results, tmp_path, monkeypatc
     assert "python -m harness.train rooms_dqn --seeds 0" in missing.stderr
 
 
-def test_enjoy_without_a_display_says_so_and_suggests_record(results, monkeypatch):
+def test_enjoy_without_a_display_says_so_and_suggests_record(results, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     run(build_experiment("cartpole_ppo", timesteps=64, sets=["n_steps=32", "batch_size=32", "eval_freq=0",
                                                              "final_eval_episodes=1"]), 0, results)
-    proc = run_cli("harness.enjoy", "cartpole_ppo", "--episodes", "1", results=results)
+    proc = run_here("harness.enjoy", "cartpole_ppo", "--episodes", "1", results=results, monkeypatch=monkeypatch,
+                    capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     assert "no window can open here (no display: $DISPLAY is not set)" in proc.stdout
     assert "--record episodes.gif" in proc.stdout
-    gif = results / "cartpole.gif"  # a pygame env drawn off-screen: no error line on success (SDL's display noise)
+    # a pygame env drawn off-screen: no error line on success (SDL's display noise, written by the process itself)
+    gif = results / "cartpole.gif"
     monkeypatch.delenv("XDG_RUNTIME_DIR", raising=False)
     monkeypatch.delenv("SDL_VIDEODRIVER", raising=False)
     rec = run_cli("harness.enjoy", "cartpole_ppo", "--episodes", "1", "--record", str(gif), results=results)
