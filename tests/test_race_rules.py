@@ -90,3 +90,16 @@ def test_a_study_file_changed_since_the_study_is_refused(tmp_path):
     scoring.write(study / "race.json", data)
     with pytest.raises(UserError, match="the study file changed since this study ran"):
         validate_field(study, run=False)
+
+
+def test_the_command_reads_finished_studies_back_into_bench_md(tmp_path, monkeypatch, capsys):
+    from conftest import run_main
+
+    from harness.perf.command import main as perf_main
+
+    _finished_study(tmp_path / "power", 10)
+    code, out, err = run_main(perf_main, "race-rules", "--sampler-seeds", "10", "--power-dir", str(tmp_path / "power"),
+                              "--no-run", "--results", str(tmp_path), monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 0, err
+    bench = (tmp_path / "bench.md").read_text()
+    assert "<!-- section race-rules -->" in bench and "| oracle | 5: 267.5," in bench
