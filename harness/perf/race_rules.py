@@ -111,8 +111,8 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
     if missing and not run:
         return None
     if missing:
-        say(f"  {study_dir.parent.parent.name}: validating trials "
-            f"{', '.join(str(e.trial) for e in missing)} on seeds {seeds[0]}-{seeds[-1]}")
+        say(f"  {study_dir.parent.parent.name}: trials {', '.join(str(e.trial) for e in missing)} on seeds "
+            f"{seeds[0]}-{seeds[-1]} (runs already in {STAGE}/ are read back, the rest trained)")
         scored = scoring.score(cfg, [exps[e.trial] for e in missing], seeds, STAGE, workers, say)
         for e in missing:
             got = scored.get(e.config_id)
