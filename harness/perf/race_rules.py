@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from harness.perf.power import study_folder
-from harness.tuning import racing, scoring, validation
+from harness.tuning import config, racing, scoring, validation
 from harness.tuning.config import TuneConfig
 from harness.tuning.validation import Validated, Verdict
 
@@ -79,8 +79,6 @@ class StudyPicks:
 def load_config(study_dir: Path, seeds: list[int]) -> TuneConfig:
     """The finished study's TuneConfig, as harness.tune built it (the study file as it is now, the study's
     validation seeds)."""
-    from harness.tuning import config
-
     return config.load("cartpole_dqn", study_dir.parent.parent,
                        {"validation_seeds": ",".join(map(str, seeds)), "ablation": False, "full_budget": False},
                        study_name=study_dir.name, command="python -m harness.perf race-rules")
