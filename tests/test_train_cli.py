@@ -297,3 +297,25 @@ def test_ctrl_c_at_any_moment_is_one_line_and_nothing_outlives_the_command(tmp_p
         pytest.fail(f"processes of the interrupted command still run 10 s after it ended:\n{left.stdout}")
     complete = list(tmp_path.glob("runs/*/*/seed_*/complete"))
     assert not complete or command[0] == "harness.tune", f"runs completed after the Ctrl-C: {complete}"
+
+
+def test_a_ctrl_c_swallowed_by_a_callback_is_raised_again_in_the_main_thread(monkeypatch):
+    """A KeyboardInterrupt in a weakref callback (importlib's module-lock cleanup, while a command imports torch) is
+    one Python prints as "Exception ignored" and drops; `cli` raises it again, so the command still stops."""
+    import weakref
+
+    from harness.common import cli as cli_module
+
+    monkeypatch.setattr(sys, "unraisablehook", cli_module._redeliver_lost_interrupts)
+
+    class Thing:
+        pass
+
+    def callback(_):
+        raise KeyboardInterrupt
+
+    thing = Thing()
+    ref = weakref.ref(thing, callback)  # noqa: F841 - kept alive so its callback runs
+    with pytest.raises(KeyboardInterrupt):
+        del thing
+        time.sleep(5)

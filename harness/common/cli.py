@@ -44,6 +44,20 @@ def interrupt_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, _raise_interrupt)
 
 
+def _redeliver_lost_interrupts(unraisable: object) -> None:
+    """sys.unraisablehook: a Ctrl-C that lands in a callback Python cannot raise from (a weakref callback such as
+    importlib's module-lock cleanup, a __del__) is printed as "Exception ignored in ..." and lost, and the command
+    ran on to its end. Here it is raised again in the main thread, where `cli` turns it into "interrupted"."""
+    import _thread
+    import threading
+
+    if issubclass(getattr(unraisable, "exc_type", type(None)), KeyboardInterrupt):
+        # from another thread, once this hook has returned: raised here, it would be swallowed again
+        threading.Timer(0.05, _thread.interrupt_main).start()
+    else:
+        sys.__unraisablehook__(unraisable)  # type: ignore[arg-type]
+
+
 def cli(main: Callable[..., int | None]) -> Callable[..., int]:
     """Wrap a CLI entry point: UserError -> one line on stderr and exit 2; Ctrl-C or SIGTERM -> exit 130. Bugs keep
     tracebacks."""
@@ -51,6 +65,7 @@ def cli(main: Callable[..., int | None]) -> Callable[..., int]:
     @functools.wraps(main)
     def wrapper(*args: object, **kwargs: object) -> int:
         interrupt_on_sigterm()
+        sys.unraisablehook = _redeliver_lost_interrupts
         try:
             return main(*args, **kwargs) or 0
         except UserError as exc:
