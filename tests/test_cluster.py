@@ -34,6 +34,17 @@ set = ["eval_freq=1000"]
 experiment = "sixstate_value_iteration"
 """
 
+# the lost-scheduler test needs runs still queued when the scheduler dies, not learning: many tabular runs of a
+# fraction of a second each (a CartPole run per job cost that test about 40 CPU-s more)
+QUICK_SUITE = """description = "many quick tabular runs, for the lost-scheduler test"
+seeds = "0-29"
+
+[[runs]]
+experiment = "gridworld_qlearning"
+timesteps = 2_000
+set = ["eval_freq=1000"]
+"""
+
 
 def free_port() -> int:
     with socket.socket() as s:
@@ -140,9 +151,11 @@ def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(t
 
 
 @pytest.mark.slow
-def test_a_scheduler_lost_mid_suite_ends_in_one_line_and_keeps_what_came_home(tmp_path, suite_file):
+def test_a_scheduler_lost_mid_suite_ends_in_one_line_and_keeps_what_came_home(tmp_path):
     from harness.perf import dasktemp
 
+    suite_file = tmp_path / "quick.toml"
+    suite_file.write_text(QUICK_SUITE)
     results = tmp_path / "results"
     cluster = dasktemp.start(1)
     try:
@@ -165,6 +178,7 @@ def test_a_scheduler_lost_mid_suite_ends_in_one_line_and_keeps_what_came_home(tm
     assert took < 60, took  # it ends once the scheduler is gone, not hang; timings are the benchmarks' job
     home = [p for p in runfolder.iter_run_dirs(results)]
     assert home and all(runfolder.is_complete(p) for p in home)
+    assert len(home) < 30, "every run came home before the scheduler was lost: nothing tested the loss mid-suite"
     assert not [p for p in results.rglob(".incoming-*")]
     curve = pd.read_csv(home[0] / "evaluations.csv")
     assert len(curve) >= 1
