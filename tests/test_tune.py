@@ -324,7 +324,7 @@ def test_bad_tune_input(args, message, results, monkeypatch, capsys):
     code, out, err = run_main(main, *args, results=results, monkeypatch=monkeypatch, capsys=capsys)
     assert code == 2, out + err
     assert message in err and len(err.strip().splitlines()) == 1, err
-    assert not list(results.rglob("*.json")) and not list(results.rglob("report.md"))  # nothing written
+    assert [p for p in results.rglob("*") if p.is_file()] == []  # nothing written (not even an empty journal)
 
 
 @pytest.mark.slow

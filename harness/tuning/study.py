@@ -13,7 +13,7 @@ import socket
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import optuna
 from optuna.trial import FrozenTrial, TrialState
@@ -23,6 +23,7 @@ from harness.experiment.experiment import Experiment
 from harness.tuning.baseline import is_baseline, optuna_params
 from harness.tuning.config import TuneConfig, warmup_steps
 from harness.tuning.space import Param, decode
+from harness.tuning.storage import journal_path
 
 # Optuna flags long-standing features (heartbeat retry, multivariate TPE, the plots) as experimental on every use;
 # the notice is for Optuna's users, not ours, and would break "one line" error output.
@@ -66,8 +67,21 @@ def make_pruner(name: str, base: Experiment, warmup: int | None = None, startup:
     raise ValueError(f"unknown pruner {name!r}")
 
 
+def no_study(cfg: TuneConfig) -> NoReturn:
+    """`--report` of a study that is not in its storage: where its report is, if one is, and what makes it."""
+    name = cfg.spec.name
+    report = cfg.study_dir / "report.md"
+    if report.is_file():  # a study whose report is here but not its journal (one published before journals were)
+        raise UserError(f"no study {name!r} in {cfg.describe_storage()} (its journal is not in this folder); "
+                        f"its report is {report}; `make run` (or harness.tune {name}) makes the study again in "
+                        "your workspace")
+    raise UserError(f"no study {name!r} in {cfg.describe_storage()}; run without --report first")
+
+
 def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optuna.Study:
     """Create the study, or join it after checking it is the same study (direction, space, objective, base)."""
+    if not create and cfg.storage_url is None and not journal_path(cfg.study_dir).is_file():
+        no_study(cfg)  # before opening the journal, which would leave an empty one (and its folder) behind
     storage, s, spec = cfg.storage(), cfg.settings, cfg.spec
     pruner = make_pruner(s.pruner, cfg.base, cfg.prune_warmup, s.prune_startup)
     existing = optuna.get_all_study_names(storage)
@@ -80,12 +94,7 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
         return study
     sampler = make_sampler(s.sampler, sampler_seed(s.sampler_seed, worker, 0), s.startup_trials)
     if not create:
-        report = cfg.study_dir / "report.md"
-        if report.is_file():  # the published study: its report and files are committed, its journal is not
-            raise UserError(f"no study {spec.name!r} in {cfg.describe_storage()} (a study's journal is not kept in "
-                            f"git); its report is {report}; `make run` (or harness.tune {spec.name}) makes the "
-                            "study again in your workspace")
-        raise UserError(f"no study {spec.name!r} in {cfg.describe_storage()}; run without --report first")
+        no_study(cfg)
     study = optuna.create_study(study_name=spec.name, storage=storage, sampler=sampler, pruner=pruner,
                                 direction=spec.objective.direction,  # type: ignore[arg-type]  # checked by parse_objective
                                 load_if_exists=True)
