@@ -3,7 +3,7 @@ VENV   ?= .venv
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PY      = $(VENV)/bin/python
 
-.PHONY: setup run test quick lint publish clean
+.PHONY: setup run test quick coverage lint publish clean
 
 setup: $(VENV)/.installed
 
@@ -26,6 +26,14 @@ test: setup
 # the inner loop: everything but the tests marked slow (113 s for 319 tests on 2 cores, idle, 2026-12-17)
 quick: setup
 	$(PY) -m pytest -q -n auto --dist loadgroup -m "not slow"
+
+# line coverage of harness/ and envs/ over make test's suite, subprocesses included ([tool.coverage] in pyproject.toml);
+# slower than make test (every process traced), so not part of CI
+coverage: setup
+	$(PY) -m coverage erase
+	-$(PY) -m coverage run -m pytest -q -n auto --dist loadgroup -p no:cacheprovider
+	$(PY) -m coverage combine -q
+	$(PY) -m coverage report --sort=cover
 
 # ruff (lint) and mypy (types), configured in pyproject.toml; CI runs this before the tests
 lint: setup
