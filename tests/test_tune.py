@@ -259,8 +259,9 @@ def test_study_with_baseline_verdict_full_budget_and_ablation(tiny_study):
     assert not (results / "runs").exists()
 
 
-def test_a_study_whose_budget_leaves_no_trained_evaluation_is_refused(results):
-    proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", "--timesteps", "1500", results=results)
+def test_a_study_whose_budget_leaves_no_trained_evaluation_is_refused(results, monkeypatch, capsys):
+    proc = run_here("harness.tune", "cartpole_dqn", "--trials", "3", "--timesteps", "1500", results=results,
+                    monkeypatch=monkeypatch, capsys=capsys)  # refused before anything runs: in this process
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
     assert ("1,500 steps with eval_freq 2,000 leave 0 evaluation(s) after training starts" in proc.stderr
             and "--set eval_freq=" in proc.stderr)
