@@ -4,7 +4,7 @@ import itertools
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import run_cli
+from conftest import run_here
 
 import envs  # noqa: F401
 from envs.gridworld import DOWN, LEFT, RIGHT, UP
@@ -111,16 +111,19 @@ def test_policy_evaluation_matches_value_iteration():
     assert np.allclose(dp.policy_evaluation(model, pi, 0.9), V)
 
 
-def test_solve_cli_prints_policy_picture():
-    proc = run_cli("harness.solve", "course/GridWorld-v0", "--set", "layout=russell_norvig", timeout=120)
+def test_solve_cli_prints_policy_picture(monkeypatch, capsys):
+    proc = run_here("harness.solve", "course/GridWorld-v0", "--set", "layout=russell_norvig", monkeypatch=monkeypatch,
+                    capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     assert "→      →      →     +1" in proc.stdout and "↑      #      ↑     -1" in proc.stdout
     assert "best possible 0.7053" in proc.stdout
 
 
-@pytest.mark.slow
-def test_solve_cli_json_labels_and_gymnasium_envs():
+def test_solve_cli_json_labels_and_gymnasium_envs(monkeypatch, capsys):
     import json
+
+    def run_cli(*args):  # the command's main in this process (`python -m harness solve` has its own test)
+        return run_here(*args, monkeypatch=monkeypatch, capsys=capsys)
 
     proc = run_cli("harness.solve", "course/GridWorld-v0", "--set", "layout=six_state", "--format", "json")
     data = json.loads(proc.stdout)

@@ -58,18 +58,21 @@ def test_the_testbed_suite_writes_figure_2_2_and_its_numbers(results):
     assert record["trained"] == 48 and {j["worker"] for j in record["jobs"]} == {"local"}
 
 
-def test_the_rooms_q_table_in_the_lectures_normalised_form():
-    from conftest import run_cli
+def test_the_rooms_q_table_in_the_lectures_normalised_form(monkeypatch, capsys):
+    from conftest import run_here
 
-    proc = run_cli("harness.solve", "course/Rooms-v0", "--format", "lecture")
+    proc = run_here("harness.solve", "course/Rooms-v0", "--format", "lecture", monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     rows = {line.split()[0]: line.split()[1:7] for line in proc.stdout.splitlines()[3:9]}
     assert rows["1"][5] == "100" and rows["3"][1] == "80"  # lecture notes 000: Q(1,5) = 100, Q(3,1) = 80
     assert rows["0"] == ["-", "-", "-", "-", "80", "-"] and rows["3"][2] == "51"
 
 
-def test_the_living_reward_figure_and_its_bad_input(tmp_path):
-    from conftest import run_cli
+def test_the_living_reward_figure_and_its_bad_input(tmp_path, monkeypatch, capsys):
+    from conftest import run_here
+
+    def run_cli(*args):  # the command's main in this process: a picture and two refusals need no process
+        return run_here(*args, monkeypatch=monkeypatch, capsys=capsys)
 
     out = tmp_path / "living.png"
     proc = run_cli("harness.solve", "course/GridWorld-v0", "--living-rewards", "0,-0.04,-0.5,-2", "--plot", str(out))
