@@ -1,12 +1,14 @@
 """The published results agree with each other: every published run is a configuration the published suite makes
 (a study file's, or a committed best.toml's through the suite's `params`), made from a clean tree; the committed
 study reports link only files that are there
-(an uncommitted file, such as the interactive plots.html, is named in backticks with how to make it, not linked)."""
+(an uncommitted file, such as the interactive plots.html, is named in backticks with how to make it, not linked),
+and a study whose journal is committed makes its committed report again, word for word."""
 import json
 import re
+import shutil
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, run_here
 
 from harness.experiment import suites
 
@@ -39,9 +41,6 @@ def test_no_published_run_comes_from_a_dirty_tree():
     assert dirty == []
 
 
-@pytest.mark.xfail(strict=True, reason="the three committed study reports were rendered before report.md stopped linking "
-                   "the uncommitted plots.html; their journals are not committed, so only re-running the studies "
-                   "(`harness.tune NAME --published`) re-renders them; strict, so this marker must go then")
 def test_committed_study_reports_link_only_files_that_are_there():
     missing = []
     for report in sorted((PUBLISHED / "studies").glob("*/report.md")):
@@ -52,3 +51,20 @@ def test_committed_study_reports_link_only_files_that_are_there():
             if not (report.parent / target).exists():
                 missing.append(f"{report.relative_to(PUBLISHED)}: {target}")
     assert missing == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("study", sorted(p.parent.name for p in (PUBLISHED / "studies").glob("*/journal.log")))
+def test_a_committed_study_report_is_what_its_committed_journal_makes(study, tmp_path, monkeypatch, capsys):
+    # `harness.tune NAME --report` on a copy: the same report.md, word for word, from the journal and the stages'
+    # files; it fails once the study file no longer describes the committed study (then re-run it with --published)
+    results = tmp_path / "results"
+    copy = results / "studies" / study
+    shutil.copytree(PUBLISHED / "studies" / study, copy, ignore=shutil.ignore_patterns("report.md", "*.png"))
+    monkeypatch.chdir(ROOT)
+    res = run_here("harness.tune", study, "--report", "--results", str(results), monkeypatch=monkeypatch,
+                   capsys=capsys)
+    assert res.returncode == 0, res.stderr
+    made = (copy / "report.md").read_text().replace(str(copy), f"results/published/studies/{study}")
+    assert made == (PUBLISHED / "studies" / study / "report.md").read_text()
+    assert sorted(p.name for p in copy.glob("*.png")) == sorted(p.name for p in (PUBLISHED / "studies" / study).glob("*.png"))
