@@ -117,3 +117,20 @@ def test_the_studys_tune_table_makes_every_run_evaluate_as_best_toml_says():
     assert (p.base.eval_freq, p.base.eval_envs, p.base.total_timesteps) == (2000, 10, 20_000)
     assert p.settings.race == 4 and p.settings.seeds_per_trial == 1
     assert p.spec.file_budget == 50_000  # harness.train cartpole_dqn alone: the study file's own budget
+
+
+def test_the_wide_protocol_changes_only_the_search_space(tmp_path):
+    # a designed comparison: studies/cartpole_dqn.toml with RL Zoo's DQN dimensions in [search], every other table
+    # (trials, race, validation, objective, the experiment and its baseline) as make run has it
+    from harness.perf.power import PROTOCOLS, ZOO_DIMENSIONS, study_file
+
+    path = study_file(PROTOCOLS["wide"], tmp_path)
+    wide, current = plan(path, tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    assert wide.spec.base.config_id() == current.spec.base.config_id()  # the same baseline runs
+    assert wide.spec.baseline == current.spec.baseline | {"gamma": 0.99, "target_update_interval": 10,
+                                                          "train_freq,gradient_steps": [256, 128]}
+    assert wide.settings == current.settings and wide.spec.objective == current.spec.objective
+    names = {p.name for p in wide.spec.params}
+    assert names == {p.name for p in current.spec.params} | set(ZOO_DIMENSIONS)
+    assert {"gamma", "target_update_interval", "train_freq,gradient_steps"} <= names - {p.name for p in current.spec.params}
+    assert study_file(PROTOCOLS["current"], tmp_path) == "cartpole_dqn"  # the others run the study as it is

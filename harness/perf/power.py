@@ -34,13 +34,68 @@ class Protocol:
     study: str
     """What `harness.tune` is given: a study name or a study file's path."""
     about: str
+    search: dict[str, Any] | None = None
+    """[search] entries put over the study file's (added, or replacing one of the same name), everything else as
+    the file has it: one factor changed, the search space. The derived file is written beside the protocol's
+    studies (`study_file`)."""
 
+
+# RL Zoo's DQN space (rl_zoo3/hyperparams_opt.py, sample_dqn_params) in our names, where ours has no such dimension
+# or a narrower one: gamma (RL Zoo: 1 - log-uniform [1e-4, 0.03]; here uniform on the same interval),
+# target_update_interval (log 1-20,000), train_freq 1-10 with gradient_steps = train_freq // subsample (1-8), a
+# learning rate down to 1e-5, batch sizes to 256 and its net_arch "big" [400, 300]. Each holds the study file's own
+# value, so trial 0 stays the study file's configuration.
+ZOO_DIMENSIONS: dict[str, Any] = {
+    "learning_rate": {"log_uniform": [1e-5, 5e-2]},
+    "gamma": {"uniform": [0.97, 0.9999]},
+    "target_update_interval": {"log_int": [1, 20_000]},
+    "train_freq,gradient_steps": {"choice": [[256, 128], [1, 1], [4, 1], [4, 2], [4, 4], [8, 2], [8, 8], [10, 5]]},
+    "batch_size": {"choice": [32, 64, 128, 256]},
+    "policy_kwargs.net_arch": {"choice": [[32], [64], [64, 64], [256, 256], [400, 300]]},
+}
 
 PROTOCOLS = {
     "current": Protocol("current", "cartpole_dqn", "studies/cartpole_dqn.toml as it is (make run)"),
     "round2": Protocol("round2", str(PROJECT_ROOT / "harness" / "perf" / "protocols" / "cartpole_dqn_round2.toml"),
                        "round 2's study file: 10 trials x 3 seeds, no race, the best trial validated on seeds 0-4"),
+    "wide": Protocol("wide", "cartpole_dqn", "studies/cartpole_dqn.toml with RL Zoo's DQN dimensions in [search] "
+                     "(gamma, target_update_interval, train_freq and gradient_steps, wider learning rates, batch sizes "
+                     "and layers; harness.perf.power.ZOO_DIMENSIONS), every other table as the file has it",
+                     search=ZOO_DIMENSIONS),
 }
+
+
+def study_file(protocol: Protocol, root: Path) -> str:
+    """What `harness.tune` is given for `protocol`: its study, or for a protocol with `search` the study file with
+    those [search] entries over its own, written to `<root>/<protocol>/cartpole_dqn.toml` (the experiment keeps its
+    name, so its baseline's runs are the same runs as the other protocols')."""
+    if protocol.search is None:
+        return protocol.study
+    import tomllib
+
+    from harness.common.fileio import write_toml
+
+    data = tomllib.loads((PROJECT_ROOT / "studies" / f"{protocol.study}.toml").read_text())
+    data["search"] = {**_flat_search(data.get("search", {})), **protocol.search}
+    path = root / protocol.name / f"{protocol.study}.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_toml(path, data, header=f"# Written by harness.perf tuning-power: studies/{protocol.study}.toml with "
+                                  f"[search] entries of the {protocol.name!r} protocol over its own.\n")
+    return str(path)
+
+
+def _flat_search(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """[search] as dotted names: TOML reads `policy_kwargs.net_arch = {...}` as a nested table."""
+    from harness.tuning.space import KINDS
+
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and not any(k in KINDS for k in value):
+            out.update(_flat_search(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
 
 
 @dataclass
@@ -100,7 +155,7 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
     out = study_folder(root, protocol.name, seed)
     reused = finished(root, protocol.name, seed)
     if not reused:
-        cmd = [sys.executable, "-m", "harness.tune", protocol.study, "--study-name", "cartpole_dqn",
+        cmd = [sys.executable, "-m", "harness.tune", study_file(protocol, root), "--study-name", "cartpole_dqn",
                "--results", str(out.parent.parent), "--sampler-seed", str(seed), "--no-ablation",
                "--no-full-budget"]
         if validation_seeds:
