@@ -314,8 +314,45 @@ def test_a_ctrl_c_swallowed_by_a_callback_is_raised_again_in_the_main_thread(mon
     def callback(_):
         raise KeyboardInterrupt
 
-    thing = Thing()
-    ref = weakref.ref(thing, callback)  # noqa: F841 - kept alive so its callback runs
-    with pytest.raises(KeyboardInterrupt):
-        del thing
-        time.sleep(5)
+    import signal
+
+    # twice: with Ctrl-C's SIGINT handled, and as a command a shell started in the background has it (SIGINT
+    # ignored; its stop comes by SIGTERM, which `cli` turns into KeyboardInterrupt)
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for sigint in (signal.default_int_handler, signal.SIG_IGN):
+            signal.signal(signal.SIGINT, sigint)
+            signal.signal(signal.SIGTERM, cli_module._raise_interrupt)
+            thing = Thing()
+            ref = weakref.ref(thing, callback)  # noqa: F841 - kept alive so its callback runs
+            with pytest.raises(KeyboardInterrupt):
+                del thing
+                time.sleep(5)
+    finally:
+        for s, handler in saved.items():
+            signal.signal(s, handler)
+
+
+def test_a_ctrl_c_while_torch_imports_is_held_until_the_import_has_finished():
+    """A KeyboardInterrupt inside torch's C++ initialisation aborts the process (SIGABRT, "terminate called after
+    throwing an instance of 'pybind11::error_already_set'"); `cli` holds SIGINT and SIGTERM while torch imports
+    and raises the interrupt after."""
+    import signal
+
+    from harness.common.interrupts import TorchImportShield, interrupts_held
+
+    saved = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal's command has it
+    reached = False
+    try:
+        with pytest.raises(KeyboardInterrupt, match="held while torch imported"):
+            with interrupts_held():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.2)  # the handler runs here: noted, not raised
+                reached = True
+    finally:
+        signal.signal(signal.SIGINT, saved)
+    assert reached and signal.getsignal(signal.SIGINT) is saved  # the block ran to its end; the handler is back
+    spec = TorchImportShield().find_spec("torch")
+    assert spec is not None and "TorchImportShield" in spec.loader.exec_module.__qualname__
+    assert TorchImportShield().find_spec("numpy") is None  # only torch

@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from rich.console import Console
 
 from harness.common.errors import EXIT_USAGE, UserError
+from harness.common.interrupts import shield_torch_import
 
 INVOKED_AS = "python -m harness."
 """How the user named the command: `harness COMMAND` sets it to "harness " (harness/__main__.py), so usage lines and
@@ -52,8 +53,11 @@ def _redeliver_lost_interrupts(unraisable: object) -> None:
     import threading
 
     if issubclass(getattr(unraisable, "exc_type", type(None)), KeyboardInterrupt):
-        # from another thread, once this hook has returned: raised here, it would be swallowed again
-        threading.Timer(0.05, _thread.interrupt_main).start()
+        # from another thread, once this hook has returned: raised here, it would be swallowed again. Through a
+        # signal Python handles: a command started in the background by a shell ignores SIGINT (it came by SIGTERM),
+        # and interrupt_main does nothing for a signal that is ignored
+        signum = next((s for s in (signal.SIGINT, signal.SIGTERM) if callable(signal.getsignal(s))), signal.SIGINT)
+        threading.Timer(0.05, _thread.interrupt_main, args=(signum,)).start()
     else:
         sys.__unraisablehook__(unraisable)  # type: ignore[arg-type]
 
@@ -66,6 +70,7 @@ def cli(main: Callable[..., int | None]) -> Callable[..., int]:
     def wrapper(*args: object, **kwargs: object) -> int:
         interrupt_on_sigterm()
         sys.unraisablehook = _redeliver_lost_interrupts
+        shield_torch_import()
         try:
             return main(*args, **kwargs) or 0
         except UserError as exc:
