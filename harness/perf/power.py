@@ -73,29 +73,18 @@ def study_file(protocol: Protocol, root: Path) -> str:
         return protocol.study
     import tomllib
 
+    from harness.common.dotted import flatten
     from harness.common.fileio import write_toml
+    from harness.tuning.space import is_distribution
 
     data = tomllib.loads((PROJECT_ROOT / "studies" / f"{protocol.study}.toml").read_text())
-    data["search"] = {**_flat_search(data.get("search", {})), **protocol.search}
+    # TOML reads `policy_kwargs.net_arch = {...}` as a nested table: flattened as [search] itself is read
+    data["search"] = {**flatten(data.get("search", {}), is_leaf=is_distribution), **protocol.search}
     path = root / protocol.name / f"{protocol.study}.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
     write_toml(path, data, header=f"# Written by harness.perf tuning-power: studies/{protocol.study}.toml with "
                                   f"[search] entries of the {protocol.name!r} protocol over its own.\n")
     return str(path)
-
-
-def _flat_search(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """[search] as dotted names: TOML reads `policy_kwargs.net_arch = {...}` as a nested table."""
-    from harness.tuning.space import KINDS
-
-    out: dict[str, Any] = {}
-    for key, value in table.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict) and not any(k in KINDS for k in value):
-            out.update(_flat_search(value, f"{name}."))
-        else:
-            out[name] = value
-    return out
 
 
 @dataclass

@@ -84,7 +84,7 @@ def _label(value: Any) -> Any:
     return value if isinstance(value, (str, int, float, bool)) or value is None else json.dumps(value)
 
 
-def _is_distribution(value: Any) -> bool:
+def is_distribution(value: Any) -> bool:
     """In [search], a table of tables is a dotted path (policy_kwargs.net_arch); a table of values is one
     distribution."""
     return not all(isinstance(v, dict) for v in value.values())
@@ -99,7 +99,7 @@ def parse_space(table: dict[str, Any]) -> list[Param]:
     if not isinstance(table, dict) or not table:
         raise UserError("the study file has no [search] table (or it is empty): nothing to tune")
     params = []
-    for name, spec in flatten(table, is_leaf=_is_distribution).items():
+    for name, spec in flatten(table, is_leaf=is_distribution).items():
         where = f"[search] {name}"
         if not isinstance(spec, dict):
             raise UserError(f"{where}: expected a table such as {{choice = [...]}} or {{log_uniform = [lo, hi]}}")
