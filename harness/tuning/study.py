@@ -73,8 +73,8 @@ def no_study(cfg: TuneConfig) -> NoReturn:
     report = cfg.study_dir / "report.md"
     if report.is_file():  # a study whose report is here but not its journal (one published before journals were)
         raise UserError(f"no study {name!r} in {cfg.describe_storage()} (its journal is not in this folder); "
-                        f"its report is {report}; `make run` (or harness.tune {name}) makes the study again in "
-                        "your workspace")
+                        f"its report is {report}; `python -m harness.tune {name}` makes the study again in your "
+                        "workspace")
     raise UserError(f"no study {name!r} in {cfg.describe_storage()}; run without --report first")
 
 
