@@ -68,3 +68,14 @@ def test_a_committed_study_report_is_what_its_committed_journal_makes(study, tmp
     made = (copy / "report.md").read_text().replace(str(copy), f"results/published/studies/{study}")
     assert made == (PUBLISHED / "studies" / study / "report.md").read_text()
     assert sorted(p.name for p in copy.glob("*.png")) == sorted(p.name for p in (PUBLISHED / "studies" / study).glob("*.png"))
+
+
+def test_a_committed_study_without_its_journal_points_at_its_report(monkeypatch, capsys):
+    no_journal = sorted(p.parent.name for p in (PUBLISHED / "studies").glob("*/report.md")
+                        if not (p.parent / "journal.log").exists())
+    assert no_journal  # the two PPO studies, published before journals were
+    before = sorted((PUBLISHED / "studies" / no_journal[0]).iterdir())
+    res = run_here("harness.tune", no_journal[0], "--report", "--published", monkeypatch=monkeypatch, capsys=capsys)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "its journal is not in this folder" in res.stderr and f"{no_journal[0]}/report.md" in res.stderr
+    assert sorted((PUBLISHED / "studies" / no_journal[0]).iterdir()) == before  # no empty journal left behind
