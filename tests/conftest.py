@@ -21,9 +21,22 @@ def pytest_addoption(parser):
                           "with -n the wall time of a test says little about what it costs the others")
 
 
+def _forkserver_cpu_seconds() -> float:
+    """This process's forkserver (commands run in-process start one, and later tests reuse it): its own CPU and its
+    ended children's (the runs it forked), which RUSAGE_CHILDREN does not see until the forkserver is waited for."""
+    from multiprocessing import forkserver
+
+    pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split() if pid else []
+    except OSError:
+        return 0.0
+    return sum(int(f) for f in fields[11:15]) / os.sysconf("SC_CLK_TCK") if fields else 0.0
+
+
 def _cpu_seconds() -> float:
     own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime + _forkserver_cpu_seconds()
 
 
 @pytest.hookimpl(wrapper=True)

@@ -2,7 +2,7 @@
 import json
 
 import pytest
-from conftest import ROOT, run_cli, run_here, run_main
+from conftest import ROOT, run_here, run_main
 
 from harness.common.errors import UserError
 from harness.experiment import build_experiment, suites
@@ -106,7 +106,8 @@ experiment = "knapsack_qlearning"
 timesteps = 50
 set = ["algo=tests.crashing_agents:Dies"]
 """)
-    res = run_cli("harness.benchmark", str(suite), "--seeds", "0-1", "--workers", "2", results=results)
+    res = run_here("harness.benchmark", str(suite), "--seeds", "0-1", "--workers", "2", results=results,
+                   monkeypatch=monkeypatch, capsys=capsys)  # the runs are processes of their own (one dies)
     assert res.returncode == 1, res.stderr  # some runs failed
     record = json.loads((results / "benchmarks" / "tiny.json").read_text())
     status = {(j["experiment"], j["seed"]): j for j in record["jobs"]}

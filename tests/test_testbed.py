@@ -35,11 +35,12 @@ def test_instance_seed_accepts_an_integer_or_run_only():
 
 
 @pytest.mark.slow
-def test_the_testbed_suite_writes_figure_2_2_and_its_numbers(results):
+def test_the_testbed_suite_writes_figure_2_2_and_its_numbers(results, monkeypatch, capsys):
     import pandas as pd
-    from conftest import run_cli
+    from conftest import run_here
 
-    proc = run_cli("harness.benchmark", "testbed", "--seeds", "0-15", "--no-leaderboard", results=results)
+    proc = run_here("harness.benchmark", "testbed", "--seeds", "0-15", "--no-leaderboard", results=results,
+                    monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     root = results / "testbed"
     folders = sorted(root.glob("runs/testbed_*/*/seed_*"))

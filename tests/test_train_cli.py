@@ -9,7 +9,7 @@ import time
 from types import SimpleNamespace
 
 import pytest
-from conftest import ROOT, files_under, run_cli, run_main
+from conftest import ROOT, files_under, run_cli, run_here, run_main
 
 
 @pytest.mark.parametrize("args,message", [
@@ -76,7 +76,7 @@ def test_list_with_a_broken_study_file_says_which_file_line_and_why_under_the_ta
 
 
 @pytest.mark.slow
-def test_parallel_seeds_then_rerun_skips_them(results):
+def test_parallel_seeds_then_rerun_skips_them(results, monkeypatch, capsys):
     args = ["cartpole_ppo", "--seeds", "0-1", "--workers", "2", "--timesteps", "512",
             "--set", "eval_freq=256", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2"]
     proc = run_cli("harness.train", *args, results=results)
@@ -88,7 +88,7 @@ def test_parallel_seeds_then_rerun_skips_them(results):
     assert len(pids) == 2  # two processes
     assert json.loads((seeds[0] / "meta.json").read_text())["command"].startswith("python -m harness.train")
 
-    again = run_cli("harness.train", *args, results=results)
+    again = run_here("harness.train", *args, results=results, monkeypatch=monkeypatch, capsys=capsys)
     assert again.returncode == 0 and again.stdout.count("already complete") == 2
 
 

@@ -6,7 +6,7 @@ import re
 import optuna
 import pandas as pd
 import pytest
-from conftest import ROOT, run_cli, run_here, run_main
+from conftest import ROOT, run_here, run_main
 from optuna.trial import TrialState
 
 from harness.common.dotted import nest
@@ -113,8 +113,8 @@ def finished(study):
 def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results, monkeypatch, capsys):
     # one seed per trial: trained in the tuning worker's own process, as make run's are (the pinned tiny study's
     # trials have two seeds, in lock-step)
-    proc = run_cli("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, "--seeds-per-trial", "1", results=results,
-                   timeout=900)
+    proc = run_here("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, "--seeds-per-trial", "1", results=results,
+                    monkeypatch=monkeypatch, capsys=capsys)  # its workers are processes of their own
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Warning" not in proc.stdout + proc.stderr  # Optuna's importance caveats go into report.md
     out = results / "studies" / "cartpole_dqn"
@@ -128,8 +128,8 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results, monkeyp
         assert len(t.user_attrs["seed_values"]) == 1 and min(t.user_attrs["seeds"]) >= TUNING_SEED_BASE
         assert t.value == pytest.approx(t.user_attrs["seed_values"][0])
 
-    again = run_cli("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, "--seeds-per-trial", "1", results=results,
-                    timeout=900)
+    again = run_here("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, "--seeds-per-trial", "1", results=results,
+                     monkeypatch=monkeypatch, capsys=capsys)
     assert again.returncode == 0, again.stdout + again.stderr
     study = optuna.load_study(study_name="cartpole_dqn", storage=storage)
     numbers = [t.number for t in finished(study)]
@@ -333,8 +333,8 @@ def test_direction_contradicting_the_stored_study_is_refused(results, tmp_path, 
     study_file = tmp_path / "mystudy.toml"
     text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
     study_file.write_text(text)
-    ok = run_cli("harness.tune", str(study_file), "--trials", "1", *TINY, "--race", "0", "--top-k", "0",
-                 "--workers", "1", results=results, timeout=600)  # the trial stored is all it needs
+    ok = run_here("harness.tune", str(study_file), "--trials", "1", *TINY, "--race", "0", "--top-k", "0",
+                  "--workers", "1", results=results, monkeypatch=monkeypatch, capsys=capsys)  # the trial stored is all it needs
     assert ok.returncode == 0, ok.stderr
     journal = results / "studies" / "mystudy" / "journal.log"
     before = journal.read_bytes()

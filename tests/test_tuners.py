@@ -4,7 +4,7 @@ import json
 import os
 
 import pytest
-from conftest import run_cli, run_main
+from conftest import run_here, run_main
 
 from harness.perf.command import main as perf_main
 from harness.perf.tuners import VARIANTS, zoo_env_steps, zoo_tune_command
@@ -107,7 +107,7 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
     power = tmp_path / "power"
     args = ("harness.perf", "tuners", "--study", str(study), "--sampler-seeds", "3", "--validation-seeds", "200-201",
             "--zoo-variants", "defaults", "--power-dir", str(power), "--results", str(tmp_path))
-    res = run_cli(*args)
+    res = run_here(*args, monkeypatch=monkeypatch, capsys=capsys)  # RL Zoo's tuner and ours: processes of their own
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     bench = (tmp_path / "bench.md").read_text()
     rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in bench.splitlines()

@@ -4,7 +4,7 @@ import json
 import os
 
 import pytest
-from conftest import run_cli, run_here
+from conftest import run_here
 from stable_baselines3.common.utils import LinearSchedule
 
 from harness.experiment import build_experiment
@@ -58,7 +58,7 @@ def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path, m
     # one seed: RL Zoo's side is a process per run (rl_zoo3.train imports torch and SB3 each time)
     args = ("harness.perf", "zoo", "--rows", "cartpole_dqn,cartpole_ppo", "--seeds", "0", "--timesteps", "2000",
             "--results", str(tmp_path))
-    res = run_cli(*args)
+    res = run_here(*args, monkeypatch=monkeypatch, capsys=capsys)  # RL Zoo's side is its own process per run
     assert res.returncode == 0, res.stderr
     for seed in (0,):  # RL Zoo's run: its own command, its config, our final evaluation, the marker
         run = tmp_path / "zoo" / "cartpole_dqn@2000" / f"seed_{seed}"
