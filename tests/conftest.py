@@ -14,11 +14,39 @@ for _name in ("COLUMNS", "LINES"):
     os.environ.pop(_name, None)
 
 
+COSTS = Path(__file__).resolve().parent / "data" / "test_seconds.json"
+
+
 def pytest_addoption(parser):
+    parser.addoption("--record-seconds", action="store_true",
+                     help=f"write each test's wall seconds (setup, call, teardown) of this run to {COSTS.name}, "
+                          "which orders the next runs' tests longest first")
     parser.addoption("--cpu", type=int, default=0, metavar="N",
                      help="after the run, the N tests that used the most CPU: their own process's and the child "
                           "processes' they waited for (commands, forkservers, RL Zoo), setup and teardown included; "
                           "with -n the wall time of a test says little about what it costs the others")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Longest first, so that pytest-xdist's workers (which take the tests in this order) are not left with one long
+    test at the end while the other idles: each test's seconds from tests/data/test_seconds.json (made by
+    `pytest -n auto --dist loadgroup --record-seconds`), a test it does not know counted as a minute if marked slow."""
+    import json
+
+    known = json.loads(COSTS.read_text()) if COSTS.is_file() else {}
+    items.sort(key=lambda item: -known.get(item.nodeid, 60.0 if item.get_closest_marker("slow") else 0.0))
+
+
+def _record_seconds(terminalreporter) -> None:
+    import json
+
+    seconds: dict[str, float] = {}
+    for reports in terminalreporter.stats.values():
+        for rep in reports:
+            if getattr(rep, "when", None) in ("setup", "call", "teardown"):
+                seconds[rep.nodeid] = seconds.get(rep.nodeid, 0.0) + rep.duration
+    COSTS.write_text(json.dumps({k: round(v, 1) for k, v in sorted(seconds.items())}, indent=0) + "\n")
+    terminalreporter.write_line(f"wrote {COSTS} ({len(seconds)} tests)")
 
 
 def _forkserver_cpu_seconds() -> float:
@@ -66,6 +94,8 @@ def pytest_runtest_makereport(item, call):
 
 
 def pytest_terminal_summary(terminalreporter, config):
+    if config.getoption("--record-seconds") and not hasattr(config, "workerinput"):
+        _record_seconds(terminalreporter)
     n = config.getoption("--cpu")
     if not n:
         return

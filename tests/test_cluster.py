@@ -17,13 +17,15 @@ from harness.training import runfolder
 if not os.environ.get("CI"):  # in CI a missing Dask is a failure, not a skip
     pytest.importorskip("distributed")
 
+# a CartPole DQN run of a few seconds (a worker is killed during one): 16 gradient steps per update, not 128, and
+# 2 evaluation episodes, not 10, cost about a fifth of the study file's settings at 3,000 steps
 SUITE = """description = "a few runs of every kind, for the cluster tests"
 seeds = "0-1"
 
 [[runs]]
 experiment = "cartpole_dqn"
 timesteps = 3_000
-set = ["eval_freq=1000", "learning_starts=500", "final_eval_episodes=5"]
+set = ["eval_freq=1000", "learning_starts=500", "final_eval_episodes=5", "eval_episodes=2", "gradient_steps=16"]
 
 [[runs]]
 experiment = "gridworld_qlearning"
