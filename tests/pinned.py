@@ -114,18 +114,20 @@ seeds = "100-104"
 
 
 def run_tiny_study(results: Path) -> Path:
-    """The tiny study through the real command, one worker; returns its folder."""
-    import os
-    import subprocess
+    """The tiny study through the real command's main (one worker; its runs are processes of the forkserver's, as
+    `python -m harness.tune` makes them), in this process; returns its folder."""
+    import contextlib
+    import io
+
+    from harness.tune import main as tune
 
     study_file = results.parent / "tiny_pinned.toml"
     study_file.write_text(TINY_STUDY)
-    env = {**os.environ, "HARNESS_RESULTS": str(results)}
-    proc = subprocess.run([sys.executable, "-m", "harness.tune", str(study_file), "--workers", "1"],
-                          cwd=Path(__file__).resolve().parent.parent, env=env, capture_output=True, text=True,
-                          timeout=900)
-    if proc.returncode != 0:
-        raise RuntimeError(proc.stdout + proc.stderr)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = tune([str(study_file), "--workers", "1", "--results", str(results)])
+    if code != 0:
+        raise RuntimeError(out.getvalue() + err.getvalue())
     return results / "studies" / "tiny_pinned"
 
 

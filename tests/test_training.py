@@ -50,7 +50,7 @@ def test_short_run_makes_a_complete_folder_that_sb3_loads(algo, results):
 
 @pytest.mark.slow
 def test_same_seed_twice_gives_identical_curves(tmp_path):
-    exp = tiny("cartpole_dqn", timesteps=2500)
+    exp = tiny("cartpole_dqn", timesteps=2500, gradient_steps=16)  # sampling, updates, evaluations: a fifth of the cost
     a = run(exp, seed=7, results=tmp_path / "a")
     b = run(exp, seed=7, results=tmp_path / "b")
     c = run(exp, seed=8, results=tmp_path / "c")
