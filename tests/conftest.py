@@ -209,7 +209,8 @@ def kill_one_of_two_tuning_workers(storage_url: str | None, results: Path, study
         trials = s.get_trials()  # one snapshot: a trial that ends between two reads must not be the target
         running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs]
         if any(t.state in finished_states for t in trials) and running:
-            target = running[0]
+            target = max(running, key=lambda t: t.datetime_start)  # the one furthest from its end
+            # (a trial of the study file's 128 gradient steps per update: seconds, so it is still running when killed)
     assert target is not None, "never saw a finished trial beside a running one"
     before = {t.number: t.value for t in load().get_trials() if t.state in finished_states}
     os.kill(target.user_attrs["pid"], signal.SIGKILL)

@@ -15,8 +15,8 @@ pytestmark = [pytest.mark.slow,  # starts a server or a browser
               pytest.mark.xdist_group("postgres")]  # one PostgreSQL server for them all, in one process
 
 TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
-        "--set", "learning_starts=100", "--seeds-per-trial", "1", "--top-k", "0", "--race", "0", "--pruner", "none"]
-# trials only, one seed each (trained in the tuning worker's process): what these tests check is the shared study
+        "--set", "learning_starts=100", "--set", "gradient_steps=16", "--seeds-per-trial", "1", "--top-k", "0", "--race", "0", "--pruner", "none"]
+# trials only, one seed each, 16 gradient steps per update (not 128) (trained in the tuning worker's process): what these tests check is the shared study
 # and its workers, not the stages after it (cartpole_dqn's [tune] races) or a trial's seeds (test_tune checks those)
 
 
@@ -98,7 +98,7 @@ def test_one_of_two_workers_killed_the_survivor_finishes_the_budget(postgres, re
     env = {} if setting == "default" else {"HARNESS_HEARTBEAT": setting}
     grace = 120 if setting == "default" else int(setting.split(",")[1])
     outcome = kill_one_of_two_tuning_workers(postgres.url(), results, "survive", 6,
-                                             [*TINY, "--timesteps", "2000", "--set", "eval_freq=500"], env=env)
+                                             [*TINY, "--timesteps", "2000", "--set", "eval_freq=500", "--set", "gradient_steps=128"], env=env)
     assert_survivor_finished_the_budget(outcome, 6)
     assert outcome["seconds_after_kill"] > grace  # the dead trial was failed after the grace period, not guessed
     if setting == "default":  # the survivor's own trials end long before 120 s: it waits, and says for what

@@ -18,8 +18,9 @@ from harness.tuning.objective import Objective, parse_objective
 from harness.tuning.space import check_space, parse_space
 from harness.tuning.study import open_study, recover_zombies
 
+# 16 gradient steps per update, not cartpole_dqn's 128: these tests check the study, its stages and files, not learning
 TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
-        "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
+        "--set", "learning_starts=100", "--set", "gradient_steps=16", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
         "--workers", "2", "--pruner", "none", "--race", "2", "--race-seeds", "2"]
 
 
@@ -299,8 +300,9 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
     from conftest import assert_survivor_finished_the_budget, kill_one_of_two_tuning_workers
 
     outcome = kill_one_of_two_tuning_workers(None, results, "survive", 4,  # trials only: no race, no validation
-                                             [*TINY, "--timesteps", "2000", "--set", "eval_freq=500", "--race", "0",
-                                              "--top-k", "0", "--seeds-per-trial", "1"])
+                                             [*TINY, "--timesteps", "2000", "--set", "eval_freq=500", "--set",
+                                              "gradient_steps=128", "--race", "0", "--top-k", "0",
+                                              "--seeds-per-trial", "1"])
     assert_survivor_finished_the_budget(outcome, 4)
     assert f"waiting for trial {outcome['killed']}" in outcome["stdout"]  # it said what it was waiting for
     print("kill test (journal file):", {t.number: (t.state.name, t.value) for t in outcome["study"].get_trials()})
