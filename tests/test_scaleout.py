@@ -1,14 +1,12 @@
 """Tuning on a real PostgreSQL server: several workers on one study, a worker killed mid-trial, clear failures,
 and a password that never shows."""
 import os
-import subprocess
-import sys
 import time
 from types import SimpleNamespace
 
 import optuna
 import pytest
-from conftest import ROOT, files_under, run_cli, run_main
+from conftest import files_under, run_cli, run_here, run_main
 from optuna.trial import TrialState
 
 pytestmark = [pytest.mark.slow,  # starts a server or a browser
@@ -76,13 +74,12 @@ def test_clear_failures_never_show_the_password(postgres, results, case, message
     assert_no_password(postgres, SimpleNamespace(stdout=out, stderr=err), results)
 
 
-def test_password_from_pgpass_or_environment(postgres, results, tmp_path):
+def test_password_from_pgpass_or_environment(postgres, results, tmp_path, monkeypatch, capsys):
     from harness.perf.pgtemp import PASSWORD
 
-    env = {**os.environ, "HARNESS_RESULTS": str(results), "PGPASSWORD": PASSWORD}
-    proc = subprocess.run([sys.executable, "-m", "harness.tune", "cartpole_dqn", "--storage",
-                           postgres.url(password=None), "--study-name", "envpw", "--trials", "1", "--workers", "1",
-                           *TINY], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    monkeypatch.setenv("PGPASSWORD", PASSWORD)  # libpq's own variable; the URL has no password
+    proc = run_here("harness.tune", "cartpole_dqn", "--storage", postgres.url(password=None), "--study-name", "envpw",
+                    "--trials", "1", "--workers", "1", *TINY, results=results, monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     assert len(finished(load(postgres.url(), "envpw"))) == 1
     assert_no_password(postgres, proc, results)
