@@ -48,8 +48,8 @@ def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monke
     assert files_under(results) == []
 
 
-def test_list_shows_every_experiment():
-    proc = run_cli("harness.list", timeout=120)
+def test_list_shows_every_experiment(monkeypatch, capsys):
+    proc = run_here("harness.list", monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
     for name, env, algo in [("cartpole_dqn", "CartPole-v1", "dqn"), ("lunarlander_ppo", "LunarLander-v3", "ppo"),
                             ("cartpole_dqn_book", "CartPole-v1", "dqn")]:
