@@ -27,13 +27,21 @@ def pytest_addoption(parser):
                           "with -n the wall time of a test says little about what it costs the others")
 
 
+QUICK_SECONDS = 5.0  # a test that took longer at the last --record-seconds is left out of make quick (marked slow)
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m "not slow" deselects
 def pytest_collection_modifyitems(session, config, items):
     """Longest first, so that pytest-xdist's workers (which take the tests in this order) are not left with one long
     test at the end while the other idles: each test's seconds from tests/data/test_seconds.json (made by
-    `pytest -n auto --dist loadgroup --record-seconds`), a test it does not know counted as a minute if marked slow."""
+    `pytest -n auto --dist loadgroup --record-seconds`), a test it does not know counted as a minute if marked slow.
+    A test that took more than QUICK_SECONDS there is marked slow as well, so `make quick` stays a minute."""
     import json
 
     known = json.loads(COSTS.read_text()) if COSTS.is_file() else {}
+    for item in items:
+        if known.get(item.nodeid, 0.0) > QUICK_SECONDS and not item.get_closest_marker("slow"):
+            item.add_marker(pytest.mark.slow)
     items.sort(key=lambda item: -known.get(item.nodeid, 60.0 if item.get_closest_marker("slow") else 0.0))
 
 
