@@ -23,7 +23,7 @@ run: setup
 test: setup
 	$(PY) -m pytest -q -n auto --dist loadgroup --durations=10
 
-# the inner loop: everything but the tests marked slow (113 s for 319 tests on 2 cores, idle, 2026-12-17)
+# the inner loop: everything but the tests marked slow or over 5 s at the last --record-seconds (tests/conftest.py)
 quick: setup
 	$(PY) -m pytest -q -n auto --dist loadgroup -m "not slow"
 
