@@ -48,12 +48,14 @@ def pytest_collection_modifyitems(session, config, items):
 def _record_seconds(terminalreporter) -> None:
     import json
 
-    seconds: dict[str, float] = {}
+    seconds: dict[str, float] = {}  # this run's tests; a test it did not run (-m, -k) keeps its recorded figure
     for reports in terminalreporter.stats.values():
         for rep in reports:
             if getattr(rep, "when", None) in ("setup", "call", "teardown"):
                 seconds[rep.nodeid] = seconds.get(rep.nodeid, 0.0) + rep.duration
-    COSTS.write_text(json.dumps({k: round(v, 1) for k, v in sorted(seconds.items())}, indent=0) + "\n")
+    kept = json.loads(COSTS.read_text()) if COSTS.is_file() else {}
+    kept.update({k: round(v, 1) for k, v in seconds.items()})
+    COSTS.write_text(json.dumps(dict(sorted(kept.items())), indent=0) + "\n")
     terminalreporter.write_line(f"wrote {COSTS} ({len(seconds)} tests)")
 
 
