@@ -27,6 +27,12 @@ def pytest_addoption(parser):
                           "with -n the wall time of a test says little about what it costs the others")
 
 
+def _recorded() -> dict[str, float]:
+    import json
+
+    return json.loads(COSTS.read_text()) if COSTS.is_file() else {}
+
+
 QUICK_SECONDS = 5.0  # a test that took longer at the last --record-seconds is left out of make quick (marked slow)
 
 
@@ -36,9 +42,7 @@ def pytest_collection_modifyitems(session, config, items):
     test at the end while the other idles: each test's seconds from tests/data/test_seconds.json (made by
     `pytest -n auto --dist loadgroup --record-seconds`), a test it does not know counted as a minute if marked slow.
     A test that took more than QUICK_SECONDS there is marked slow as well, so `make quick` stays a minute."""
-    import json
-
-    known = json.loads(COSTS.read_text()) if COSTS.is_file() else {}
+    known = _recorded()
     for item in items:
         if known.get(item.nodeid, 0.0) > QUICK_SECONDS and not item.get_closest_marker("slow"):
             item.add_marker(pytest.mark.slow)
@@ -53,7 +57,7 @@ def _record_seconds(terminalreporter) -> None:
         for rep in reports:
             if getattr(rep, "when", None) in ("setup", "call", "teardown"):
                 seconds[rep.nodeid] = seconds.get(rep.nodeid, 0.0) + rep.duration
-    kept = json.loads(COSTS.read_text()) if COSTS.is_file() else {}
+    kept = _recorded()
     kept.update({k: round(v, 1) for k, v in seconds.items()})
     COSTS.write_text(json.dumps(dict(sorted(kept.items())), indent=0) + "\n")
     terminalreporter.write_line(f"wrote {COSTS} ({len(seconds)} tests)")
