@@ -221,7 +221,8 @@ def kill_one_of_two_tuning_workers(storage_url: str | None, results: Path, study
         except (KeyError, FileNotFoundError, OSError):
             continue
         trials = s.get_trials()  # one snapshot: a trial that ends between two reads must not be the target
-        running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs]
+        # a trial that has its worker's pid and its parameters (a trial just asked for has neither yet)
+        running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs and t.params]
         if any(t.state in finished_states for t in trials) and running:
             target = max(running, key=lambda t: t.datetime_start)  # the one furthest from its end
             # (a trial of the study file's 128 gradient steps per update: seconds, so it is still running when killed)
