@@ -189,6 +189,12 @@ def postgres():
     server.stop()
 
 
+SLEEPY = ["--timesteps", "2000", "--set", "eval_freq=500", "--set", "gradient_steps=128", "--set",
+          "algo=tests.slow_agents:SleepyDQN"]
+"""What the kill tests' trials train: 2,000 steps of DQN whose 128 gradient steps per update are a sleep (about 4 s
+of wall time, 1 s of CPU): a trial still running when its worker is killed, at little cost to the other tests."""
+
+
 def kill_one_of_two_tuning_workers(storage_url: str | None, results: Path, study: str, trials: int,
                                    extra: list[str], env: dict | None = None) -> dict:
     """`harness.tune --workers 2` on a tiny CartPole DQN study; once a trial has finished and another is running,
@@ -221,11 +227,14 @@ def kill_one_of_two_tuning_workers(storage_url: str | None, results: Path, study
         except (KeyError, FileNotFoundError, OSError):
             continue
         trials = s.get_trials()  # one snapshot: a trial that ends between two reads must not be the target
-        # a trial that has its worker's pid and its parameters (a trial just asked for has neither yet)
-        running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs and t.params]
-        if any(t.state in finished_states for t in trials) and running:
-            target = max(running, key=lambda t: t.datetime_start)  # the one furthest from its end
-            # (a trial of the study file's 128 gradient steps per update: seconds, so it is still running when killed)
+        ends = [t.datetime_complete for t in trials if t.state in finished_states]
+        # a trial that started after one had finished (the first two start together, and SLEEPY's trials all last
+        # about as long, so the other first one is near its end then) and has its worker's pid and its parameters
+        # (a trial just asked for has neither yet)
+        running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs and t.params
+                   and ends and t.datetime_start >= min(ends)]
+        if running:
+            target = max(running, key=lambda t: t.datetime_start)  # the one furthest from its end: seconds from it
     assert target is not None, "never saw a finished trial beside a running one"
     before = {t.number: t.value for t in load().get_trials() if t.state in finished_states}
     os.kill(target.user_attrs["pid"], signal.SIGKILL)

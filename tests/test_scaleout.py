@@ -89,14 +89,14 @@ def test_one_of_two_workers_killed_the_survivor_finishes_the_budget(postgres, re
     """The survivor waits for the dead worker's trial to go stale, fails it, retries it and reaches --trials; no
     second command. The heartbeat is 3 s beats and a 12 s grace here, to keep the suite short;
     HARNESS_TEST_HEARTBEAT=default runs it with the defaults (10 s, 120 s grace), as the README's figures were."""
-    from conftest import assert_survivor_finished_the_budget, kill_one_of_two_tuning_workers
+    from conftest import SLEEPY, assert_survivor_finished_the_budget, kill_one_of_two_tuning_workers
 
     setting = os.environ.get("HARNESS_TEST_HEARTBEAT", "3,12")
     env = {} if setting == "default" else {"HARNESS_HEARTBEAT": setting}
     grace = 120 if setting == "default" else int(setting.split(",")[1])
-    outcome = kill_one_of_two_tuning_workers(postgres.url(), results, "survive", 6,
-                                             [*TINY, "--timesteps", "2000", "--set", "eval_freq=500", "--set", "gradient_steps=128"], env=env)
-    assert_survivor_finished_the_budget(outcome, 6)
+    outcome = kill_one_of_two_tuning_workers(postgres.url(), results, "survive", 4,
+                                             [*TINY, *SLEEPY], env=env)
+    assert_survivor_finished_the_budget(outcome, 4)
     assert outcome["seconds_after_kill"] > grace  # the dead trial was failed after the grace period, not guessed
     if setting == "default":  # the survivor's own trials end long before 120 s: it waits, and says for what
         assert f"waiting for trial {outcome['killed']}" in outcome["stdout"]

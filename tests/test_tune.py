@@ -297,11 +297,10 @@ def test_the_baseline_must_be_a_point_of_the_space_or_the_study_says_why():
 
 @pytest.mark.slow
 def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(results):
-    from conftest import assert_survivor_finished_the_budget, kill_one_of_two_tuning_workers
+    from conftest import SLEEPY, assert_survivor_finished_the_budget, kill_one_of_two_tuning_workers
 
     outcome = kill_one_of_two_tuning_workers(None, results, "survive", 4,  # trials only: no race, no validation
-                                             [*TINY, "--timesteps", "2000", "--set", "eval_freq=500", "--set",
-                                              "gradient_steps=128", "--race", "0", "--top-k", "0",
+                                             [*TINY, *SLEEPY, "--race", "0", "--top-k", "0",
                                               "--seeds-per-trial", "1"])
     assert_survivor_finished_the_budget(outcome, 4)
     assert f"waiting for trial {outcome['killed']}" in outcome["stdout"]  # it said what it was waiting for
