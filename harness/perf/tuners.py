@@ -257,18 +257,27 @@ def experiment_of(cfg: Any, pick: Pick) -> Any:
     return apply_params(cfg.base, pick.hyperparams) if pick.hyperparams else cfg.base
 
 
-def check_conversion(cfg: Any, pick: Pick, seeds: list[int], power_dir: Path) -> dict[int, float]:
-    """RL Zoo's own training of its converted pick on `seeds`, scored by our final evaluation: seed -> score."""
-    from harness.perf.zoo import ZooRun, read_zoo_run, train_with_zoo
+def check_conversions(cfg: Any, picks: list[Pick], seeds: list[int], power_dir: Path,
+                      workers: int = 2) -> dict[tuple[str, int], dict[int, float]]:
+    """RL Zoo's own training of each converted pick on `seeds`, scored by our final evaluation: (tuner, sampler
+    seed) -> seed -> score. Each training is an `rl_zoo3.train` process; `workers` of them run at once."""
+    from concurrent.futures import ThreadPoolExecutor
 
-    exp = experiment_of(cfg, pick)
-    out = {}
-    for s in seeds:
+    from harness.perf.zoo import read_zoo_run, train_with_zoo
+
+    def one(pick: Pick, s: int) -> float:
         path = (power_dir / "tuners" / "conversion" / pick.tuner.split("(")[1].rstrip(")")
                 / f"sampler_{pick.sampler_seed}" / f"seed_{s}")
-        z: ZooRun = (read_zoo_run(path, pick.tuner, s) if (path / COMPLETE).is_file()
-                     else train_with_zoo(exp, s, path, pick.tuner, params=pick.zoo_params))
-        out[s] = z.score
+        if (path / COMPLETE).is_file():
+            return read_zoo_run(path, pick.tuner, s).score
+        return train_with_zoo(experiment_of(cfg, pick), s, path, pick.tuner, params=pick.zoo_params).score
+
+    jobs = [(p, s) for p in picks if p.zoo_params for s in seeds]
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:  # threads that each wait on a process
+        scores = list(pool.map(lambda job: one(*job), jobs))
+    out: dict[tuple[str, int], dict[int, float]] = {}
+    for (p, s), score in zip(jobs, scores, strict=True):
+        out.setdefault((p.tuner, p.sampler_seed), {})[s] = score
     return out
 
 
@@ -323,8 +332,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     emit(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {fmt.seeds(opts.validation_seeds)} "
          f"({n_runs} runs; those already there are read back)")
     scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=2, report=emit)
-    conversion = {(p.tuner, p.sampler_seed): check_conversion(cfg, p, opts.validation_seeds[:2], opts.power_dir)
-                  for p in picks if p.zoo_params}
+    conversion = check_conversions(cfg, picks, opts.validation_seeds[:2], opts.power_dir)
 
     baseline = scored[base.config_id()]
     metric = cfg.spec.objective.describe()
