@@ -22,6 +22,11 @@ def make_parser() -> ArgumentParser:
     p = ArgumentParser(prog="python -m harness.tune", description=__doc__.split("\n\n")[1])
     p.add_argument("name", help="experiment name with a [search] table in studies/NAME.toml (or a study file's path)")
     p.add_argument("--workers", type=int, default=None, help="tuning processes (default: 1 per core)")
+    p.add_argument("--stage-workers", type=int, default=None, metavar="N",
+                   help="processes for the race's, validation's and ablation's runs (default: --workers). With "
+                        "--workers 1 the trials decide the same pick every time (parallel TPE depends on which "
+                        "trial finishes first) and the later runs still use every core: seeded, independent runs "
+                        "score the same however many run at once")
     study = p.add_argument_group("how the study runs", "each overrides the study file's [tune] table, whose key has "
                                  "the same name (seeds_per_trial for --seeds-per-trial)")
     add_flags(study)
@@ -46,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
+    if args.stage_workers is not None and args.stage_workers < 1:
+        raise UserError(f"--stage-workers must be >= 1, got {args.stage_workers}")
     shown = [redact(a) if a == args.storage else a for a in (sys.argv[1:] if argv is None else argv)]
     cfg = config.load(args.name, results_dir(args.results, args.published), vars(args),
                       sets=[*args.sets, *(["tensorboard=true"] if args.tensorboard else [])], storage_url=args.storage,
@@ -54,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.report:
         pipeline.report(cfg, console)
     else:
-        pipeline.tune(cfg, workers, console, fresh=args.fresh)
+        pipeline.tune(cfg, workers, console, fresh=args.fresh, stage_workers=args.stage_workers)
     return 0
 
 

@@ -114,8 +114,9 @@ seeds = "100-104"
 
 
 def run_tiny_study(results: Path) -> Path:
-    """The tiny study through the real command's main (one worker; its runs are processes of the forkserver's, as
-    `python -m harness.tune` makes them), in this process; returns its folder."""
+    """The tiny study through the real command's main (one tuning worker, so its trials decide the same pick every
+    time; the race's, validation's and ablation's runs two at a time: processes of the forkserver's, as `python -m
+    harness.tune` makes them), in this process; returns its folder."""
     import contextlib
     import io
 
@@ -125,7 +126,7 @@ def run_tiny_study(results: Path) -> Path:
     study_file.write_text(TINY_STUDY)
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = tune([str(study_file), "--workers", "1", "--results", str(results)])
+        code = tune([str(study_file), "--workers", "1", "--stage-workers", "2", "--results", str(results)])
     if code != 0:
         raise RuntimeError(out.getvalue() + err.getvalue())
     return results / "studies" / "tiny_pinned"

@@ -310,6 +310,7 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
 @pytest.mark.parametrize("args,message", [
     (["cartpol_dqn"], "unknown experiment"),
     (["cartpole_dqn", "--workers", "0"], "--workers must be >= 1"),
+    (["cartpole_dqn", "--stage-workers", "0"], "--stage-workers must be >= 1"),
     (["cartpole_dqn", "--trials", "0"], "--trials must be an integer >= 1"),
     (["cartpole_dqn", "--storage", "not a url"], "is not a storage URL"),
     (["cartpole_dqn", "--storage", "nosuchdb://x"], "cannot open storage"),

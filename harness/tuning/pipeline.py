@@ -35,10 +35,14 @@ from harness.tuning.study import (
 from harness.tuning.worker import worker_process
 
 
-def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False) -> StudyResult:
+def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False,
+        stage_workers: int | None = None) -> StudyResult:
     """The stages, each once, in order: trials on `workers` processes until the study's budget, the race,
-    validation (the race's winner, or the top_k trials, beside the baseline), the ablation, the summary."""
+    validation (the race's winner, or the top_k trials, beside the baseline), the ablation, the summary. The race,
+    validation and ablation run their runs on `stage_workers` processes (default `workers`): seeded, independent
+    runs, whose numbers do not depend on how many run at once."""
     say = console.print
+    runners = stage_workers or workers
     if fresh:
         delete_study(cfg)
         say(f"deleted study {cfg.spec.name} and {cfg.study_dir}")
@@ -49,18 +53,18 @@ def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False)
     result = StudyResult(cfg, study)
     s = cfg.settings
     if s.race:
-        result.race = racing.run_race(cfg, candidates(study, cfg.spec.params, s.race), workers, report=say)
+        result.race = racing.run_race(cfg, candidates(study, cfg.spec.params, s.race), runners, report=say)
         clock.lap("race")
     winner = result.race.winner if result.race else None
     chosen = ([Candidate(winner.trial, winner.tuning_value, winner.hyperparams)] if winner is not None
               else candidates(study, cfg.spec.params, s.top_k))
     if winner is not None or s.top_k:
-        result.validation = validation.validate(cfg, baseline_trial(study), chosen, workers, report=say)
+        result.validation = validation.validate(cfg, baseline_trial(study), chosen, runners, report=say)
         clock.lap("validation")
     tuned = result.validation.best_tuned
     if cfg.spec.ablation is not None and s.ablation and result.validation.validated:
         starts = {"baseline": {}, **({"best": tuned.hyperparams} if tuned is not None else {})}
-        result.ablation = ablation.run_ablation(cfg, cfg.spec.ablation, starts, workers, report=say)
+        result.ablation = ablation.run_ablation(cfg, cfg.spec.ablation, starts, runners, report=say)
         clock.lap("ablation")
     summarise(result)
     result.cost = {"workers": workers, "tuning_seconds": clock.seconds["trials"], "stage_seconds": clock.seconds,
@@ -68,10 +72,11 @@ def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False)
     return result
 
 
-def tune(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False) -> StudyResult:
+def tune(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False,
+         stage_workers: int | None = None) -> StudyResult:
     """`harness.tune NAME`: run the study, write its files, say what it found and what it cost."""
     clock = Clock()
-    result = run(cfg, workers, console, fresh=fresh)
+    result = run(cfg, workers, console, fresh=fresh, stage_workers=stage_workers)
     outputs.write(result)
     result.cost["stage_seconds"]["reports"] = round(clock.total() - sum(result.cost["stage_seconds"].values()), 1)
     result.cost["total_seconds"] = round(clock.total(), 1)
