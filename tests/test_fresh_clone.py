@@ -20,23 +20,35 @@ def test_fresh_clone_walk_trains_and_leaves_the_tree_clean(tmp_path):
     subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True, timeout=120)
     env = {k: v for k, v in os.environ.items() if k != "HARNESS_RESULTS"}  # the defaults, as a newcomer has them
 
-    def run(*args: str) -> subprocess.CompletedProcess:
-        proc = subprocess.run([sys.executable, "-m", *args], cwd=clone, env=env, capture_output=True, text=True,
-                              timeout=600)
-        assert proc.returncode == 0, f"{args}: {proc.stdout}\n{proc.stderr}"
-        return proc
+    logs = tmp_path / "logs"
+    logs.mkdir()
+
+    def start(*args: str) -> tuple[str, subprocess.Popen]:
+        name = args[0].split(".")[1]  # into files, not pipes: a command running beside others never blocks on output
+        with open(logs / f"{name}.out", "w") as out, open(logs / f"{name}.err", "w") as err:
+            return name, subprocess.Popen([sys.executable, "-m", *args], cwd=clone, env=env, stdout=out, stderr=err)
+
+    def done(started: tuple[str, subprocess.Popen]) -> subprocess.CompletedProcess:
+        name, proc = started
+        proc.wait(timeout=600)
+        out, err = (logs / f"{name}.out").read_text(), (logs / f"{name}.err").read_text()
+        assert proc.returncode == 0, f"{name}: {out}\n{err}"
+        return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
     published = sorted((clone / "results" / "published" / "runs" / "rooms_qlearning").glob("*/seed_0/complete"))
     assert published  # the published benchmark has this run; the workspace must not reuse it
-    train = run("harness.train", "rooms_qlearning", "--seeds", "0-1")
-    assert "already complete" not in train.stdout
+    # the commands that need nothing from each other at once (two cores), then those that read the trained runs
+    train, tune, compare = (start("harness.train", "rooms_qlearning", "--seeds", "0-1"),
+                            start("harness.tune", "cartpole_dqn", *TINY_TUNE),
+                            start("harness.compare", "--published", "rooms_qlearning", "rooms_random"))  # published runs
+    assert "already complete" not in done(train).stdout
     assert len(list((clone / "results" / "runs" / "rooms_qlearning").glob("*/seed_*/complete"))) == 2
-    tune = run("harness.tune", "cartpole_dqn", *TINY_TUNE)
-    assert "Did tuning help" not in tune.stderr
+    assert "Did tuning help" not in done(tune).stderr
     assert (clone / "results" / "studies" / "cartpole_dqn" / "report.md").is_file()
-    board = run("harness.leaderboard")
-    assert "your workspace" in board.stdout and "rooms_qlearning" in board.stdout
-    run("harness.enjoy", "rooms_qlearning", "--episodes", "1")
-    run("harness.compare", "--published", "rooms_qlearning", "rooms_random")  # reads the published runs
+    done(compare)
+    board, enjoy = start("harness.leaderboard"), start("harness.enjoy", "rooms_qlearning", "--episodes", "1")
+    board_out = done(board).stdout
+    assert "your workspace" in board_out and "rooms_qlearning" in board_out
+    done(enjoy)
     status = subprocess.run(["git", "status", "--porcelain"], cwd=clone, capture_output=True, text=True, check=True)
     assert status.stdout == "", status.stdout  # no tracked file changed, nothing untracked left visible

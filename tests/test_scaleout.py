@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import optuna
 import pytest
-from conftest import files_under, run_cli, run_here, run_main
+from conftest import files_under, run_here, run_main
 from optuna.trial import TrialState
 
 pytestmark = [pytest.mark.slow,  # starts a server or a browser
@@ -36,10 +36,10 @@ def assert_no_password(pg, proc, results):
         assert PASSWORD not in path.read_text(errors="replace"), path
 
 
-def test_three_workers_share_one_study_and_its_budget(postgres, results):
+def test_three_workers_share_one_study_and_its_budget(postgres, results, monkeypatch, capsys):
     url = postgres.url()
-    proc = run_cli("harness.tune", "cartpole_dqn", "--storage", url, "--study-name", "three", "--workers", "3",
-                   "--trials", "6", *TINY, results=results, timeout=900)
+    proc = run_here("harness.tune", "cartpole_dqn", "--storage", url, "--study-name", "three", "--workers", "3",
+                    "--trials", "6", *TINY, results=results, monkeypatch=monkeypatch, capsys=capsys)  # the workers: processes
     assert proc.returncode == 0, proc.stdout + proc.stderr
     study = load(url, "three")  # what optuna-dashboard's storage loader sees
     numbers = [t.number for t in finished(study)]
