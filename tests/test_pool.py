@@ -88,3 +88,27 @@ def test_long_lived_workers_end_when_their_parent_is_sigkilled(tmp_path):
     for p in alive:  # do not leave them to the rest of the suite
         os.kill(p, signal.SIGKILL)
     assert not alive, f"workers {alive} outlived their SIGKILLed parent"
+
+
+def _write_env(path, name):
+    import os
+    from pathlib import Path
+
+    Path(path).write_text(os.environ.get(name, "<unset>"))
+
+
+def test_a_child_has_the_environment_its_parent_has_now_not_the_forkservers(tmp_path, monkeypatch):
+    """A variable set after the forkserver started (PGPASSWORD in a notebook between two studies) reaches the
+    children the harness starts: each target is wrapped in processes.InParentEnv. Unwrapped, a child has the
+    server's environment."""
+    from harness.common import processes
+
+    ctx = processes.context()  # the forkserver runs from here on (or ran already) without the variable
+    monkeypatch.setenv("HARNESS_TEST_LATE", "set after the server started")
+    for name, target in (("wrapped", processes.InParentEnv(_write_env)), ("plain", _write_env)):
+        proc = ctx.Process(target=target, args=(tmp_path / name, "HARNESS_TEST_LATE"))
+        proc.start()
+        proc.join(60)
+        assert proc.exitcode == 0
+    assert (tmp_path / "wrapped").read_text() == "set after the server started"
+    assert (tmp_path / "plain").read_text() == "<unset>"

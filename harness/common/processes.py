@@ -24,8 +24,9 @@ import multiprocessing.util
 import os
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from multiprocessing.context import ForkServerContext, SpawnContext
+from typing import Any
 
 PRELOAD = [
     "harness.training.run",   # torch, SB3, gymnasium, the harness's experiments and run folders
@@ -53,6 +54,26 @@ def context() -> ForkServerContext | SpawnContext:
 
 
 _STOPPED_AT_EXIT: set[int] = set()
+
+
+class InParentEnv:
+    """A child's target (or a process pool's initializer) that first takes the environment its parent has now.
+
+    A forkserver's child inherits the server's environment, which is the parent's when the server started: a
+    variable set since (`os.environ["PGPASSWORD"] = ...` in a notebook between two studies, a test's monkeypatch)
+    would not reach it. Wrap every target in this; it is pickled with the child's arguments, so it carries the
+    parent's environment at the moment the child is asked for. (What a preloaded module read at its import, such as
+    torch's thread variables, stays as the server had it.)"""
+
+    def __init__(self, target: Callable[..., Any]):
+        self.target = target
+        self.env = dict(os.environ)
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        if os.environ != self.env:
+            os.environ.clear()
+            os.environ.update(self.env)
+        return self.target(*args, **kwargs)
 
 
 def _stop_server(pid: int) -> None:
