@@ -108,14 +108,15 @@ def run_on_cluster(
             if lost or client.status != "running":
                 lost_since = lost_since or time.monotonic()
                 if lost or time.monotonic() - lost_since >= LOST_AFTER:
-                    raise UserError(f"lost the Dask scheduler at {address} ({len(outcomes)} of "
-                                    f"{len(outcomes) + len(pending)} runs are home and kept); run the command "
-                                    "again to resume")
+                    raise _lost(address, len(outcomes), len(pending))
                 continue
             lost_since = None
             for fut in done:
+                try:
+                    outcome = _bring_home(fut, futures[fut], results)
+                except OSError:  # CommClosedError: the scheduler went while this run's files were fetched
+                    raise _lost(address, len(outcomes), len(pending)) from None
                 pending.discard(fut)
-                outcome = _bring_home(fut, futures[fut], results)
                 outcomes.append(outcome)
                 report(outcome)
             _note_started(client, by_key, futures, pending, started, on_start)
@@ -125,6 +126,11 @@ def run_on_cluster(
             client.cancel(list(pending))
         raise
     return outcomes
+
+
+def _lost(address: str, home: int, pending: int) -> UserError:
+    return UserError(f"lost the Dask scheduler at {address} ({home} of {home + pending} runs are home and kept); "
+                     "run the command again to resume")
 
 
 def _note_started(client: Client, by_key: dict[Any, Future], futures: dict[Future, Job], pending: set[Future],

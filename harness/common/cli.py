@@ -54,10 +54,14 @@ def _redeliver_lost_interrupts(unraisable: object) -> None:
 
     if issubclass(getattr(unraisable, "exc_type", type(None)), KeyboardInterrupt):
         # from another thread, once this hook has returned: raised here, it would be swallowed again. Through a
-        # signal Python handles: a command started in the background by a shell ignores SIGINT (it came by SIGTERM),
-        # and interrupt_main does nothing for a signal that is ignored
-        signum = next((s for s in (signal.SIGINT, signal.SIGTERM) if callable(signal.getsignal(s))), signal.SIGINT)
-        threading.Timer(0.05, _thread.interrupt_main, args=(signum,)).start()
+        # signal Python handles: a command started in the background by a shell ignores SIGINT (it came by SIGTERM).
+        # Sent to the main thread itself, as a terminal's Ctrl-C usually lands, so a main thread blocked in a call
+        # (a sleep, a wait on a child) wakes to it; interrupt_main only marks it, for after that call returns
+        signum = next((s for s in (signal.SIGINT, signal.SIGTERM) if callable(signal.getsignal(s))), None)
+        if signum is None:  # neither is handled by Python: mark it, as interrupt_main does for SIGINT
+            threading.Timer(0.05, _thread.interrupt_main).start()
+        else:
+            threading.Timer(0.05, signal.pthread_kill, args=(threading.main_thread().ident, signum)).start()
     else:
         sys.__unraisablehook__(unraisable)  # type: ignore[arg-type]
 
