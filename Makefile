@@ -23,7 +23,7 @@ run: setup
 test: setup
 	$(PY) -m pytest -q -n auto --dist loadgroup --durations=10
 
-# the inner loop: everything but the tests marked slow or over 5 s at the last --record-seconds (tests/conftest.py)
+# the inner loop: everything but the tests marked slow or over 2 s at the last --record-seconds (tests/conftest.py)
 quick: setup
 	$(PY) -m pytest -q -n auto --dist loadgroup -m "not slow"
 

@@ -33,7 +33,7 @@ def _recorded() -> dict[str, float]:
     return json.loads(COSTS.read_text()) if COSTS.is_file() else {}
 
 
-QUICK_SECONDS = 5.0  # a test that took longer at the last --record-seconds is left out of make quick (marked slow)
+QUICK_SECONDS = 2.0  # a test that took longer at the last --record-seconds is left out of make quick (marked slow)
 
 
 @pytest.hookimpl(tryfirst=True)  # before -m "not slow" deselects
