@@ -82,6 +82,7 @@ def run_on_cluster(
     """Run every job on the cluster behind `client`; the same contract as harness.training.pool.run_many (complete
     runs skipped unless `force`, a failing run recorded with its error while the others go on)."""
     from distributed import wait
+    from distributed.comm.core import CommClosedError
 
     from harness.cluster.task import train_remote
 
@@ -114,7 +115,7 @@ def run_on_cluster(
             for fut in done:
                 try:
                     outcome = _bring_home(fut, futures[fut], results)
-                except OSError:  # CommClosedError: the scheduler went while this run's files were fetched
+                except CommClosedError:  # the scheduler went while this run's files were fetched (not a disk error)
                     raise _lost(address, len(outcomes), len(pending)) from None
                 pending.discard(fut)
                 outcomes.append(outcome)
