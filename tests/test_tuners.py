@@ -130,3 +130,81 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
     code, out, err = run_main(perf_main, *args[1:], "--no-run", monkeypatch=monkeypatch, capsys=capsys)
     assert code == 0, err
     assert out.count("| RL Zoo (defaults) | 3 |") == 1 and "running to" not in out
+
+
+def test_rl_zoo_searches_start_as_soon_as_our_study_sets_their_budget_and_run_side_by_side(tmp_path, monkeypatch):
+    import threading
+    import time
+
+    from harness.perf import tuners
+
+    events: list[str] = []
+    both = threading.Barrier(2, timeout=10)  # two searches must be running at once, or this times out
+
+    def ours(study, seed, power_dir, emit):
+        events.append(f"ours {seed}")
+        return tuners.Pick("harness.tune", seed, 2, 0, 1000 * (seed + 1), 1.0, 1.0, 100.0, {})
+
+    def zoo(base, variant, seed, budget, power_dir, emit):
+        events.append(f"zoo {seed} {budget}")
+        if seed in (0, 1):
+            both.wait()
+        folder = tuners.zoo_folder(power_dir, variant, seed)
+        folder.mkdir(parents=True)
+        (folder / tuners.COMPLETE).write_text("done\n")
+        return folder
+
+    monkeypatch.setattr(tuners, "our_pick", ours)
+    monkeypatch.setattr(tuners, "zoo_pick", lambda base, v, seed, folder: tuners.Pick(
+        f"RL Zoo ({v.name})", seed, 3, 1, 0, 1.0, 1.0, 500.0, {"gamma": 0.9}))
+    opts = tuners.TunersOptions(sampler_seeds=[0, 1, 2], power_dir=tmp_path, variants=("defaults",), workers=2)
+    start = time.perf_counter()
+    picks = tuners.searches(opts, None, [tuners.VARIANTS[0]], print, zoo=zoo)
+    assert time.perf_counter() - start < 10
+    assert [(p.tuner, p.sampler_seed) for p in picks] == [
+        ("harness.tune", 0), ("RL Zoo (defaults)", 0), ("harness.tune", 1), ("RL Zoo (defaults)", 1),
+        ("harness.tune", 2), ("RL Zoo (defaults)", 2)]
+    # each search is given the env steps our study spent at its own sampler seed
+    assert sorted(e for e in events if e.startswith("zoo")) == ["zoo 0 1000", "zoo 1 2000", "zoo 2 3000"]
+    assert events.index("zoo 0 1000") > events.index("ours 0")
+
+
+def test_a_failed_search_stops_the_bench_with_its_error_and_stops_the_search_beside_it(tmp_path, monkeypatch):
+    import sys
+    import time
+
+    from harness.perf import tuners
+    from harness.perf.power import run_process
+
+    monkeypatch.setattr(tuners, "our_pick", lambda study, seed, power_dir, emit: tuners.Pick(
+        "harness.tune", seed, 2, 0, 1000, 1.0, 1.0, 100.0, {}))
+    codes = {}
+
+    def zoo(base, variant, seed, budget, power_dir, emit):
+        if seed == 4:  # a long search, running when the other fails
+            with open(tmp_path / "log", "w") as sink:
+                codes[seed] = run_process([sys.executable, "-c", "import time; time.sleep(60)"], sink)[0]
+            return tmp_path
+        time.sleep(0.5)
+        raise RuntimeError(f"RL Zoo's tuner (sampler seed {seed}) exited 1")
+
+    opts = tuners.TunersOptions(sampler_seeds=[4, 5], power_dir=tmp_path, variants=("defaults",), workers=2)
+    start = time.perf_counter()
+    with pytest.raises(RuntimeError, match=r"sampler seed 5\) exited 1"):
+        tuners.searches(opts, None, [tuners.VARIANTS[0]], print, zoo=zoo)
+    assert codes == {4: -15} and time.perf_counter() - start < 30  # SIGTERMed, not waited out
+
+
+def test_a_command_run_beside_another_is_charged_only_its_own_cpu(tmp_path):
+    import sys
+    from concurrent.futures import ThreadPoolExecutor
+
+    from harness.perf.power import run_process
+
+    spin = [sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.6: pass"]
+    idle = [sys.executable, "-c", "import time; time.sleep(1.0)"]
+    with open(tmp_path / "log", "w") as sink, ThreadPoolExecutor(2) as pool:
+        busy, quiet = pool.map(lambda cmd: run_process(cmd, sink), [spin, idle])
+    assert busy[0] == 0 and quiet[0] == 0
+    assert 0.6 <= busy[1] < 1.5  # its own spin (and its start-up)
+    assert quiet[1] < 0.5  # the sleeper, not charged the spinner's 0.6 s

@@ -123,7 +123,7 @@ def make_parser() -> ArgumentParser:
                         "lunarlander_dqn, 0-4 for the others)")
     p.add_argument("--timesteps", type=int, default=None,
                    help="zoo: train both sides at this budget instead of the study files' (a quick check)")
-    p.add_argument("--workers", type=int, default=2, help="zoo, race-rules: runs at once (default 2)")
+    p.add_argument("--workers", type=int, default=2, help="zoo, race-rules: runs at once; tuners: RL Zoo searches at once (default 2)")
     p.add_argument("--testbed-seeds", default="0-1999",
                    help="seeds of the smallruns section (default 0-1999: the whole testbed, 6000 runs)")
     add_results_flags(p, "where bench.md goes")
@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
                            validation_seeds=parse_reporting_seeds(args.validation_seeds or DEFAULT_VALIDATION_SEEDS,
                                                                   "--validation-seeds"),
                            power_dir=power_dir or PROJECT_ROOT / "results" / "tuning-power", variants=variants,
-                           run=not args.no_run)
+                           run=not args.no_run, workers=args.workers)
     from harness.perf.sections import measure
     from harness.training.provenance import git_state, machine, package_versions
 

@@ -14,8 +14,12 @@ run again, and its row says so.
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -176,21 +180,82 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
 
 
 def run_stoppably(cmd: list[str], sink: Any) -> int:
-    """Run a command to its end, its output into `sink`. Interrupted (Ctrl-C, SIGTERM), it is asked to stop the way
-    a user would (SIGTERM: a harness command marks its runs interrupted and stops its own workers) and waited
-    for, rather than SIGKILLed as subprocess.run does, which would leave its worker processes running."""
-    import signal
+    """Run a command to its end, its output into `sink`, and return its exit status (see `run_process`)."""
+    return run_process(cmd, sink)[0]
 
+
+_LIVE: set[subprocess.Popen] = set()
+_LIVE_LOCK = threading.Lock()
+STOP_GRACE = 120.0
+
+
+def run_process(cmd: list[str], sink: Any) -> tuple[int, float]:
+    """Run a command to its end, its output into `sink`: its exit status and the CPU seconds it and its children
+    used (its own rusage, so that processes running beside it in other threads are not counted). Interrupted
+    (Ctrl-C, SIGTERM), it is asked to stop the way a user would (SIGTERM: a harness command marks its runs
+    interrupted and stops its own workers) and waited for, rather than SIGKILLed as subprocess.run does, which
+    would leave its worker processes running. Safe to call from several threads at once; `stop_running` stops
+    every command still running."""
     proc = subprocess.Popen(cmd, cwd=PROJECT_ROOT, stdout=sink, stderr=subprocess.STDOUT)
+    with _LIVE_LOCK:
+        _LIVE.add(proc)
     try:
-        return proc.wait()
+        return _reap(proc, None)
     except KeyboardInterrupt:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=120)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        _terminate(proc)
         raise
+    finally:
+        with _LIVE_LOCK:
+            _LIVE.discard(proc)
+
+
+def _reap(proc: subprocess.Popen, timeout: float | None) -> tuple[int, float]:
+    """Wait for `proc` (at most `timeout` seconds; TimeoutError after) and return its status and CPU seconds."""
+    deadline = None if timeout is None else time.monotonic() + timeout
+    while True:
+        pid, status, usage = os.wait4(proc.pid, 0 if deadline is None else os.WNOHANG)
+        if pid == proc.pid:
+            proc.returncode = os.waitstatus_to_exitcode(status)
+            return proc.returncode, usage.ru_utime + usage.ru_stime
+        if deadline is not None and time.monotonic() > deadline:
+            raise TimeoutError(proc.pid)
+        time.sleep(0.1)
+
+
+def _terminate(proc: subprocess.Popen) -> None:
+    """SIGTERM, then SIGKILL after STOP_GRACE seconds; reaps `proc` (called by the thread that started it)."""
+    _signal(proc, signal.SIGTERM)
+    try:
+        _reap(proc, STOP_GRACE)
+    except TimeoutError:
+        _signal(proc, signal.SIGKILL)
+        _reap(proc, None)
+
+
+def _signal(proc: subprocess.Popen, sig: int) -> None:
+    """os.kill, not Popen.send_signal: that polls first, and would reap the process under its own thread's wait."""
+    if proc.returncode is None:
+        try:
+            os.kill(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+
+
+def stop_running() -> None:
+    """Ask every command `run_process` is running in another thread to stop (SIGTERM; SIGKILL after STOP_GRACE
+    seconds), and wait until their threads have reaped them."""
+    with _LIVE_LOCK:
+        live = list(_LIVE)
+    for proc in live:
+        _signal(proc, signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE
+    while time.monotonic() < deadline:
+        with _LIVE_LOCK:
+            if not _LIVE & set(live):
+                return
+        time.sleep(0.1)
+    for proc in live:
+        _signal(proc, signal.SIGKILL)
 
 
 def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit, run: bool = True,

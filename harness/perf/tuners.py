@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import resource
 import shlex
 import sys
 import time
@@ -174,7 +173,7 @@ def _fail_running(folder: Path) -> None:
 
 def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir: Path, emit: Emit) -> Path:
     """RL Zoo's tuner at `seed` until its trials have spent at least `budget` training env steps (resumable)."""
-    from harness.perf.power import run_stoppably
+    from harness.perf.power import run_process
     from harness.perf.zoo import require_zoo
 
     folder = zoo_folder(power_dir, variant, seed)
@@ -201,15 +200,14 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
         cmd = zoo_tune_command(base, variant, seed, folder, target)
         emit(f"  RL Zoo ({variant.name}), sampler seed {seed}: {have:,} of {budget:,} env steps spent; running to "
              f"{target} trials: {shlex.join(cmd[1:])}")
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         code: int | str = "interrupted"
+        cpu = 0.0
         try:
             with open(folder / "zoo.log", "a") as log:
-                code = run_stoppably(cmd, log)
-        finally:  # an interrupted round's cost counts too: the search resumes from its trials
-            after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            meta["cpu_seconds"] += (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+                code, cpu = run_process(cmd, log)  # its own CPU: other searches may run beside it
+        finally:  # an interrupted round's cost counts too (its wall; its CPU is lost): the search resumes
+            meta["cpu_seconds"] += cpu
             meta["wall_seconds"] += time.perf_counter() - start
             meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": code,
                                    "ended_at": utc_now()})
@@ -281,6 +279,55 @@ def check_conversions(cfg: Any, picks: list[Pick], seeds: list[int], power_dir: 
     return out
 
 
+# ---- both searches, at every sampler seed ------------------------------------------------------------------------
+
+def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit,
+             zoo: Callable[..., Path] | None = None) -> list[Pick]:
+    """Every tuner's pick, per sampler seed: ours, then RL Zoo's variants. Our studies run one after another (each
+    uses the cores itself); each RL Zoo search starts as soon as our study at its sampler seed has set its budget,
+    up to `opts.workers` of them at once beside the next study (one is one process, about a core), so that the
+    bench's hours are spread over the cores. Interrupted, the running searches are stopped (SIGTERM) and left to
+    resume. `zoo` stands in for `run_zoo_tuner` in tests."""
+    from concurrent.futures import FIRST_EXCEPTION, Future, ThreadPoolExecutor, wait
+
+    from harness.perf.power import finished, stop_running
+
+    zoo = zoo or run_zoo_tuner
+    ours: dict[int, Pick] = {}
+    running: dict[tuple[int, str], Future] = {}
+    pool = ThreadPoolExecutor(max_workers=max(1, opts.workers), thread_name_prefix="zoo")
+    try:
+        for seed in opts.sampler_seeds:
+            if not opts.run and not finished(opts.power_dir, _protocol(opts.study).name, seed):
+                emit(f"  harness.tune, sampler seed {seed}: not run (no finished study in {opts.power_dir})")
+                continue
+            ours[seed] = our_pick(opts.study, seed, opts.power_dir, emit)
+            if opts.run:
+                for v in variants:
+                    running[(seed, v.name)] = pool.submit(zoo, base, v, seed, ours[seed].env_steps, opts.power_dir,
+                                                          emit)
+        done, _ = wait(running.values(), return_when=FIRST_EXCEPTION)
+        for f in done:
+            f.result()  # a failure stops the others (below)
+    except BaseException:
+        for f in running.values():
+            f.cancel()
+        stop_running()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    picks: list[Pick] = []
+    for seed, mine in ours.items():
+        picks.append(mine)
+        for v in variants:
+            folder = zoo_folder(opts.power_dir, v, seed)
+            if not (folder / COMPLETE).is_file():
+                emit(f"  RL Zoo ({v.name}), sampler seed {seed}: not run (no finished search in {folder})")
+                continue
+            picks.append(zoo_pick(base, v, seed, folder))
+    return picks
+
+
 # ---- the section --------------------------------------------------------------------------------------------------
 
 @dataclass
@@ -291,6 +338,8 @@ class TunersOptions:
     power_dir: Path = Path("results/tuning-power")
     variants: tuple[str, ...] = ("defaults", "pruning")
     run: bool = True
+    workers: int = 2
+    """RL Zoo searches run at once: each is one process, its two jobs threads of it (about one core)."""
 
 
 def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
@@ -310,29 +359,13 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
         raise UserError(f"--validation-seeds {clash} were used by a tuner (the study's validation seeds "
                         f"{cfg.settings.validation_seed_list}, RL Zoo's --seed = the sampler seeds): choose fresh ones")
     variants = [v for v in VARIANTS if v.name in opts.variants]
-    picks: list[Pick] = []
-    from harness.perf.power import finished
-
-    for seed in opts.sampler_seeds:
-        if not opts.run and not finished(opts.power_dir, _protocol(opts.study).name, seed):
-            emit(f"  harness.tune, sampler seed {seed}: not run (no finished study in {opts.power_dir})")
-            continue
-        ours = our_pick(opts.study, seed, opts.power_dir, emit)
-        picks.append(ours)
-        for variant in variants:
-            folder = zoo_folder(opts.power_dir, variant, seed)
-            if opts.run:
-                run_zoo_tuner(base, variant, seed, ours.env_steps, opts.power_dir, emit)
-            elif not (folder / COMPLETE).is_file():
-                emit(f"  RL Zoo ({variant.name}), sampler seed {seed}: not run (no finished search in {folder})")
-                continue
-            picks.append(zoo_pick(base, variant, seed, folder))
+    picks = searches(opts, base, variants, emit)
     exps = [base] + [experiment_of(cfg, p) for p in picks]
     n_runs = len({e.config_id() for e in exps}) * len(opts.validation_seeds)
     emit(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {fmt.seeds(opts.validation_seeds)} "
          f"({n_runs} runs; those already there are read back)")
-    scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=2, report=emit)
-    conversion = check_conversions(cfg, picks, opts.validation_seeds[:2], opts.power_dir)
+    scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=opts.workers, report=emit)
+    conversion = check_conversions(cfg, picks, opts.validation_seeds[:2], opts.power_dir, workers=opts.workers)
 
     baseline = scored[base.config_id()]
     metric = cfg.spec.objective.describe()
