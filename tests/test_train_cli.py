@@ -265,23 +265,47 @@ def test_enjoy_and_leaderboard_name_what_is_unknown(results, monkeypatch, capsys
     assert code == 2 and "unknown env 'Nope'" in err and "course/Rooms-v0" in err
 
 
+def _wait_for(what, proc, lines, results, timeout=120.0):
+    """Until `what` has happened in the command: "importing" (1.5 s after it started: it is still importing torch),
+    "started" (it printed its first line: it has imported and is starting its workers), "training" (a run's
+    Monitor file exists: a trial or run is training)."""
+    if what == "importing":
+        time.sleep(1.5)
+        return
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if what == "started" and lines:
+            return
+        if what == "training" and next(results.rglob("monitor/*.monitor.csv"), None) is not None:
+            return
+        time.sleep(0.05)
+    pytest.fail(f"the command never reached {what!r}: exit {proc.poll()}, output {lines[-5:]}")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("command", [["harness.tune", "rooms_qlearning", "--trials", "6"],
                                      ["harness.train", "rooms_a2c", "--seeds", "1-2"]], ids=["tune", "train"])
-@pytest.mark.parametrize("delay", [1.5, 4.0, 7.0, 10.0])
-def test_ctrl_c_at_any_moment_is_one_line_and_nothing_outlives_the_command(tmp_path, command, delay):
-    """Ctrl-C as a terminal sends it (SIGINT to the whole process group) while the command imports torch, while the
-    forkserver imports it and the first children are asked for, and while trials or runs go on: one line,
+@pytest.mark.parametrize("moment", ["importing", "started", "training"])
+def test_ctrl_c_at_any_moment_is_one_line_and_nothing_outlives_the_command(tmp_path, command, moment):
+    """Ctrl-C as a terminal sends it (SIGINT to the whole process group) while the command imports torch, as it
+    has started and asks the forkserver for its first children, and while trials or runs train: one line,
     "interrupted", never a traceback of whatever was importing, and no process of the command left behind (a
-    child asked for before the Ctrl-C but forked after it once trained to the end, for nobody). Which moment each
-    delay hits varies with the machine's load, so several are tried."""
+    child asked for before the Ctrl-C but forked after it once trained to the end, for nobody). Each moment is
+    waited for as an event in the command's output or its results, not as a delay, so it holds at any load."""
+    import threading
+
     proc = subprocess.Popen([sys.executable, "-m", *command], cwd=ROOT,
-                            env={**os.environ, "HARNESS_RESULTS": str(tmp_path)}, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "HARNESS_RESULTS": str(tmp_path), "PYTHONUNBUFFERED": "1"},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: (signal.signal(signal.SIGINT, signal.SIG_DFL), os.setpgrp()))
-    time.sleep(delay)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
+    reader.start()
+    _wait_for(moment, proc, lines, tmp_path)
     os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=120)  # returns once every process holding its stdout and stderr is gone
+    err = proc.stderr.read()  # returns once every process holding its stderr is gone
+    proc.wait(timeout=120)
+    reader.join(timeout=30)
     assert proc.returncode in (130, -signal.SIGINT), err
     assert err.strip() in ("interrupted", ""), err[-2000:]
     assert "Traceback" not in err
