@@ -68,14 +68,17 @@ def suite_file(tmp_path):
 def test_an_unreachable_scheduler_is_one_line_and_exit_2_without_hanging(results, monkeypatch, capsys):
     from harness.benchmark import main
 
+    from harness.cluster import connect
+
+    monkeypatch.setattr(connect, "CONNECT_TIMEOUT", 1.0)  # the default (8 s) is for a real network
     address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
     start = time.monotonic()
     code, _, err = run_main(main, "smoke", "--cluster", address, results=results, monkeypatch=monkeypatch,
                             capsys=capsys)
     took = time.monotonic() - start
     assert code == 2, err
-    assert len(err.strip().splitlines()) == 1 and address in err and "cannot reach" in err
-    assert took < 60, took  # it gives up (an 8 s connect timeout), not hang; timings are the benchmarks' job
+    assert len(err.strip().splitlines()) == 1 and address in err and "cannot reach" in err and "within 1 s" in err
+    assert took < 60, took  # it gives up (at its connect timeout), not hang; timings are the benchmarks' job
     assert not any(results.rglob("*"))
 
 

@@ -70,9 +70,12 @@ def load_security(path_text: str | None) -> Security | None:
     return Security(**kwargs)
 
 
-def connect(address: str, security: Security | None = None, timeout: float = CONNECT_TIMEOUT) -> Client:
-    """A Client on the scheduler at `address`, or one line (UserError) saying it cannot be reached."""
+def connect(address: str, security: Security | None = None, timeout: float | None = None) -> Client:
+    """A Client on the scheduler at `address`, or one line (UserError) saying it cannot be reached within `timeout`
+    seconds (default CONNECT_TIMEOUT, read when called)."""
     from distributed import Client
+
+    timeout = CONNECT_TIMEOUT if timeout is None else timeout
 
     if address.startswith("tls://") and security is None:
         raise UserError(f"{address} is a TLS address: give the certificates with --cluster-security FILE "
