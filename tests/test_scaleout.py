@@ -87,11 +87,11 @@ def test_password_from_pgpass_or_environment(postgres, results, tmp_path, monkey
 
 def test_one_of_two_workers_killed_the_survivor_finishes_the_budget(postgres, results):
     """The survivor waits for the dead worker's trial to go stale, fails it, retries it and reaches --trials; no
-    second command. The heartbeat is 3 s beats and a 12 s grace here, to keep the suite short;
+    second command. The heartbeat is 2 s beats and a 6 s grace here, to keep the suite short;
     HARNESS_TEST_HEARTBEAT=default runs it with the defaults (10 s, 120 s grace), as the README's figures were."""
     from conftest import SLEEPY, assert_survivor_finished_the_budget, kill_one_of_two_tuning_workers
 
-    setting = os.environ.get("HARNESS_TEST_HEARTBEAT", "3,12")
+    setting = os.environ.get("HARNESS_TEST_HEARTBEAT", "2,6")
     env = {} if setting == "default" else {"HARNESS_HEARTBEAT": setting}
     grace = 120 if setting == "default" else int(setting.split(",")[1])
     outcome = kill_one_of_two_tuning_workers(postgres.url(), results, "survive", 4,
