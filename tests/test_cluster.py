@@ -118,7 +118,8 @@ def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(t
         bench = subprocess.Popen([sys.executable, "-m", "harness.benchmark", str(suite_file), "--cluster",
                                   cluster.address, "--results", str(remote), "--no-leaderboard"], cwd=ROOT,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        killed = None
+        killed = killed_addr = None
+        killed_seeds: set[int] = set()
         with Client(cluster.address, timeout=10, set_as_default=False) as client:
             deadline = time.monotonic() + 120
             while killed is None and time.monotonic() < deadline:  # kill a worker while it trains cartpole_dqn
@@ -126,7 +127,9 @@ def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(t
                 for addr, keys in client.processing().items():
                     if any("cartpole_dqn" in str(k) for k in keys):
                         time.sleep(1.0)  # well into the run
-                        killed = names[addr]
+                        keys = client.processing().get(addr, keys)  # what it runs as it dies
+                        killed, killed_addr = names[addr], addr
+                        killed_seeds = {int(k.split("-seed")[1].split("-")[0]) for k in keys if "cartpole_dqn" in k}
                         cluster.kill_worker(int(str(killed).split("-")[1]))
                         break
                 time.sleep(0.2)
@@ -148,6 +151,11 @@ def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(t
     assert len(record["jobs"]) == 6 and len({(j["experiment"], j["seed"]) for j in record["jobs"]}) == 6
     survivors = {j["worker"] for j in record["jobs"] if j["experiment"] == "cartpole_dqn"}
     assert all("127.0.0.1" in w for w in survivors) and all(j["bytes_shipped"] > 0 for j in record["jobs"])
+    # the run the killed worker was training was run again, on the other worker, and came home from there
+    again_on = {j["seed"]: j["worker"] for j in record["jobs"] if j["experiment"] == "cartpole_dqn"
+                and j["seed"] in killed_seeds}
+    assert killed_seeds and set(again_on) == killed_seeds, (killed_seeds, record["jobs"])
+    assert not any(w.startswith(f"{killed_addr} ") for w in again_on.values()), (killed_addr, again_on)
 
     # resumed (here on the local pool): nothing left to do
     again = run_here("harness.benchmark", str(suite_file), "--no-leaderboard", results=remote, monkeypatch=monkeypatch,
