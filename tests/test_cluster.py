@@ -67,7 +67,6 @@ def suite_file(tmp_path):
 
 def test_an_unreachable_scheduler_is_one_line_and_exit_2_without_hanging(results, monkeypatch, capsys):
     from harness.benchmark import main
-
     from harness.cluster import connect
 
     monkeypatch.setattr(connect, "CONNECT_TIMEOUT", 1.0)  # the default (8 s) is for a real network
