@@ -105,10 +105,26 @@ def test_a_child_has_the_environment_its_parent_has_now_not_the_forkservers(tmp_
 
     ctx = processes.context()  # the forkserver runs from here on (or ran already) without the variable
     monkeypatch.setenv("HARNESS_TEST_LATE", "set after the server started")
-    for name, target in (("wrapped", processes.InParentEnv(_write_env)), ("plain", _write_env)):
-        proc = ctx.Process(target=target, args=(tmp_path / name, "HARNESS_TEST_LATE"))
+    made = {"wrapped": processes.process(ctx, _write_env, (tmp_path / "wrapped", "HARNESS_TEST_LATE")),
+            "plain": ctx.Process(target=_write_env, args=(tmp_path / "plain", "HARNESS_TEST_LATE"))}
+    for proc in made.values():
         proc.start()
         proc.join(60)
         assert proc.exitcode == 0
     assert (tmp_path / "wrapped").read_text() == "set after the server started"
     assert (tmp_path / "plain").read_text() == "<unset>"
+
+
+def test_every_child_process_is_made_by_processes_so_none_misses_its_parents_environment():
+    """`processes.process` and `processes.process_pool` are the only places a child process is made, so none can
+    miss InParentEnv. Two modules make processes of their own on purpose: perf/startup.py measures spawn against the
+    forkserver, and perf/zoo.py runs RL Zoo's own training, whose children are not the harness's runs."""
+    import re
+
+    from conftest import ROOT
+
+    allowed = {"harness/common/processes.py", "harness/perf/startup.py", "harness/perf/zoo.py"}
+    found = [f"{path.relative_to(ROOT)}:{n}" for path in sorted((ROOT / "harness").rglob("*.py"))
+             for n, line in enumerate(path.read_text().splitlines(), 1)
+             if str(path.relative_to(ROOT)) not in allowed and re.search(r"\.Process\(|ProcessPoolExecutor\(", line)]
+    assert not found, f"child processes made outside harness.common.processes: {found}"

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import multiprocessing.connection
+import multiprocessing.process
 import multiprocessing.util
 import os
 import signal
@@ -54,6 +55,21 @@ def context() -> ForkServerContext | SpawnContext:
 
 
 _STOPPED_AT_EXIT: set[int] = set()
+
+
+def process(ctx: ForkServerContext | SpawnContext, target: Callable[..., Any], args: tuple = (),
+            **kwargs: Any) -> multiprocessing.process.BaseProcess:
+    """A child process of `ctx` (not started) running `target(*args)` with its parent's environment of now
+    (`InParentEnv`): the one way the harness makes a child process."""
+    return ctx.Process(target=InParentEnv(target), args=args, **kwargs)
+
+
+def process_pool(ctx: ForkServerContext | SpawnContext, workers: int, initializer: Callable[[], Any]) -> Any:
+    """A ProcessPoolExecutor of `ctx` whose workers start with their parent's environment of now (`InParentEnv`)
+    and then run `initializer`: the one way the harness makes a pool of processes."""
+    import concurrent.futures as cf
+
+    return cf.ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=ctx, initializer=InParentEnv(initializer))
 
 
 class InParentEnv:

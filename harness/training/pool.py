@@ -253,8 +253,7 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
     batches = [jobs[i:i + size] for i in range(0, len(jobs), size)]
     outcomes: list[Outcome] = []
     ctx = processes.context()
-    executor = cf.ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=ctx,
-                                       initializer=processes.InParentEnv(_worker_init))
+    executor = processes.process_pool(ctx, workers, _worker_init)
     waiting: dict[cf.Future, list[Job]] = {}
 
     def submit() -> None:
@@ -384,9 +383,9 @@ class _Children:
 
     def start(self, job: Job) -> Running:
         parent, child = self.ctx.Pipe()
-        proc = self.ctx.Process(target=processes.InParentEnv(_child), args=(job, self.results, self.force, self.command, child,
+        proc = processes.process(self.ctx, _child, (job, self.results, self.force, self.command, child,
                                                      self.lockstep is not None),
-                                name=f"{job.exp.name}-seed{job.seed}", daemon=self.lockstep is not None)
+                                 name=f"{job.exp.name}-seed{job.seed}", daemon=self.lockstep is not None)
         with processes.starting(self.ctx):
             proc.start()
         child.close()

@@ -150,7 +150,7 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
                   f"{finished_count(study)}/{s.trials} trials finished; {workers} worker(s); storage "
                   f"{cfg.describe_storage()}")
     ctx = processes.context()
-    procs = [ctx.Process(target=processes.InParentEnv(worker_process), args=(cfg, i)) for i in range(workers)]
+    procs = [processes.process(ctx, worker_process, (cfg, i)) for i in range(workers)]
     try:
         with processes.starting(ctx):
             for proc in procs:
