@@ -208,3 +208,33 @@ def test_a_command_run_beside_another_is_charged_only_its_own_cpu(tmp_path):
     assert busy[0] == 0 and quiet[0] == 0
     assert 0.6 <= busy[1] < 1.5  # its own spin (and its start-up)
     assert quiet[1] < 0.5  # the sleeper, not charged the spinner's 0.6 s
+
+
+def test_a_running_search_says_how_far_it_is_and_when_it_ends(tmp_path, capsys):
+    import sys
+
+    import optuna
+
+    from harness.perf.power import run_process
+    from harness.perf.tuners import ZOO_STUDY, _Progress
+
+    calls = []
+
+    def tick():
+        calls.append(1)
+        raise OSError("the journal is being rotated")  # a failing progress line does not stop the command
+
+    with open(tmp_path / "log", "w") as sink:
+        code, _ = run_process([sys.executable, "-c", "import time; time.sleep(1.0)"], sink, tick=(0.2, tick))
+    assert code == 0 and len(calls) >= 2 and "progress line failed: OSError" in capsys.readouterr().out
+
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(tmp_path / "journal.log")))
+    study = optuna.create_study(study_name=ZOO_STUDY, storage=storage, direction="maximize")
+    progress = _Progress("RL Zoo (defaults), sampler seed 7", tmp_path, 20_000, 1, have=0, budget=100_000)
+    progress()
+    assert "0 trials done, 0 of 100,000 env steps; ETA after its first trial" in capsys.readouterr().out
+    study.tell(study.ask(), 120.0)
+    progress.start -= 60  # a trial of 20,000 steps a minute: 80,000 steps to go, four minutes
+    progress()
+    out = capsys.readouterr().out
+    assert "RL Zoo (defaults), sampler seed 7: 1 trials done, 20,000 of 100,000 env steps; ETA 4" in out, out

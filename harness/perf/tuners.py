@@ -203,9 +203,11 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
         start = time.perf_counter()
         code: int | str = "interrupted"
         cpu = 0.0
+        progress = _Progress(f"RL Zoo ({variant.name}), sampler seed {seed}", folder, base.total_timesteps, n_eval,
+                             have, budget)
         try:
-            with open(folder / "zoo.log", "a") as log:
-                code, cpu = run_process(cmd, log)  # its own CPU: other searches may run beside it
+            with open(folder / "zoo.log", "a") as log:  # its own CPU: other searches may run beside it
+                code, cpu = run_process(cmd, log, tick=(PROGRESS_SECONDS, progress))
         finally:  # an interrupted round's cost counts too (its wall; its CPU is lost): the search resumes
             meta["cpu_seconds"] += cpu
             meta["wall_seconds"] += time.perf_counter() - start
@@ -220,6 +222,28 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
     write_json(meta_path, meta, durable=False)
     write_text(folder / COMPLETE, utc_now() + "\n")
     return folder
+
+
+PROGRESS_SECONDS = 120.0
+
+
+class _Progress:
+    """A progress line for a running RL Zoo search, read from its journal: trials, env steps of the budget, an
+    ETA at the rate of this round so far. Printed, not written to bench.md."""
+
+    def __init__(self, name: str, folder: Path, timesteps: int, n_eval: int, have: int, budget: int):
+        self.name, self.folder, self.timesteps, self.n_eval = name, folder, timesteps, n_eval
+        self.have, self.budget, self.start = have, budget, time.perf_counter()
+
+    def __call__(self) -> None:
+        if not (self.folder / "journal.log").is_file():
+            return
+        study = zoo_study(self.folder)
+        now = zoo_env_steps(study, self.timesteps, self.n_eval)
+        done = sum(t.state.name in ("COMPLETE", "PRUNED") for t in study.trials)
+        rate = (now - self.have) / max(time.perf_counter() - self.start, 1e-9)
+        eta = f"ETA {fmt.duration(max(self.budget - now, 0) / rate)}" if rate > 0 else "ETA after its first trial"
+        print(f"  {self.name}: {done} trials done, {now:,} of {self.budget:,} env steps; {eta}", flush=True)
 
 
 def zoo_pick(base: Any, variant: Variant, seed: int, folder: Path) -> Pick:
