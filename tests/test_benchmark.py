@@ -194,9 +194,13 @@ def test_ctrl_c_or_kill_stops_the_suite_marks_the_runs_interrupted_and_keeps_its
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
-    while len(list(results.glob("runs/*/*/seed_*/meta.json"))) < 2 and time.monotonic() < deadline:
-        time.sleep(0.5)
-    time.sleep(2)
+
+    def training() -> int:  # runs that have evaluated at least once: well into their 50M steps
+        return sum(len(p.read_text().splitlines()) >= 2 for p in results.glob("runs/*/*/seed_*/evaluations.csv"))
+
+    while training() < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    assert training() == 2, "the two runs never started training"
     if how == "ctrl-c":
         os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole process group
     else:
