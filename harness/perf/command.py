@@ -66,7 +66,9 @@ tuners:   harness.tune beside RL Zoo's own tuner on the same budget (harness.per
           (--validation-seeds, default 200-205); per pick the trials, env steps, CPU, wall, the number the tuner
           reports, the validated score, the drop, the difference against the baseline, and ours minus RL Zoo's with
           a verdict; RL Zoo's conversion of its pick checked by its own training on two of the seeds. --study (a
-          DQN study, default cartpole_dqn). Resumable. Not part of the default set (about an hour per sampler seed).
+          DQN study, default cartpole_dqn). RL Zoo's searches (about a core each) run --workers at once, each once
+          our study at its sampler seed has set its budget. Resumable. Not part of the default set (about an hour
+          per sampler seed).
 
 Sections are kept between runs: `python -m harness.perf solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
