@@ -268,7 +268,7 @@ def test_enjoy_and_leaderboard_name_what_is_unknown(results, monkeypatch, capsys
 def _wait_for(what, proc, lines, results, timeout=120.0):
     """Until `what` has happened in the command: "importing" (1.5 s after it started: it is still importing torch),
     "started" (it printed its first line: it has imported and is starting its workers), "training" (a run's
-    Monitor file exists: a trial or run is training)."""
+    Monitor file exists, or a study has said how its first trial ended: runs or trials are training)."""
     if what == "importing":
         time.sleep(1.5)
         return
@@ -276,7 +276,8 @@ def _wait_for(what, proc, lines, results, timeout=120.0):
     while time.monotonic() < deadline and proc.poll() is None:
         if what == "started" and lines:
             return
-        if what == "training" and next(results.rglob("monitor/*.monitor.csv"), None) is not None:
+        if what == "training" and (any(line.lstrip().startswith("trial ") for line in lines)
+                                   or next(results.rglob("monitor/*.monitor.csv"), None) is not None):
             return
         time.sleep(0.05)
     pytest.fail(f"the command never reached {what!r}: exit {proc.poll()}, output {lines[-5:]}")
