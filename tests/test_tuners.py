@@ -238,3 +238,24 @@ def test_a_running_search_says_how_far_it_is_and_when_it_ends(tmp_path, capsys):
     progress()
     out = capsys.readouterr().out
     assert "RL Zoo (defaults), sampler seed 7: 1 trials done, 20,000 of 100,000 env steps; ETA 4" in out, out
+
+
+def test_an_interrupted_command_is_stopped_and_its_cpu_still_counted(tmp_path):
+    import signal
+    import sys
+
+    from harness.perf.power import Interrupted, run_process
+
+    def interrupt(*_):
+        raise KeyboardInterrupt
+
+    spin = [sys.executable, "-c", "while True: pass"]
+    old = signal.signal(signal.SIGALRM, interrupt)
+    signal.setitimer(signal.ITIMER_REAL, 0.8)  # Ctrl-C, 0.8 s into a command that never ends by itself
+    try:
+        with open(tmp_path / "log", "w") as sink, pytest.raises(Interrupted) as stop:
+            run_process(spin, sink)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    assert 0.3 < stop.value.cpu_seconds < 5  # what it spun before its SIGTERM, charged to the search

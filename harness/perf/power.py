@@ -212,12 +212,19 @@ def run_process(cmd: list[str], sink: Any, tick: tuple[float, Callable[[], None]
                     call()
                 except Exception as exc:  # noqa: BLE001 - a progress line must not stop the command
                     print(f"  (progress line failed: {type(exc).__name__}: {exc})", flush=True)
-    except KeyboardInterrupt:
-        _terminate(proc)
-        raise
+    except KeyboardInterrupt as stop:
+        raise Interrupted(_terminate(proc)) from stop
     finally:
         with _LIVE_LOCK:
             _LIVE.discard(proc)
+
+
+class Interrupted(KeyboardInterrupt):
+    """The KeyboardInterrupt of an interrupted `run_process`, carrying the CPU seconds the command had used."""
+
+    def __init__(self, cpu_seconds: float):
+        super().__init__()
+        self.cpu_seconds = cpu_seconds
 
 
 def _reap(proc: subprocess.Popen, timeout: float | None) -> tuple[int, float]:
@@ -233,14 +240,15 @@ def _reap(proc: subprocess.Popen, timeout: float | None) -> tuple[int, float]:
         time.sleep(0.1)
 
 
-def _terminate(proc: subprocess.Popen) -> None:
-    """SIGTERM, then SIGKILL after STOP_GRACE seconds; reaps `proc` (called by the thread that started it)."""
+def _terminate(proc: subprocess.Popen) -> float:
+    """SIGTERM, then SIGKILL after STOP_GRACE seconds; reaps `proc` (called by the thread that started it) and
+    returns the CPU seconds it used."""
     _signal(proc, signal.SIGTERM)
     try:
-        _reap(proc, STOP_GRACE)
+        return _reap(proc, STOP_GRACE)[1]
     except TimeoutError:
         _signal(proc, signal.SIGKILL)
-        _reap(proc, None)
+        return _reap(proc, None)[1]
 
 
 def _signal(proc: subprocess.Popen, sig: int) -> None:

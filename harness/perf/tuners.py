@@ -173,7 +173,7 @@ def _fail_running(folder: Path) -> None:
 
 def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir: Path, emit: Emit) -> Path:
     """RL Zoo's tuner at `seed` until its trials have spent at least `budget` training env steps (resumable)."""
-    from harness.perf.power import run_process
+    from harness.perf.power import Interrupted, run_process
     from harness.perf.zoo import require_zoo
 
     folder = zoo_folder(power_dir, variant, seed)
@@ -208,7 +208,10 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
         try:
             with open(folder / "zoo.log", "a") as log:  # its own CPU: other searches may run beside it
                 code, cpu = run_process(cmd, log, tick=(PROGRESS_SECONDS, progress))
-        finally:  # an interrupted round's cost counts too (its wall; its CPU is lost): the search resumes
+        except Interrupted as stop:
+            cpu = stop.cpu_seconds
+            raise
+        finally:  # an interrupted round's cost counts too: the search resumes from its trials
             meta["cpu_seconds"] += cpu
             meta["wall_seconds"] += time.perf_counter() - start
             meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": code,
