@@ -228,11 +228,13 @@ def kill_one_of_two_tuning_workers(storage_url: str | None, results: Path, study
             continue
         trials = s.get_trials()  # one snapshot: a trial that ends between two reads must not be the target
         ends = [t.datetime_complete for t in trials if t.state in finished_states]
+        full = max((len(t.params) for t in trials if t.state in finished_states), default=0)
         # a trial that started after one had finished (the first two start together, and SLEEPY's trials all last
-        # about as long, so the other first one is near its end then) and has its worker's pid and its parameters
-        # (a trial just asked for has neither yet)
-        running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs and t.params
-                   and ends and t.datetime_start >= min(ends)]
+        # about as long, so the other first one is near its end then) and has its worker's pid and every parameter
+        # of the space (a trial just asked for has neither yet, and its objective suggests them one by one: killed
+        # half-way, it is retried with those it had and the rest drawn again)
+        running = [t for t in trials if t.state == TrialState.RUNNING and "pid" in t.user_attrs
+                   and ends and len(t.params) == full and t.datetime_start >= min(ends)]
         if running:
             target = max(running, key=lambda t: t.datetime_start)  # the one furthest from its end: seconds from it
     assert target is not None, "never saw a finished trial beside a running one"
