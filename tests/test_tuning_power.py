@@ -134,3 +134,17 @@ def test_the_wide_protocol_changes_only_the_search_space(tmp_path):
     assert names == {p.name for p in current.spec.params} | set(ZOO_DIMENSIONS)
     assert {"gamma", "target_update_interval", "train_freq,gradient_steps"} <= names - {p.name for p in current.spec.params}
     assert study_file(PROTOCOLS["current"], tmp_path) == "cartpole_dqn"  # the others run the study as it is
+
+
+def test_the_capped_protocol_is_wide_with_the_study_files_batch_sizes_and_layers(tmp_path):
+    from harness.perf.power import PROTOCOLS, study_file
+
+    capped, wide = (plan(study_file(PROTOCOLS[name], tmp_path), tmp_path, {}) for name in ("capped", "wide"))
+    current = plan("cartpole_dqn", tmp_path, {})
+    assert capped.spec.base.config_id() == current.spec.base.config_id() and capped.settings == current.settings
+    params = {p.name: p for p in capped.spec.params}
+    assert set(params) == {p.name for p in wide.spec.params}
+    assert params["batch_size"] == next(p for p in current.spec.params if p.name == "batch_size")
+    assert params["policy_kwargs.net_arch"] == next(p for p in current.spec.params if p.name == "policy_kwargs.net_arch")
+    for name in ("gamma", "target_update_interval", "train_freq,gradient_steps", "learning_rate"):
+        assert params[name] == next(p for p in wide.spec.params if p.name == name)

@@ -58,6 +58,13 @@ ZOO_DIMENSIONS: dict[str, Any] = {
     "policy_kwargs.net_arch": {"choice": [[32], [64], [64, 64], [256, 256], [400, 300]]},
 }
 
+# The `wide` dimensions within make run's cost: RL Zoo's gamma, target updates, update ratios and learning rates, and
+# the study file's own batch sizes and layers (batches of 256 and [400, 300] layers are what made `wide` cost 3.7
+# times `current`'s CPU: a run's CPU grows with batch x gradient steps per env step x layer size, and RL Zoo's ratios
+# average 0.625 gradient steps per env step against the study file's 0.5).
+CAPPED_DIMENSIONS: dict[str, Any] = {k: v for k, v in ZOO_DIMENSIONS.items()
+                                     if k not in ("batch_size", "policy_kwargs.net_arch")}
+
 PROTOCOLS = {
     "current": Protocol("current", "cartpole_dqn", "studies/cartpole_dqn.toml as it is (make run)"),
     "round2": Protocol("round2", str(PROJECT_ROOT / "harness" / "perf" / "protocols" / "cartpole_dqn_round2.toml"),
@@ -66,6 +73,10 @@ PROTOCOLS = {
                      "(gamma, target_update_interval, train_freq and gradient_steps, wider learning rates, batch sizes "
                      "and layers; harness.perf.power.ZOO_DIMENSIONS), every other table as the file has it",
                      search=ZOO_DIMENSIONS),
+    "capped": Protocol("capped", "cartpole_dqn", "studies/cartpole_dqn.toml with the wide protocol's gamma, "
+                       "target_update_interval, train_freq and gradient_steps and learning rates in [search], and the "
+                       "file's own batch sizes and layers (harness.perf.power.CAPPED_DIMENSIONS): wide within make "
+                       "run's cost", search=CAPPED_DIMENSIONS),
 }
 
 
