@@ -96,6 +96,13 @@ def test_bad_tuners_input_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
     code, _, err = run_main(perf_main, "tuners", "--validation-seeds", "0-5", "--power-dir", str(tmp_path / "p"),
                             results=tmp_path, monkeypatch=monkeypatch, capsys=capsys)
     assert code == 2 and "were used by a tuner" in err
+    code, _, err = run_main(perf_main, "tuners", "--protocols", "current,capped", "--power-dir", str(tmp_path / "p"),
+                            results=tmp_path, monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "compares one protocol of ours" in err and "got --protocols 'current,capped'" in err
+    code, _, err = run_main(perf_main, "tuners", "--protocols", "capped", "--study", "studies/cartpole_dqn_book.toml",
+                            "--power-dir", str(tmp_path / "p"), results=tmp_path, monkeypatch=monkeypatch,
+                            capsys=capsys)
+    assert code == 2 and "--protocols capped is a protocol of cartpole_dqn" in err
     assert not (tmp_path / "p").exists() and not (tmp_path / "bench.md").exists()
 
 

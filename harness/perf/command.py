@@ -106,8 +106,11 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--study-dir", default=None, metavar="DIR",
                    help="the finished study the study section reads (default results/studies/cartpole_dqn)")
     p.add_argument("--sampler-seeds", default="0,1,2", help="tuning-power: sampler seeds (default 0,1,2)")
-    p.add_argument("--protocols", default="current,round2",
-                   help="tuning-power: protocols to measure, comma-separated: current (make run's), round2, wide (current with RL Zoo's DQN dimensions in [search]), capped (wide with the study file's batch sizes and layers)")
+    p.add_argument("--protocols", default=None,
+                   help="tuning-power: protocols to measure, comma-separated: current (make run's), round2, wide "
+                        "(current with RL Zoo's DQN dimensions in [search]), capped (wide with the study file's batch "
+                        "sizes and layers) (default current,round2); tuners: our side's protocol, one of them "
+                        "(default current)")
     p.add_argument("--validation-seeds", default=None,
                    help="tuning-power: validate on these seeds instead of the study file's (e.g. 20-25); tuners: "
                         "the fresh seeds both picks are retrained on (default 200-205)")
@@ -163,9 +166,13 @@ def main(argv: list[str] | None = None) -> int:
     from harness.perf.power import PROTOCOLS
 
     sampler_seeds = parse_seeds(args.sampler_seeds)
-    protocols = [p.strip() for p in args.protocols.split(",") if p.strip()]
+    given = args.protocols if args.protocols is not None else "current,round2"
+    protocols = [p.strip() for p in given.split(",") if p.strip()]
     if not protocols or any(p not in PROTOCOLS for p in protocols):
-        raise UserError(f"bad --protocols {args.protocols!r}; allowed: {', '.join(PROTOCOLS)}")
+        raise UserError(f"bad --protocols {given!r}; allowed: {', '.join(PROTOCOLS)}")
+    if "tuners" in (args.sections or []) and args.protocols is not None and len(protocols) != 1:
+        raise UserError(f"tuners compares one protocol of ours with RL Zoo's tuner, got --protocols {given!r}: give "
+                        f"one of {', '.join(PROTOCOLS)}")
     from harness.perf.tuners import DEFAULT_VALIDATION_SEEDS, VARIANTS, TunersOptions
     from harness.perf.zoo import ZooOptions, parse_rows
 
@@ -180,7 +187,8 @@ def main(argv: list[str] | None = None) -> int:
     if not variants or set(variants) - {v.name for v in VARIANTS}:
         raise UserError(f"bad --zoo-variants {args.zoo_variants!r}; allowed: {', '.join(v.name for v in VARIANTS)}")
     power_dir = Path(args.power_dir) if args.power_dir else None
-    tuners = TunersOptions(study=args.study, sampler_seeds=sampler_seeds,
+    tuners = TunersOptions(study=args.study, protocol=protocols[0] if args.protocols is not None else "current",
+                           sampler_seeds=sampler_seeds,
                            validation_seeds=parse_reporting_seeds(args.validation_seeds or DEFAULT_VALIDATION_SEEDS,
                                                                   "--validation-seeds"),
                            power_dir=power_dir or PROJECT_ROOT / "results" / "tuning-power", variants=variants,

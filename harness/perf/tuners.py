@@ -86,12 +86,13 @@ class Pick:
 
 # ---- our side -----------------------------------------------------------------------------------------------------
 
-def our_pick(study: str, seed: int, power_dir: Path, emit: Emit) -> Pick:
-    """make run's protocol at `seed`: the tuning-power study (run when missing), read back."""
+def our_pick(study: str, seed: int, power_dir: Path, emit: Emit, protocol_name: str = "current") -> Pick:
+    """make run's protocol (or another tuning-power protocol) at `seed`: the tuning-power study (run when missing),
+    read back."""
     from harness.perf.power import run_cpu_seconds, run_protocol, study_folder
     from harness.tuning import scoring, validation
 
-    protocol = _protocol(study)
+    protocol = _protocol(study, protocol_name)
     o = run_protocol(protocol, seed, power_dir, say=emit)
     out = study_folder(power_dir, protocol.name, seed)
     v = validation.decode(scoring.read(out / "validation.json"))
@@ -113,11 +114,16 @@ def our_pick(study: str, seed: int, power_dir: Path, emit: Emit) -> Pick:
                       else f"trial {winner.trial}") + f"; its own verdict: {o.answer}")
 
 
-def _protocol(study: str) -> Any:
-    """make run's protocol for `study` as tuning-power names it (its folder under --power-dir)."""
+def _protocol(study: str, name: str = "current") -> Any:
+    """The protocol `name` for `study` as tuning-power names it (its folder under --power-dir): make run's for any
+    study; the others exist for cartpole_dqn only."""
     from harness.perf.power import PROTOCOLS, Protocol
 
-    return PROTOCOLS["current"] if study == "cartpole_dqn" else Protocol(Path(study).stem, study, study)
+    if study == "cartpole_dqn":
+        return PROTOCOLS[name]
+    if name != "current":
+        raise UserError(f"--protocols {name} is a protocol of cartpole_dqn; with --study {study} use current")
+    return Protocol(Path(study).stem, study, study)
 
 
 # ---- RL Zoo's side ------------------------------------------------------------------------------------------------
@@ -325,10 +331,10 @@ def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit
     pool = ThreadPoolExecutor(max_workers=max(1, opts.workers), thread_name_prefix="zoo")
     try:
         for seed in opts.sampler_seeds:
-            if not opts.run and not finished(opts.power_dir, _protocol(opts.study).name, seed):
+            if not opts.run and not finished(opts.power_dir, _protocol(opts.study, opts.protocol).name, seed):
                 emit(f"  harness.tune, sampler seed {seed}: not run (no finished study in {opts.power_dir})")
                 continue
-            ours[seed] = our_pick(opts.study, seed, opts.power_dir, emit)
+            ours[seed] = our_pick(opts.study, seed, opts.power_dir, emit, opts.protocol)
             if opts.run:
                 for v in variants:
                     running[(seed, v.name)] = pool.submit(zoo, base, v, seed, ours[seed].env_steps, opts.power_dir,
@@ -360,6 +366,9 @@ def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit
 @dataclass
 class TunersOptions:
     study: str = "cartpole_dqn"
+    protocol: str = "current"
+    """Our side: a tuning-power protocol (harness.perf.power.PROTOCOLS) of `study`; one other than make run's
+    (current) needs the study it was written for, cartpole_dqn."""
     sampler_seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
     validation_seeds: list[int] = field(default_factory=lambda: list(range(200, 206)))
     power_dir: Path = Path("results/tuning-power")
@@ -375,6 +384,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     from harness.tuning import scoring
 
     require_zoo()
+    _protocol(opts.study, opts.protocol)  # refused before anything is read or run
     cfg = validation_config(opts.study, opts.power_dir)
     base = cfg.base
     if base.algo != "dqn":
@@ -398,8 +408,12 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     metric = cfg.spec.objective.describe()
     emit("## harness.tune beside RL Zoo's tuner, on the same budget (harness.perf tuners)")
     emit("")
-    emit(f"Study `{opts.study}` at {base.total_timesteps:,} steps per run. For each sampler seed: ours is make run's "
-         "protocol (the `harness.perf tuning-power` study: trials, race, validation); RL Zoo's is `python -m "
+    from harness.perf.power import PROTOCOLS
+
+    ours_is = ("make run's protocol" if opts.protocol == "current" else
+               f"the `{opts.protocol}` protocol ({PROTOCOLS[opts.protocol].about})")
+    emit(f"Study `{opts.study}` at {base.total_timesteps:,} steps per run. For each sampler seed: ours is {ours_is} "
+         "(the `harness.perf tuning-power` study: trials, race, validation); RL Zoo's is `python -m "
          "rl_zoo3.train -optimize --sampler tpe --pruner median --seed S --n-jobs 2`, its own space and defaults, "
          "run until its trials had spent at least the training env steps of our trials and race at that seed "
          "(*env steps*). Each pick and the study file's own configuration (the baseline) retrained by our run() on "
