@@ -24,16 +24,19 @@ def _record(cls, exp, values, **extra):
                **extra)
 
 
-def _finished_study(root, sampler_seed=10, validated=(3, 5, 7)):
+def _finished_study(root, sampler_seed=10, validated=(3, 5, 7), protocol="current"):
     """A tuning-power study folder as harness.tune leaves it: race.json and validation.json (the trials in
     `validated` among its validated configurations)."""
+    from harness.perf.power import PROTOCOLS, study_file
     from harness.perf.race_rules import load_config
 
-    study = root / "current" / f"sampler_{sampler_seed}" / "studies" / "cartpole_dqn"
-    cfg = load_config(study, SEEDS)
+    study = root / protocol / f"sampler_{sampler_seed}" / "studies" / "cartpole_dqn"
+    cfg = load_config(study, SEEDS, study_file(PROTOCOLS[protocol], root))
     entrants, checked = [], []
     for trial, (tuning, racing_values, valid) in FIELD.items():
         hp = {"learning_rate": 1e-3 * trial}
+        if protocol != "current":  # a dimension only the protocol's space has
+            hp |= {"gamma": 0.98, "train_freq": 4, "gradient_steps": 4}
         exp = apply_params(cfg.base, hp)
         entrants.append(_record(racing.Entrant, exp, racing_values, trial=trial, tuning_value=tuning,
                                 hyperparams=hp, seeds=[1, 2, 3]))
@@ -103,3 +106,20 @@ def test_the_command_reads_finished_studies_back_into_bench_md(tmp_path, monkeyp
     assert code == 0, err
     bench = (tmp_path / "bench.md").read_text()
     assert "<!-- section race-rules -->" in bench and "| oracle | 5: 267.5," in bench
+
+
+def test_another_protocols_studies_are_read_from_its_own_folders(tmp_path, monkeypatch, capsys):
+    from conftest import run_main
+
+    from harness.perf.command import main as perf_main
+
+    _finished_study(tmp_path, 10, protocol="capped")
+    lines = []
+    race_rules_section([10], tmp_path, lines.append, run=False, protocol="capped")
+    assert "(protocol `capped`)" in lines[2] and any(line.startswith("| oracle | 5: 267.5,") for line in lines)
+    lines = []
+    race_rules_section([10], tmp_path, lines.append, run=False)
+    assert any("sampler seed 10: no finished study" in line for line in lines)
+    code, _, err = run_main(perf_main, "race-rules", "--protocols", "current,capped", "--power-dir", str(tmp_path),
+                            "--no-run", "--results", str(tmp_path), monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 2 and "race-rules reads one protocol of ours, got --protocols 'current,capped'" in err

@@ -98,7 +98,7 @@ def test_bad_tuners_input_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
     assert code == 2 and "were used by a tuner" in err
     code, _, err = run_main(perf_main, "tuners", "--protocols", "current,capped", "--power-dir", str(tmp_path / "p"),
                             results=tmp_path, monkeypatch=monkeypatch, capsys=capsys)
-    assert code == 2 and "compares one protocol of ours" in err and "got --protocols 'current,capped'" in err
+    assert code == 2 and "tuners reads one protocol of ours" in err and "got --protocols 'current,capped'" in err
     code, _, err = run_main(perf_main, "tuners", "--protocols", "capped", "--study", "studies/cartpole_dqn_book.toml",
                             "--power-dir", str(tmp_path / "p"), results=tmp_path, monkeypatch=monkeypatch,
                             capsys=capsys)
@@ -148,8 +148,8 @@ def test_rl_zoo_searches_start_as_soon_as_our_study_sets_their_budget_and_run_si
     events: list[str] = []
     both = threading.Barrier(2, timeout=10)  # two searches must be running at once, or this times out
 
-    def ours(study, seed, power_dir, emit):
-        events.append(f"ours {seed}")
+    def ours(study, seed, power_dir, emit, protocol_name):
+        events.append(f"ours {seed} {protocol_name}")
         return tuners.Pick("harness.tune", seed, 2, 0, 1000 * (seed + 1), 1.0, 1.0, 100.0, {})
 
     def zoo(base, variant, seed, budget, power_dir, emit):
@@ -164,7 +164,8 @@ def test_rl_zoo_searches_start_as_soon_as_our_study_sets_their_budget_and_run_si
     monkeypatch.setattr(tuners, "our_pick", ours)
     monkeypatch.setattr(tuners, "zoo_pick", lambda base, v, seed, folder: tuners.Pick(
         f"RL Zoo ({v.name})", seed, 3, 1, 0, 1.0, 1.0, 500.0, {"gamma": 0.9}))
-    opts = tuners.TunersOptions(sampler_seeds=[0, 1, 2], power_dir=tmp_path, variants=("defaults",), workers=2)
+    opts = tuners.TunersOptions(sampler_seeds=[0, 1, 2], power_dir=tmp_path, variants=("defaults",), workers=2,
+                                protocol="capped")
     start = time.perf_counter()
     picks = tuners.searches(opts, None, [tuners.VARIANTS[0]], print, zoo=zoo)
     assert time.perf_counter() - start < 10
@@ -173,7 +174,7 @@ def test_rl_zoo_searches_start_as_soon_as_our_study_sets_their_budget_and_run_si
         ("harness.tune", 2), ("RL Zoo (defaults)", 2)]
     # each search is given the env steps our study spent at its own sampler seed
     assert sorted(e for e in events if e.startswith("zoo")) == ["zoo 0 1000", "zoo 1 2000", "zoo 2 3000"]
-    assert events.index("zoo 0 1000") > events.index("ours 0")
+    assert events.index("zoo 0 1000") > events.index("ours 0 capped")  # our side: the protocol asked for
 
 
 def test_a_failed_search_stops_the_bench_with_its_error_and_stops_the_search_beside_it(tmp_path, monkeypatch):
@@ -183,7 +184,7 @@ def test_a_failed_search_stops_the_bench_with_its_error_and_stops_the_search_bes
     from harness.perf import tuners
     from harness.perf.power import run_process
 
-    monkeypatch.setattr(tuners, "our_pick", lambda study, seed, power_dir, emit: tuners.Pick(
+    monkeypatch.setattr(tuners, "our_pick", lambda study, seed, power_dir, emit, protocol_name: tuners.Pick(
         "harness.tune", seed, 2, 0, 1000, 1.0, 1.0, 100.0, {}))
     codes = {}
 

@@ -109,8 +109,8 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--protocols", default=None,
                    help="tuning-power: protocols to measure, comma-separated: current (make run's), round2, wide "
                         "(current with RL Zoo's DQN dimensions in [search]), capped (wide with the study file's batch "
-                        "sizes and layers) (default current,round2); tuners: our side's protocol, one of them "
-                        "(default current)")
+                        "sizes and layers) (default current,round2); tuners and race-rules: one of them, the "
+                        "studies they read (default current)")
     p.add_argument("--validation-seeds", default=None,
                    help="tuning-power: validate on these seeds instead of the study file's (e.g. 20-25); tuners: "
                         "the fresh seeds both picks are retrained on (default 200-205)")
@@ -170,9 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     protocols = [p.strip() for p in given.split(",") if p.strip()]
     if not protocols or any(p not in PROTOCOLS for p in protocols):
         raise UserError(f"bad --protocols {given!r}; allowed: {', '.join(PROTOCOLS)}")
-    if "tuners" in (args.sections or []) and args.protocols is not None and len(protocols) != 1:
-        raise UserError(f"tuners compares one protocol of ours with RL Zoo's tuner, got --protocols {given!r}: give "
-                        f"one of {', '.join(PROTOCOLS)}")
+    single = [s for s in ("tuners", "race-rules") if s in (args.sections or [])]
+    if single and args.protocols is not None and len(protocols) != 1:
+        raise UserError(f"{single[0]} reads one protocol of ours, got --protocols {given!r}: give one of "
+                        f"{', '.join(PROTOCOLS)}")
     from harness.perf.tuners import DEFAULT_VALIDATION_SEEDS, VARIANTS, TunersOptions
     from harness.perf.zoo import ZooOptions, parse_rows
 
@@ -214,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         measure(name, emit, repeats=args.repeats, pg_url=args.pg_url, tune_trials=args.tune_trials,
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
-                sampler_seeds=sampler_seeds, protocols=protocols,
+                sampler_seeds=sampler_seeds, protocols=protocols if args.protocols is not None else None,
                 power_dir=power_dir, power_run=not args.no_run, zoo=zoo, tuners=tuners, workers=args.workers,
                 validation_seeds=parse_reporting_seeds(args.validation_seeds, "--validation-seeds")
                 if args.validation_seeds else None)

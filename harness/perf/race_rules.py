@@ -76,15 +76,16 @@ class StudyPicks:
     """One per rule, then the oracle."""
 
 
-def load_config(study_dir: Path, seeds: list[int]) -> TuneConfig:
-    """The finished study's TuneConfig, as harness.tune built it (the study file as it is now, the study's
-    validation seeds)."""
-    return config.load("cartpole_dqn", study_dir.parent.parent,
+def load_config(study_dir: Path, seeds: list[int], study: str = "cartpole_dqn") -> TuneConfig:
+    """The finished study's TuneConfig, as harness.tune built it (`study`: the study file as it is now, or the
+    protocol's derived file; the study's validation seeds)."""
+    return config.load(study, study_dir.parent.parent,
                        {"validation_seeds": ",".join(map(str, seeds)), "ablation": False, "full_budget": False},
                        study_name=study_dir.name, command="python -m harness.perf race-rules")
 
 
-def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emit = print) -> StudyPicks | None:
+def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emit = print,
+                   study: str = "cartpole_dqn") -> StudyPicks | None:
     """Every entrant of a finished study's race on its validation seeds, and each rule's pick. None when the study
     has no race or (with run=False) not every entrant has been validated yet."""
     from harness.common.errors import UserError
@@ -96,12 +97,12 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
     if race is None or not race.entrants or base is None:
         return None
     seeds = list(base.seeds)
-    cfg = load_config(study_dir, seeds)
+    cfg = load_config(study_dir, seeds, study)
     exps = {e.trial: apply_params(cfg.base, e.hyperparams) for e in race.entrants}
     for e in race.entrants:
         if exps[e.trial].config_id() != e.config_id:
             raise UserError(f"{study_dir}: trial {e.trial}'s configuration is {e.config_id} in race.json but "
-                            f"{exps[e.trial].config_id()} from studies/cartpole_dqn.toml as it is now: the study "
+                            f"{exps[e.trial].config_id()} from {study} as it is now: the study "
                             "file changed since this study ran")
     known: dict[int, Validated] = {v.trial: v for v in done.validated
                                    if v.trial is not None and not v.baseline and list(v.seeds) == seeds}
@@ -136,12 +137,15 @@ WORDS = {"better": "helped", "worse": "worse", "no evidence of a difference": "n
 
 
 def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers: int = 2,
-                       run: bool = True) -> list[StudyPicks]:
+                       run: bool = True, protocol: str = "current") -> list[StudyPicks]:
     """The tables: per study its field (each entrant's racing values and validated score), per rule its pick;
     then per rule over the studies how often tuning helped and the mean validated score of its picks."""
     emit("## The race's rule, compared on finished studies (harness.perf race-rules)")
     emit("")
-    emit(f"Each finished `harness.perf tuning-power` study in `{root}` (protocol `current`), its race held as it "
+    from harness.perf.power import PROTOCOLS, study_file
+
+    study = study_file(PROTOCOLS[protocol], root)
+    emit(f"Each finished `harness.perf tuning-power` study in `{root}` (protocol `{protocol}`), its race held as it "
          "ran (the same field, the same racing runs): every entrant retrained on the study's validation seeds, "
          "then each rule's pick scored against the study's validated baseline as validation scores it (the "
          "objective: mean of the last evaluations at 20,000 steps; the 95% bootstrap CI of the difference "
@@ -153,11 +157,11 @@ def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
     emit("")
     studies = []
     for seed in sampler_seeds:
-        out = study_folder(root, "current", seed)
+        out = study_folder(root, protocol, seed)
         if not (out / "race.json").is_file() or not (out / "validation.json").is_file():
             emit(f"- sampler seed {seed}: no finished study in {out.parent.parent}")
             continue
-        got = validate_field(out, workers, run, say=lambda line: print(line, flush=True))
+        got = validate_field(out, workers, run, say=lambda line: print(line, flush=True), study=study)
         if got is None:
             emit(f"- sampler seed {seed}: not every entrant validated yet (run without --no-run)")
             continue

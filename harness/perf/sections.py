@@ -500,7 +500,7 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         from harness.perf.race_rules import race_rules_section
 
         race_rules_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
-                           workers=workers, run=power_run)
+                           workers=workers, run=power_run, protocol=(protocols or ["current"])[0])
     elif name == "zoo":
         from harness.perf.zoo import zoo_section
 
