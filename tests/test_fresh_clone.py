@@ -10,7 +10,7 @@ from conftest import ROOT
 # trials only (no race, no validation: tests/test_tune.py checks those): a study of the published study's name goes
 # to the workspace and leaves the published one alone
 TINY_TUNE = ["--trials", "2", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2",
-             "--set", "final_eval_episodes=2", "--set", "learning_starts=100", "--set", "gradient_steps=16", "--seeds-per-trial", "1",
+             "--set", "final_eval_episodes=2", "--set", "learning_starts=100", "--seeds-per-trial", "1",
              "--race", "0", "--top-k", "0", "--no-full-budget", "--no-ablation", "--pruner", "none"]
 
 

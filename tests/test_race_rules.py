@@ -113,13 +113,13 @@ def test_another_protocols_studies_are_read_from_its_own_folders(tmp_path, monke
 
     from harness.perf.command import main as perf_main
 
-    _finished_study(tmp_path, 10, protocol="capped")
+    _finished_study(tmp_path, 10, protocol="round3")
     lines = []
-    race_rules_section([10], tmp_path, lines.append, run=False, protocol="capped")
-    assert "(protocol `capped`)" in lines[2] and any(line.startswith("| oracle | 5: 267.5,") for line in lines)
+    race_rules_section([10], tmp_path, lines.append, run=False, protocol="round3")
+    assert "(protocol `round3`)" in lines[2] and any(line.startswith("| oracle | 5: 267.5,") for line in lines)
     lines = []
     race_rules_section([10], tmp_path, lines.append, run=False)
     assert any("sampler seed 10: no finished study" in line for line in lines)
-    code, _, err = run_main(perf_main, "race-rules", "--protocols", "current,capped", "--power-dir", str(tmp_path),
+    code, _, err = run_main(perf_main, "race-rules", "--protocols", "current,round3", "--power-dir", str(tmp_path),
                             "--no-run", "--results", str(tmp_path), monkeypatch=monkeypatch, capsys=capsys)
-    assert code == 2 and "race-rules reads one protocol of ours, got --protocols 'current,capped'" in err
+    assert code == 2 and "race-rules reads one protocol of ours, got --protocols 'current,round3'" in err

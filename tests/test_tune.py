@@ -20,7 +20,7 @@ from harness.tuning.study import open_study, recover_zombies
 
 # 16 gradient steps per update, not cartpole_dqn's 128: these tests check the study, its stages and files, not learning
 TINY = ["--no-full-budget", "--no-ablation", "--timesteps", "600", "--set", "eval_freq=200", "--set", "eval_episodes=2", "--set", "final_eval_episodes=2",
-        "--set", "learning_starts=100", "--set", "gradient_steps=16", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
+        "--set", "learning_starts=100", "--seeds-per-trial", "2", "--top-k", "1", "--validation-seeds", "0-1",
         "--workers", "2", "--pruner", "none", "--race", "2", "--race-seeds", "2"]
 
 
@@ -385,7 +385,7 @@ def test_enqueue_claim_is_trial_1_and_must_be_a_point_of_the_space(tmp_path):
 
     text = (ROOT / "studies" / "cartpole_dqn.toml").read_text()
     for old, new, message in [
-        ('learning_rate = {log_uniform = [1e-4, 5e-2]}', 'learning_rate = {log_uniform = [1e-4, 1e-2]}',
+        ('learning_rate = {log_uniform = [1e-5, 5e-2]}', 'learning_rate = {log_uniform = [1e-5, 1e-2]}',
          "the claim's learning_rate = 0.02 is outside its [search] range"),
         ('policy_kwargs.activation_fn = {choice = ["relu", "tanh", "sigmoid"]}\n', '',
          "policy_kwargs.activation_fn is not searched"),

@@ -96,13 +96,13 @@ def test_bad_tuners_input_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
     code, _, err = run_main(perf_main, "tuners", "--validation-seeds", "0-5", "--power-dir", str(tmp_path / "p"),
                             results=tmp_path, monkeypatch=monkeypatch, capsys=capsys)
     assert code == 2 and "were used by a tuner" in err
-    code, _, err = run_main(perf_main, "tuners", "--protocols", "current,capped", "--power-dir", str(tmp_path / "p"),
+    code, _, err = run_main(perf_main, "tuners", "--protocols", "current,round3", "--power-dir", str(tmp_path / "p"),
                             results=tmp_path, monkeypatch=monkeypatch, capsys=capsys)
-    assert code == 2 and "tuners reads one protocol of ours" in err and "got --protocols 'current,capped'" in err
-    code, _, err = run_main(perf_main, "tuners", "--protocols", "capped", "--study", "studies/cartpole_dqn_book.toml",
+    assert code == 2 and "tuners reads one protocol of ours" in err and "got --protocols 'current,round3'" in err
+    code, _, err = run_main(perf_main, "tuners", "--protocols", "round3", "--study", "studies/cartpole_dqn_book.toml",
                             "--power-dir", str(tmp_path / "p"), results=tmp_path, monkeypatch=monkeypatch,
                             capsys=capsys)
-    assert code == 2 and "--protocols capped is a protocol of cartpole_dqn" in err
+    assert code == 2 and "--protocols round3 is a protocol of cartpole_dqn" in err
     assert not (tmp_path / "p").exists() and not (tmp_path / "bench.md").exists()
 
 
@@ -165,7 +165,7 @@ def test_rl_zoo_searches_start_as_soon_as_our_study_sets_their_budget_and_run_si
     monkeypatch.setattr(tuners, "zoo_pick", lambda base, v, seed, folder: tuners.Pick(
         f"RL Zoo ({v.name})", seed, 3, 1, 0, 1.0, 1.0, 500.0, {"gamma": 0.9}))
     opts = tuners.TunersOptions(sampler_seeds=[0, 1, 2], power_dir=tmp_path, variants=("defaults",), workers=2,
-                                protocol="capped")
+                                protocol="round3")
     start = time.perf_counter()
     picks = tuners.searches(opts, None, [tuners.VARIANTS[0]], print, zoo=zoo)
     assert time.perf_counter() - start < 10
@@ -174,7 +174,7 @@ def test_rl_zoo_searches_start_as_soon_as_our_study_sets_their_budget_and_run_si
         ("harness.tune", 2), ("RL Zoo (defaults)", 2)]
     # each search is given the env steps our study spent at its own sampler seed
     assert sorted(e for e in events if e.startswith("zoo")) == ["zoo 0 1000", "zoo 1 2000", "zoo 2 3000"]
-    assert events.index("zoo 0 1000") > events.index("ours 0 capped")  # our side: the protocol asked for
+    assert events.index("zoo 0 1000") > events.index("ours 0 round3")  # our side: the protocol asked for
 
 
 def test_a_failed_search_stops_the_bench_with_its_error_and_stops_the_search_beside_it(tmp_path, monkeypatch):

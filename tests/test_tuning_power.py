@@ -120,31 +120,54 @@ def test_the_studys_tune_table_makes_every_run_evaluate_as_best_toml_says():
 
 
 def test_the_wide_protocol_changes_only_the_search_space(tmp_path):
-    # a designed comparison: studies/cartpole_dqn.toml with RL Zoo's DQN dimensions in [search], every other table
-    # (trials, race, validation, objective, the experiment and its baseline) as make run has it
+    # a designed comparison: studies/cartpole_dqn.toml with RL Zoo's costly dimensions (batches of 256, [400, 300]
+    # layers) added to [search], every other table (trials, race, validation, objective, the experiment and its
+    # baseline) as make run has it
     from harness.perf.power import PROTOCOLS, ZOO_DIMENSIONS, study_file
 
     path = study_file(PROTOCOLS["wide"], tmp_path)
     wide, current = plan(path, tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
     assert wide.spec.base.config_id() == current.spec.base.config_id()  # the same baseline runs
-    assert wide.spec.baseline == current.spec.baseline | {"gamma": 0.99, "target_update_interval": 10,
-                                                          "train_freq,gradient_steps": [256, 128]}
+    assert wide.spec.baseline == current.spec.baseline
     assert wide.settings == current.settings and wide.spec.objective == current.spec.objective
-    names = {p.name for p in wide.spec.params}
-    assert names == {p.name for p in current.spec.params} | set(ZOO_DIMENSIONS)
-    assert {"gamma", "target_update_interval", "train_freq,gradient_steps"} <= names - {p.name for p in current.spec.params}
+    # the same dimensions in the same order (the sampler draws them so), two of them wider
+    assert [p.name for p in wide.spec.params] == [p.name for p in current.spec.params]
+    assert set(ZOO_DIMENSIONS) <= {p.name for p in current.spec.params}
+    differ = {p.name for p, q in zip(wide.spec.params, current.spec.params, strict=True) if p != q}
+    assert differ == {"batch_size", "policy_kwargs.net_arch"}
     assert study_file(PROTOCOLS["current"], tmp_path) == "cartpole_dqn"  # the others run the study as it is
 
 
-def test_the_capped_protocol_is_wide_with_the_study_files_batch_sizes_and_layers(tmp_path):
+def test_round3_is_the_study_file_before_rl_zoos_dimensions_and_nothing_else(tmp_path):
+    # the space as one factor: round 3's file is the study file with [search] as it was, every other table the same,
+    # and the dimensions both have drawn in the same order
     from harness.perf.power import PROTOCOLS, study_file
 
-    capped, wide = (plan(study_file(PROTOCOLS[name], tmp_path), tmp_path, {}) for name in ("capped", "wide"))
-    current = plan("cartpole_dqn", tmp_path, {})
-    assert capped.spec.base.config_id() == current.spec.base.config_id() and capped.settings == current.settings
-    params = {p.name: p for p in capped.spec.params}
-    assert set(params) == {p.name for p in wide.spec.params}
-    assert params["batch_size"] == next(p for p in current.spec.params if p.name == "batch_size")
-    assert params["policy_kwargs.net_arch"] == next(p for p in current.spec.params if p.name == "policy_kwargs.net_arch")
-    for name in ("gamma", "target_update_interval", "train_freq,gradient_steps", "learning_rate"):
-        assert params[name] == next(p for p in wide.spec.params if p.name == name)
+    before, now = plan(study_file(PROTOCOLS["round3"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    assert before.spec.base.config_id() == now.spec.base.config_id() and before.settings == now.settings
+    assert before.spec.objective == now.spec.objective  # trial 0, the study file's own values of the new dimensions:
+    assert now.spec.baseline == before.spec.baseline | {"gamma": 0.99, "target_update_interval": 10,
+                                                        "train_freq,gradient_steps": [256, 128]}
+    names = [p.name for p in now.spec.params]
+    assert names[:len(before.spec.params)] == [p.name for p in before.spec.params]
+    assert names[len(before.spec.params):] == ["gamma", "target_update_interval", "train_freq,gradient_steps"]
+    changed = {p.name for p, q in zip(before.spec.params, now.spec.params) if p != q}
+    assert changed == {"learning_rate"}  # down to 1e-5, as RL Zoo's
+
+def test_protocols_are_compared_paired_by_sampler_seed():
+    from scipy import stats
+
+    from harness.perf.power import Outcome, paired_lines
+
+    def outcome(protocol, seed, tuned):
+        return Outcome(protocol, seed, "better", "", tuned, (tuned, tuned), 1, 150.0, (140.0, 160.0),
+                       (tuned - 150.0, 0.0, 0.0), [20, 21], 60.0, 1000, True)
+
+    before = {10: 200.0, 11: 160.0, 12: 220.0}
+    after = {10: 320.0, 11: 370.0, 12: 150.0, 13: 390.0}  # seed 13 has no pair: left out
+    rows = [outcome("round3", s, v) for s, v in before.items()] + [outcome("current", s, v) for s, v in after.items()]
+    (line,) = paired_lines(rows, ["round3", "current"])
+    ci = stats.ttest_rel([320.0, 370.0, 150.0], [200.0, 160.0, 220.0]).confidence_interval(0.95)
+    assert line == (f"- current minus round3, the tuned scores paired by sampler seed (10,11,12): +86.7 "
+                    f"[{ci.low:+.1f}, {ci.high:+.1f}] (paired t, 95%); higher at 2 of 3.")
+    assert paired_lines(rows, ["current"]) == [] and paired_lines(rows[:1] + rows[3:4], ["round3", "current"]) == []

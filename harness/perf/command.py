@@ -107,9 +107,9 @@ def make_parser() -> ArgumentParser:
                    help="the finished study the study section reads (default results/studies/cartpole_dqn)")
     p.add_argument("--sampler-seeds", default="0,1,2", help="tuning-power: sampler seeds (default 0,1,2)")
     p.add_argument("--protocols", default=None,
-                   help="tuning-power: protocols to measure, comma-separated: current (make run's), round2, wide "
-                        "(current with RL Zoo's DQN dimensions in [search]), capped (wide with the study file's batch "
-                        "sizes and layers) (default current,round2); tuners and race-rules: one of them, the "
+                   help="tuning-power: protocols to measure, comma-separated: current (make run's), round3 (its "
+                        "space before RL Zoo's dimensions), round2, wide (current with RL Zoo's batches of 256 and "
+                        "[400, 300] layers too) (default current,round2); tuners and race-rules: one of them, the "
                         "studies they read (default current)")
     p.add_argument("--validation-seeds", default=None,
                    help="tuning-power: validate on these seeds instead of the study file's (e.g. 20-25); tuners: "

@@ -44,11 +44,13 @@ class Protocol:
     studies (`study_file`)."""
 
 
-# RL Zoo's DQN space (rl_zoo3/hyperparams_opt.py, sample_dqn_params) in our names, where ours has no such dimension
-# or a narrower one: gamma (RL Zoo: 1 - log-uniform [1e-4, 0.03]; here uniform on the same interval),
-# target_update_interval (log 1-20,000), train_freq 1-10 with gradient_steps = train_freq // subsample (1-8), a
-# learning rate down to 1e-5, batch sizes to 256 and its net_arch "big" [400, 300]. Each holds the study file's own
-# value, so trial 0 stays the study file's configuration.
+# RL Zoo's DQN space (rl_zoo3/hyperparams_opt.py, sample_dqn_params) in our names: gamma (RL Zoo: 1 - log-uniform
+# [1e-4, 0.03]; here uniform on the same interval), target_update_interval (log 1-20,000), train_freq 1-10 with
+# gradient_steps = train_freq // subsample (1-8), a learning rate down to 1e-5, batch sizes to 256 and its net_arch
+# "big" [400, 300]. Since round 3 the study file searches all but the last two (the costly ones); `wide` adds them.
+# Each holds the study file's own value, so trial 0 stays the study file's configuration, and each replaces its
+# entry in place, so the sampler draws in the same order as the study file's (the studies of `wide` made before
+# round 3 are the studies it makes now).
 ZOO_DIMENSIONS: dict[str, Any] = {
     "learning_rate": {"log_uniform": [1e-5, 5e-2]},
     "gamma": {"uniform": [0.97, 0.9999]},
@@ -58,25 +60,17 @@ ZOO_DIMENSIONS: dict[str, Any] = {
     "policy_kwargs.net_arch": {"choice": [[32], [64], [64, 64], [256, 256], [400, 300]]},
 }
 
-# The `wide` dimensions within make run's cost: RL Zoo's gamma, target updates, update ratios and learning rates, and
-# the study file's own batch sizes and layers (batches of 256 and [400, 300] layers are what made `wide` cost 3.7
-# times `current`'s CPU: a run's CPU grows with batch x gradient steps per env step x layer size, and RL Zoo's ratios
-# average 0.625 gradient steps per env step against the study file's 0.5).
-CAPPED_DIMENSIONS: dict[str, Any] = {k: v for k, v in ZOO_DIMENSIONS.items()
-                                     if k not in ("batch_size", "policy_kwargs.net_arch")}
-
 PROTOCOLS = {
     "current": Protocol("current", "cartpole_dqn", "studies/cartpole_dqn.toml as it is (make run)"),
+    "round3": Protocol("round3", str(PROJECT_ROOT / "harness" / "perf" / "protocols" / "cartpole_dqn_round3.toml"),
+                       "round 3's study file: make run's protocol with its space before it took RL Zoo's gamma, target "
+                       "updates, update ratios and learning rates down to 1e-5"),
     "round2": Protocol("round2", str(PROJECT_ROOT / "harness" / "perf" / "protocols" / "cartpole_dqn_round2.toml"),
                        "round 2's study file: 10 trials x 3 seeds, no race, the best trial validated on seeds 0-4"),
-    "wide": Protocol("wide", "cartpole_dqn", "studies/cartpole_dqn.toml with RL Zoo's DQN dimensions in [search] "
-                     "(gamma, target_update_interval, train_freq and gradient_steps, wider learning rates, batch sizes "
-                     "and layers; harness.perf.power.ZOO_DIMENSIONS), every other table as the file has it",
+    "wide": Protocol("wide", "cartpole_dqn", "studies/cartpole_dqn.toml with all of RL Zoo's DQN dimensions in "
+                     "[search]: batches of 256 and [400, 300] layers added to the file's (harness.perf.power."
+                     "ZOO_DIMENSIONS), every other table as the file has it",
                      search=ZOO_DIMENSIONS),
-    "capped": Protocol("capped", "cartpole_dqn", "studies/cartpole_dqn.toml with the wide protocol's gamma, "
-                       "target_update_interval, train_freq and gradient_steps and learning rates in [search], and the "
-                       "file's own batch sizes and layers (harness.perf.power.CAPPED_DIMENSIONS): wide within make "
-                       "run's cost", search=CAPPED_DIMENSIONS),
 }
 
 
@@ -337,4 +331,28 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
         cpu = sum(o.cpu_seconds for o in mine) / max(len(mine), 1)
         emit(f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds, the goal met in {goal} of "
              f"{len(mine)}; per study a mean wall of {wall / 60:.1f} min and {cpu / 60:.1f} min of the runs' CPU.")
+    for line in paired_lines(rows, protocols):
+        emit(line)
     return rows
+
+
+def paired_lines(rows: list[Outcome], protocols: list[str]) -> list[str]:
+    """Each protocol against the first, paired by sampler seed (the same seeds, validation seeds and baseline runs):
+    the mean difference of the tuned scores with a paired t 95% CI over the sampler seeds both have, and on how
+    many of them it was higher. A protocol is one factor; its sampler seeds are the replicates."""
+    from scipy import stats
+
+    first = {o.sampler_seed: o for o in rows if o.protocol == protocols[0]}
+    lines = []
+    for name in protocols[1:]:
+        pairs = [(o, first[o.sampler_seed]) for o in rows if o.protocol == name and o.sampler_seed in first]
+        if len(pairs) < 2:
+            continue
+        diffs = [o.tuned - ref.tuned for o, ref in pairs]
+        mean = sum(diffs) / len(diffs)
+        ci = stats.ttest_rel([o.tuned for o, _ in pairs], [r.tuned for _, r in pairs]).confidence_interval(0.95)
+        seeds = ",".join(str(o.sampler_seed) for o, _ in pairs)
+        lines.append(f"- {name} minus {protocols[0]}, the tuned scores paired by sampler seed ({seeds}): "
+                     f"{mean:+.1f} [{ci.low:+.1f}, {ci.high:+.1f}] (paired t, 95%); higher at "
+                     f"{sum(d > 0 for d in diffs)} of {len(diffs)}.")
+    return lines
