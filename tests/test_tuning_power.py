@@ -171,3 +171,10 @@ def test_protocols_are_compared_paired_by_sampler_seed():
     assert line == (f"- current minus round3, the tuned scores paired by sampler seed (10,11,12): +86.7 "
                     f"[{ci.low:+.1f}, {ci.high:+.1f}] (paired t, 95%); higher at 2 of 3.")
     assert paired_lines(rows, ["current"]) == [] and paired_lines(rows[:1] + rows[3:4], ["round3", "current"]) == []
+
+
+def test_a_protocol_leaving_out_an_entry_the_study_file_lacks_says_so(tmp_path):
+    from harness.perf.power import Protocol, study_file
+
+    with pytest.raises(RuntimeError, match=r"has no \[search\] \['tau'\]"):
+        study_file(Protocol("narrow", "cartpole_dqn", "?", search={}, without=("gamma", "tau")), tmp_path)

@@ -42,15 +42,20 @@ class Protocol:
     """[search] entries put over the study file's (added, or replacing one of the same name), everything else as
     the file has it: one factor changed, the search space. The derived file is written beside the protocol's
     studies (`study_file`)."""
+    without: tuple[str, ...] = ()
+    """[search] entries of the study file left out of the derived file (the same one factor, narrowed)."""
 
 
 # RL Zoo's DQN space (rl_zoo3/hyperparams_opt.py, sample_dqn_params) in our names: gamma (RL Zoo: 1 - log-uniform
 # [1e-4, 0.03]; here uniform on the same interval), target_update_interval (log 1-20,000), train_freq 1-10 with
 # gradient_steps = train_freq // subsample (1-8), a learning rate down to 1e-5, batch sizes to 256 and its net_arch
-# "big" [400, 300]. Since round 3 the study file searches all but the last two (the costly ones); `wide` adds them.
+# "big" [400, 300]. Since round 4 the study file searches all but the last two (the costly ones); `wide` adds them.
 # Each holds the study file's own value, so trial 0 stays the study file's configuration, and each replaces its
 # entry in place, so the sampler draws in the same order as the study file's (the studies of `wide` made before
-# round 3 are the studies it makes now).
+# round 4 are the studies it makes now).
+ZOO_ADDED = ("gamma", "target_update_interval", "train_freq,gradient_steps")
+"""The dimensions round 4 added to the study file's [search] (after its own, so its earlier draws are unchanged)."""
+
 ZOO_DIMENSIONS: dict[str, Any] = {
     "learning_rate": {"log_uniform": [1e-5, 5e-2]},
     "gamma": {"uniform": [0.97, 0.9999]},
@@ -62,9 +67,9 @@ ZOO_DIMENSIONS: dict[str, Any] = {
 
 PROTOCOLS = {
     "current": Protocol("current", "cartpole_dqn", "studies/cartpole_dqn.toml as it is (make run)"),
-    "round3": Protocol("round3", str(PROJECT_ROOT / "harness" / "perf" / "protocols" / "cartpole_dqn_round3.toml"),
-                       "round 3's study file: make run's protocol with its space before it took RL Zoo's gamma, target "
-                       "updates, update ratios and learning rates down to 1e-5"),
+    "round3": Protocol("round3", "cartpole_dqn", "studies/cartpole_dqn.toml with [search] as round 3 left it: "
+                       "without RL Zoo's gamma, target updates and update ratios, learning rates from 1e-4",
+                       search={"learning_rate": {"log_uniform": [1e-4, 5e-2]}}, without=ZOO_ADDED),
     "round2": Protocol("round2", str(PROJECT_ROOT / "harness" / "perf" / "protocols" / "cartpole_dqn_round2.toml"),
                        "round 2's study file: 10 trials x 3 seeds, no race, the best trial validated on seeds 0-4"),
     "wide": Protocol("wide", "cartpole_dqn", "studies/cartpole_dqn.toml with all of RL Zoo's DQN dimensions in "
@@ -76,7 +81,7 @@ PROTOCOLS = {
 
 def study_file(protocol: Protocol, root: Path) -> str:
     """What `harness.tune` is given for `protocol`: its study, or for a protocol with `search` the study file with
-    those [search] entries over its own, written to `<root>/<protocol>/cartpole_dqn.toml` (the experiment keeps its
+    those [search] entries over its own (and its `without` left out), written to `<root>/<protocol>/cartpole_dqn.toml` (the experiment keeps its
     name, so its baseline's runs are the same runs as the other protocols')."""
     if protocol.search is None:
         return protocol.study
@@ -88,11 +93,16 @@ def study_file(protocol: Protocol, root: Path) -> str:
 
     data = tomllib.loads((PROJECT_ROOT / "studies" / f"{protocol.study}.toml").read_text())
     # TOML reads `policy_kwargs.net_arch = {...}` as a nested table: flattened as [search] itself is read
-    data["search"] = {**flatten(data.get("search", {}), is_leaf=is_distribution), **protocol.search}
+    own = flatten(data.get("search", {}), is_leaf=is_distribution)
+    missing = sorted(set(protocol.without) - set(own))
+    if missing:
+        raise RuntimeError(f"protocol {protocol.name}: studies/{protocol.study}.toml has no [search] {missing}")
+    data["search"] = {**{k: v for k, v in own.items() if k not in protocol.without}, **protocol.search}
     path = root / protocol.name / f"{protocol.study}.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
     write_toml(path, data, header=f"# Written by harness.perf tuning-power: studies/{protocol.study}.toml with "
-                                  f"[search] entries of the {protocol.name!r} protocol over its own.\n")
+                                  f"[search] entries of the {protocol.name!r} protocol over its own"
+                                  f"{' and without ' + ', '.join(protocol.without) if protocol.without else ''}.\n")
     return str(path)
 
 
