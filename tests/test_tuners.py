@@ -137,6 +137,16 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
     code, out, err = run_main(perf_main, *args[1:], "--no-run", monkeypatch=monkeypatch, capsys=capsys)
     assert code == 0, err
     assert out.count("| RL Zoo (defaults) | 3 |") == 1 and "running to" not in out
+    # --no-run trains nothing: a pick whose validation runs are gone is said to be not validated yet, and stays so
+    import shutil
+
+    validated = sorted((power / "tuners").rglob("validation/runs/*/*/seed_201"))
+    assert len(validated) >= 2
+    shutil.rmtree(validated[-1])
+    code, out, err = run_main(perf_main, *args[1:], "--no-run", monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 0, err
+    assert "not validated yet (run without --no-run)" in out or "the baseline is not validated" in out
+    assert not validated[-1].exists()
 
 
 def test_rl_zoo_searches_start_as_soon_as_our_study_sets_their_budget_and_run_side_by_side(tmp_path, monkeypatch):
@@ -257,13 +267,30 @@ def test_an_interrupted_command_is_stopped_and_its_cpu_still_counted(tmp_path):
     def interrupt(*_):
         raise KeyboardInterrupt
 
-    spin = [sys.executable, "-c", "while True: pass"]
+    import threading
+    import time
+
+    # a command that never ends by itself; once it has spun 0.5 CPU-seconds of its own it says so, and then the
+    # Ctrl-C comes (an event, not a delay, so it holds at any load)
+    spun = tmp_path / "spun"
+    spin = [sys.executable, "-c", "import pathlib, time\nwhile time.process_time() < 0.5: pass\n"
+            f"pathlib.Path({str(spun)!r}).touch()\nwhile True: pass"]
+    main = threading.main_thread().ident
+
+    def ctrl_c_when_spun():
+        deadline = time.monotonic() + 60
+        while not spun.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        signal.pthread_kill(main, signal.SIGALRM)
+
     old = signal.signal(signal.SIGALRM, interrupt)
-    signal.setitimer(signal.ITIMER_REAL, 0.8)  # Ctrl-C, 0.8 s into a command that never ends by itself
+    watcher = threading.Thread(target=ctrl_c_when_spun, daemon=True)
+    watcher.start()
     try:
         with open(tmp_path / "log", "w") as sink, pytest.raises(Interrupted) as stop:
             run_process(spin, sink)
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
+        watcher.join(timeout=70)
         signal.signal(signal.SIGALRM, old)
-    assert 0.3 < stop.value.cpu_seconds < 5  # what it spun before its SIGTERM, charged to the search
+    assert spun.exists()
+    assert 0.5 <= stop.value.cpu_seconds < 5  # what it spun before its SIGTERM, charged to the search

@@ -289,21 +289,25 @@ def experiment_of(cfg: Any, pick: Pick) -> Any:
 
 
 def check_conversions(cfg: Any, picks: list[Pick], seeds: list[int], power_dir: Path,
-                      workers: int = 2) -> dict[tuple[str, int], dict[int, float]]:
+                      workers: int = 2, run: bool = True) -> dict[tuple[str, int], dict[int, float]]:
     """RL Zoo's own training of each converted pick on `seeds`, scored by our final evaluation: (tuner, sampler
-    seed) -> seed -> score. Each training is an `rl_zoo3.train` process; `workers` of them run at once."""
+    seed) -> seed -> score. Each training is an `rl_zoo3.train` process; `workers` of them run at once. `run=False`:
+    only the trainings already complete."""
     from concurrent.futures import ThreadPoolExecutor
 
     from harness.perf.zoo import read_zoo_run, train_with_zoo
 
     def one(pick: Pick, s: int) -> float:
-        path = (power_dir / "tuners" / "conversion" / pick.tuner.split("(")[1].rstrip(")")
-                / f"sampler_{pick.sampler_seed}" / f"seed_{s}")
+        path = folder(pick, s)
         if (path / COMPLETE).is_file():
             return read_zoo_run(path, pick.tuner, s).score
         return train_with_zoo(experiment_of(cfg, pick), s, path, pick.tuner, params=pick.zoo_params).score
 
-    jobs = [(p, s) for p in picks if p.zoo_params for s in seeds]
+    def folder(pick: Pick, s: int) -> Path:
+        return (power_dir / "tuners" / "conversion" / pick.tuner.split("(")[1].rstrip(")")
+                / f"sampler_{pick.sampler_seed}" / f"seed_{s}")
+
+    jobs = [(p, s) for p in picks if p.zoo_params for s in seeds if run or (folder(p, s) / COMPLETE).is_file()]
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:  # threads that each wait on a process
         scores = list(pool.map(lambda job: one(*job), jobs))
     out: dict[tuple[str, int], dict[int, float]] = {}
@@ -398,11 +402,22 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     variants = [v for v in VARIANTS if v.name in opts.variants]
     picks = searches(opts, base, variants, emit)
     exps = [base] + [experiment_of(cfg, p) for p in picks]
+    pending: set[str] = set()
+    if not opts.run:  # read back only: a configuration not validated on every seed yet is left out, and said so
+        from harness.training.runfolder import is_complete, run_dir
+
+        pending = {e.config_id() for e in exps
+                   if not all(is_complete(run_dir(cfg.study_dir / "validation", e, s)) for s in opts.validation_seeds)}
+        exps = [e for e in exps if e.config_id() not in pending]
     n_runs = len({e.config_id() for e in exps}) * len(opts.validation_seeds)
     emit(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {fmt.seeds(opts.validation_seeds)} "
          f"({n_runs} runs; those already there are read back)")
     scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=opts.workers, report=emit)
-    conversion = check_conversions(cfg, picks, opts.validation_seeds[:2], opts.power_dir, workers=opts.workers)
+    conversion = check_conversions(cfg, picks, opts.validation_seeds[:2], opts.power_dir, workers=opts.workers,
+                                   run=opts.run)
+    if base.config_id() not in scored:
+        emit(f"  the baseline is not validated on seeds {fmt.seeds(opts.validation_seeds)} yet: run without --no-run")
+        return picks
 
     baseline = scored[base.config_id()]
     metric = cfg.spec.objective.describe()
@@ -437,7 +452,9 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
         s = scored.get(experiment_of(cfg, p).config_id())
         got[(p.tuner, p.sampler_seed)] = s
         if s is None:
-            emit(f"| {p.tuner} | {p.sampler_seed} | every validation run failed | | | | | | | | |")
+            why = ("not validated yet (run without --no-run)" if experiment_of(cfg, p).config_id() in pending
+                   else "every validation run failed")
+            emit(f"| {p.tuner} | {p.sampler_seed} | {why} | | | | | | | | |")
             continue
         d, lo, hi = mean_difference_ci(s.values, baseline.values)
         emit(f"| {p.tuner} | {p.sampler_seed} | {p.trials} ({p.pruned}) | {p.env_steps:,} | "
