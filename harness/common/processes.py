@@ -12,8 +12,9 @@ makes are the same, seed for seed (tests/data/tiny_study.json pins it). Where a 
 Ctrl-C: a terminal sends SIGINT to the whole process group, children too. A child must not print the traceback of
 whatever it was importing when it came, so every child starts with SIGINT ignored and takes it again in
 `child_ready`, once it can end quietly. The forkserver is started with SIGINT ignored (it passes that on to every
-child it forks); this process keeps its own Ctrl-C throughout, also while it waits seconds for the server's imports
-before the first child exists.
+child it forks), and held in this process meanwhile, so that a Ctrl-C in that moment is raised once the server is
+started rather than lost; this process keeps its own Ctrl-C throughout, also while it waits seconds for the
+server's imports before the first child exists.
 """
 from __future__ import annotations
 
@@ -43,9 +44,12 @@ def context() -> ForkServerContext | SpawnContext:
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(PRELOAD)  # only read when this process's forkserver starts (once)
-    from multiprocessing import forkserver
+    from multiprocessing import forkserver, resource_tracker
 
-    with _sigint_ignored():  # the server inherits it, and passes it on to every child (until `child_ready`)
+    # first, outside the window below: its start blocks SIGINT and then unblocks it, which would let a Ctrl-C that
+    # came meanwhile be delivered while SIGINT is still ignored (lost)
+    resource_tracker.ensure_running()
+    with _sigint_ignored(held=True):  # the server inherits it, and passes it on to every child (until `child_ready`)
         forkserver.ensure_running()  # returns at once; the server imports PRELOAD before it forks the first child
     pid: int | None = getattr(forkserver._forkserver, "_forkserver_pid", None)  # no public way to ask
     if pid is not None and pid not in _STOPPED_AT_EXIT:
@@ -122,6 +126,8 @@ def child_ready() -> None:
     exit_with_parent()
     interrupt_on_sigterm()
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    if hasattr(signal, "pthread_sigmask"):  # blocked since the forkserver started (`_sigint_ignored(held=True)`)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def exit_with_parent() -> None:
@@ -143,14 +149,23 @@ def exit_with_parent() -> None:
 
 
 @contextlib.contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """SIGINT ignored meanwhile (an ignored signal stays ignored across fork and exec; a blocked one does not survive
-    Python's start-up). Only the main thread can set a handler, and only it receives signals: elsewhere, nothing."""
+def _sigint_ignored(held: bool = False) -> Iterator[None]:
+    """SIGINT ignored meanwhile (an ignored signal stays ignored across fork and exec). Only the main thread can set
+    a handler, and only it receives signals: elsewhere, nothing.
+
+    `held`: also blocked in this thread meanwhile, so that a Ctrl-C in that moment is not lost but delivered once
+    the handler is back (Linux never discards a blocked signal as ignored; it stays pending while only this thread
+    runs, as when a command starts its forkserver). A child started meanwhile inherits the block with the ignore
+    (a signal mask survives fork and exec): `child_ready` unblocks it."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    hold = held and hasattr(signal, "pthread_sigmask")
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if hold else None
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+        if mask is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a Ctrl-C that came meanwhile is raised here

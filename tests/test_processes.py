@@ -1,0 +1,68 @@
+"""Ctrl-C around starting the forkserver: ignored for the server and its children, never lost for the command."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from harness.common import processes
+
+pytestmark = pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
+
+
+def test_a_ctrl_c_while_sigint_is_held_ignored_is_raised_once_the_handler_is_back():
+    """The moment a command starts its forkserver, SIGINT is ignored so that the server inherits the ignore. A Ctrl-C
+    in that moment was lost (the command ran on to its end); held, it is raised as the block ends."""
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with pytest.raises(KeyboardInterrupt):
+        with processes._sigint_ignored(held=True):
+            assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+            os.kill(os.getpid(), signal.SIGINT)
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_not_held_the_ignore_is_all_there_is(monkeypatch):
+    """Without `held` (spawned children, where a block would not matter), a Ctrl-C meanwhile is ignored: the
+    difference the test above makes."""
+    with processes._sigint_ignored():
+        os.kill(os.getpid(), signal.SIGINT)
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
+CHILD = textwrap.dedent("""
+    import signal, sys
+    from harness.common import processes
+
+    def report(path):
+        from harness.common.processes import child_ready
+        before = (signal.getsignal(signal.SIGINT) == signal.SIG_IGN,
+                  signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []))
+        child_ready()
+        after = (signal.getsignal(signal.SIGINT) is signal.default_int_handler,
+                 signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []))
+        open(path, "w").write(repr((before, after)))
+
+    if __name__ == "__main__":
+        ctx = processes.context()
+        p = processes.process(ctx, report, (sys.argv[1],))
+        p.start()
+        p.join()
+        print(signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []), p.exitcode)
+""")
+
+
+def test_a_forkserver_child_starts_with_sigint_ignored_and_held_and_takes_it_in_child_ready(tmp_path):
+    """The server inherits the ignore and the block; a child it forks keeps both until `child_ready`, which takes
+    Ctrl-C again (a block left there would keep every run from ever seeing a Ctrl-C). The command itself ends the
+    window with SIGINT unblocked."""
+    script = tmp_path / "child.py"
+    script.write_text(CHILD)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, str(script), str(tmp_path / "child.txt")], cwd=root, capture_output=True,
+                         text=True, timeout=300, env={**os.environ, "PYTHONPATH": root})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["False", "0"]
+    assert (tmp_path / "child.txt").read_text() == "((True, True), (True, False))"
