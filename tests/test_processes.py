@@ -66,3 +66,35 @@ def test_a_forkserver_child_starts_with_sigint_ignored_and_held_and_takes_it_in_
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["False", "0"]
     assert (tmp_path / "child.txt").read_text() == "((True, True), (True, False))"
+
+
+INTERRUPTED_START = textwrap.dedent("""
+    import os, signal
+    from multiprocessing import forkserver
+    from harness.common import processes
+
+    start = forkserver.ensure_running
+
+    def start_then_ctrl_c():
+        start()
+        os.kill(os.getpid(), signal.SIGINT)  # a Ctrl-C just as the server has started
+
+    forkserver.ensure_running = start_then_ctrl_c
+    try:
+        processes.context()
+    except KeyboardInterrupt:
+        pid = forkserver._forkserver._forkserver_pid
+        print("interrupted", pid in processes._STOPPED_AT_EXIT)
+""")
+
+
+def test_a_ctrl_c_as_the_forkserver_starts_stops_the_command_and_the_server_is_still_stopped_at_its_exit(tmp_path):
+    """The held Ctrl-C is raised as the window ends: the command stops, and the server it started is still one it
+    stops at its exit (otherwise it would go on importing torch for seconds, holding the command's stdout open)."""
+    script = tmp_path / "start.py"
+    script.write_text(INTERRUPTED_START)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, str(script)], cwd=root, capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "PYTHONPATH": root})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["interrupted", "True"]

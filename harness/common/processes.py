@@ -51,10 +51,11 @@ def context() -> ForkServerContext | SpawnContext:
     resource_tracker.ensure_running()
     with _sigint_ignored(held=True):  # the server inherits it, and passes it on to every child (until `child_ready`)
         forkserver.ensure_running()  # returns at once; the server imports PRELOAD before it forks the first child
-    pid: int | None = getattr(forkserver._forkserver, "_forkserver_pid", None)  # no public way to ask
-    if pid is not None and pid not in _STOPPED_AT_EXIT:
-        _STOPPED_AT_EXIT.add(pid)
-        multiprocessing.util.Finalize(None, _stop_server, args=(pid,), exitpriority=0)
+        # inside the window: a Ctrl-C held meanwhile is raised as it ends, and the server must be stopped then too
+        pid: int | None = getattr(forkserver._forkserver, "_forkserver_pid", None)  # no public way to ask
+        if pid is not None and pid not in _STOPPED_AT_EXIT:
+            _STOPPED_AT_EXIT.add(pid)
+            multiprocessing.util.Finalize(None, _stop_server, args=(pid,), exitpriority=0)
     return ctx
 
 
