@@ -12,10 +12,18 @@ from harness.common import processes
 pytestmark = pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signal masks")
 
 
-def test_a_ctrl_c_while_sigint_is_held_ignored_is_raised_once_the_handler_is_back():
+@pytest.fixture
+def ctrl_c_handled():
+    """SIGINT handled as in a command run from a terminal (a test process started in the background, as CI's may
+    be, has it ignored)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_a_ctrl_c_while_sigint_is_held_ignored_is_raised_once_the_handler_is_back(ctrl_c_handled):
     """The moment a command starts its forkserver, SIGINT is ignored so that the server inherits the ignore. A Ctrl-C
     in that moment was lost (the command ran on to its end); held, it is raised as the block ends."""
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     with pytest.raises(KeyboardInterrupt):
         with processes._sigint_ignored(held=True):
             assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
@@ -24,7 +32,7 @@ def test_a_ctrl_c_while_sigint_is_held_ignored_is_raised_once_the_handler_is_bac
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
-def test_not_held_the_ignore_is_all_there_is(monkeypatch):
+def test_not_held_the_ignore_is_all_there_is(ctrl_c_handled):
     """Without `held` (spawned children, where a block would not matter), a Ctrl-C meanwhile is ignored: the
     difference the test above makes."""
     with processes._sigint_ignored():
@@ -80,6 +88,7 @@ INTERRUPTED_START = textwrap.dedent("""
         os.kill(os.getpid(), signal.SIGINT)  # a Ctrl-C just as the server has started
 
     forkserver.ensure_running = start_then_ctrl_c
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as from a terminal, also where CI ignores it
     try:
         processes.context()
     except KeyboardInterrupt:
