@@ -24,10 +24,14 @@ def ctrl_c_handled():
 def test_a_ctrl_c_while_sigint_is_held_ignored_is_raised_once_the_handler_is_back(ctrl_c_handled):
     """The moment a command starts its forkserver, SIGINT is ignored so that the server inherits the ignore. A Ctrl-C
     in that moment was lost (the command ran on to its end); held, it is raised as the block ends."""
+    import threading
+
     with pytest.raises(KeyboardInterrupt):
         with processes._sigint_ignored(held=True):
             assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
-            os.kill(os.getpid(), signal.SIGINT)
+            # to this thread: a test process has other threads (pytest-xdist's), which would take a process-wide
+            # SIGINT and drop it, ignored; a command has none when it starts its forkserver
+            signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
