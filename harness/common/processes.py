@@ -13,7 +13,8 @@ Ctrl-C: a terminal sends SIGINT to the whole process group, children too. A chil
 whatever it was importing when it came, so every child starts with SIGINT ignored and takes it again in
 `child_ready`, once it can end quietly. The forkserver is started with SIGINT ignored (it passes that on to every
 child it forks), and held in this process meanwhile, so that a Ctrl-C in that moment is raised once the server is
-started rather than lost; this process keeps its own Ctrl-C throughout, also while it waits seconds for the
+started rather than lost (while the main thread is the process's only one: another thread would take it and drop
+it, ignored); this process keeps its own Ctrl-C throughout, also while it waits seconds for the
 server's imports before the first child exists.
 """
 from __future__ import annotations
@@ -152,7 +153,7 @@ def exit_with_parent() -> None:
 @contextlib.contextmanager
 def _sigint_ignored(held: bool = False) -> Iterator[None]:
     """SIGINT ignored meanwhile (an ignored signal stays ignored across fork and exec). Only the main thread can set
-    a handler, and only it receives signals: elsewhere, nothing.
+    a handler and runs Python's handlers: elsewhere, nothing.
 
     `held`: also blocked in this thread meanwhile, so that a Ctrl-C in that moment is not lost but delivered once
     the handler is back (Linux never discards a blocked signal as ignored; it stays pending while only this thread
