@@ -486,3 +486,40 @@ def test_candidates_are_the_n_best_distinct_tuned_trials_and_none_for_n_0():
     assert candidates(study, params, 0) == []
     assert [c.trial for c in candidates(study, params, 2)] == [1, 2]  # trial 3 repeats trial 1's configuration
     assert [c.trial for c in candidates(study, params, 5)] == [1, 2]  # the baseline is never a candidate
+
+
+@pytest.mark.parametrize("budget,expected", [("trials", 3), ("steps", 4)])
+def test_a_steps_budget_counts_a_pruned_trial_as_the_share_of_a_run_it_trained(budget, expected, tmp_path,
+                                                                               monkeypatch):
+    # trials alternate pruned at step 300 of 600 (half a run) and complete; a budget of 3: three trials, or, counted
+    # in env steps, 0.5 + 1 + 0.5 + 1 = 3 runs' worth after four
+    from harness.tuning import worker
+    from harness.tuning.study import budget_spent
+
+    def fake_trial(trial, cfg):
+        trial.suggest_float("gamma", 0.9, 0.99)
+        if trial.number % 2 == 0:
+            trial.report(1.0, 300)
+            raise optuna.TrialPruned()
+        return 2.0
+
+    monkeypatch.setattr(worker, "train_trial", fake_trial)
+    base = build_experiment("cartpole_dqn", timesteps=600)
+    table = {"gamma": {"uniform": [0.9, 0.99]}}
+    spec = config.StudySpec(name="b", base=base, params=parse_space(table), search_table=table, objective=Objective(),
+                            baseline={}, baseline_note="", enqueued={}, file_budget=600, ablation=None)
+    cfg = config.TuneConfig(spec, config.TuneSettings(trials=3, budget=budget), study_dir=tmp_path)
+    worker.worker(cfg, say=lambda line: None)
+    study = open_study(cfg)
+    assert len(finished(study)) == expected and budget_spent(study, cfg) == 3
+    assert [t.state for t in finished(study)][:2] == [TrialState.PRUNED, TrialState.COMPLETE]
+    assert not [t for t in study.trials if t.state == TrialState.FAIL]  # nothing started that could not count
+    text = worker.budget_text(study, cfg)
+    assert text == ("3/3 trials finished" if budget == "trials"
+                    else "4 trials finished, 3.0/3 full runs' worth of env steps")
+
+
+def test_the_budget_is_trials_or_steps(tmp_path):
+    with pytest.raises(UserError, match="unknown budget 'episodes'; allowed: trials, steps"):
+        config.resolve_settings({"budget": "episodes"}, {})
+    assert config.resolve_settings({}, {"budget": "steps"}).budget == "steps"

@@ -178,3 +178,13 @@ def test_a_protocol_leaving_out_an_entry_the_study_file_lacks_says_so(tmp_path):
 
     with pytest.raises(RuntimeError, match=r"has no \[search\] \['tau'\]"):
         study_file(Protocol("narrow", "cartpole_dqn", "?", search={}, without=("gamma", "tau")), tmp_path)
+
+
+def test_the_steps_protocol_changes_only_how_the_budget_counts_a_pruned_trial(tmp_path):
+    from harness.perf.power import PROTOCOLS, study_file
+
+    steps, now = plan(study_file(PROTOCOLS["steps"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    assert steps.settings.budget == "steps" and now.settings.budget == "trials"
+    assert steps.settings.__dict__ | {"budget": "trials"} == now.settings.__dict__
+    assert steps.spec.params == now.spec.params and steps.spec.baseline == now.spec.baseline
+    assert steps.spec.base.config_id() == now.spec.base.config_id() and steps.spec.objective == now.spec.objective

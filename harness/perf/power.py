@@ -44,6 +44,9 @@ class Protocol:
     studies (`study_file`)."""
     without: tuple[str, ...] = ()
     """[search] entries of the study file left out of the derived file (the same one factor, narrowed)."""
+    tune: dict[str, Any] | None = None
+    """[tune] entries put over the study file's, everything else as the file has it: one factor changed, how the
+    study runs (written to the derived file as `search` is)."""
 
 
 # RL Zoo's DQN space (rl_zoo3/hyperparams_opt.py, sample_dqn_params) in our names: gamma (RL Zoo: 1 - log-uniform
@@ -72,6 +75,10 @@ PROTOCOLS = {
                        search={"learning_rate": {"log_uniform": [1e-4, 5e-2]}}, without=ZOO_ADDED),
     "round2": Protocol("round2", str(PROJECT_ROOT / "harness" / "perf" / "protocols" / "cartpole_dqn_round2.toml"),
                        "round 2's study file: 10 trials x 3 seeds, no race, the best trial validated on seeds 0-4"),
+    "steps": Protocol("steps", "cartpole_dqn", "studies/cartpole_dqn.toml with [tune] budget = \"steps\": the "
+                      "32 trials counted as full runs' worth of env steps, so the steps a pruned trial did not "
+                      "spend buy more trials (everything else as the file has it)",
+                      tune={"budget": "steps"}),
     "wide": Protocol("wide", "cartpole_dqn", "studies/cartpole_dqn.toml with all of RL Zoo's DQN dimensions in "
                      "[search]: batches of 256 and [400, 300] layers added to the file's (harness.perf.power."
                      "ZOO_DIMENSIONS), every other table as the file has it",
@@ -80,10 +87,11 @@ PROTOCOLS = {
 
 
 def study_file(protocol: Protocol, root: Path) -> str:
-    """What `harness.tune` is given for `protocol`: its study, or for a protocol with `search` the study file with
-    those [search] entries over its own (and its `without` left out), written to `<root>/<protocol>/cartpole_dqn.toml` (the experiment keeps its
-    name, so its baseline's runs are the same runs as the other protocols')."""
-    if protocol.search is None:
+    """What `harness.tune` is given for `protocol`: its study, or for a protocol with `search` or `tune` the study
+    file with those [search] entries over its own (and its `without` left out) and those [tune] entries over its
+    own, written to `<root>/<protocol>/cartpole_dqn.toml` (the experiment keeps its name, so its baseline's runs
+    are the same runs as the other protocols')."""
+    if protocol.search is None and protocol.tune is None:
         return protocol.study
     import tomllib
 
@@ -97,11 +105,12 @@ def study_file(protocol: Protocol, root: Path) -> str:
     missing = sorted(set(protocol.without) - set(own))
     if missing:
         raise RuntimeError(f"protocol {protocol.name}: studies/{protocol.study}.toml has no [search] {missing}")
-    data["search"] = {**{k: v for k, v in own.items() if k not in protocol.without}, **protocol.search}
+    data["search"] = {**{k: v for k, v in own.items() if k not in protocol.without}, **(protocol.search or {})}
+    data["tune"] = {**data.get("tune", {}), **(protocol.tune or {})}
     path = root / protocol.name / f"{protocol.study}.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
     write_toml(path, data, header=f"# Written by harness.perf tuning-power: studies/{protocol.study}.toml with "
-                                  f"[search] entries of the {protocol.name!r} protocol over its own"
+                                  f"[search] and [tune] entries of the {protocol.name!r} protocol over its own"
                                   f"{' and without ' + ', '.join(protocol.without) if protocol.without else ''}.\n")
     return str(path)
 
@@ -315,14 +324,19 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
     emit("| protocol | sampler seed | verdict | tuned (trial) [95% CI] | baseline [95% CI] | difference [95% CI] | "
          "validation seeds | wall | runs' CPU | env steps | goal met |")
     emit("|---|---|---|---|---|---|---|---|---|---|---|")
+    done: dict[tuple[str, int], Outcome] = {}
+    for seed in seeds:  # sampler seed by sampler seed, so that an interrupted bench leaves whole pairs behind
+        for name in protocols:
+            if run or finished(root, name, seed):
+                done[name, seed] = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True),
+                                                validation_seeds=validation_seeds)
     rows = []
     for name in protocols:
         for seed in seeds:
-            if not run and not finished(root, name, seed):
+            if (name, seed) not in done:
                 emit(f"| {name} | {seed} | not run (no finished study in {root}) | | | | | | | | |")
                 continue
-            o = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True),
-                             validation_seeds=validation_seeds)
+            o = done[name, seed]
             rows.append(o)
             d, lo, hi = o.difference
             words = {"better": "tuning helped", "worse": "tuning did not help (worse)",

@@ -46,6 +46,7 @@ from harness.tuning.storage import describe_storage, make_storage
 
 SAMPLERS = ("tpe", "random", "qmc")
 PRUNERS = ("median", "halving", "hyperband", "none")
+BUDGETS = ("trials", "steps")
 ENQUEUE = ("claim",)
 
 
@@ -58,7 +59,12 @@ class TuneSettings:
     """How a study runs: the study file's `[tune]` table, each field overridden by its flag of `harness.tune`."""
 
     trials: int = 30
-    """Finished trials (complete + pruned) the study should reach, all workers and machines together."""
+    """Finished trials (complete + pruned) the study should reach, all workers and machines together; with
+    `budget = "steps"`, trials' worth of env steps."""
+    budget: str = field(default="trials", metadata={"choices": BUDGETS})
+    """How `trials` counts a pruned trial: trials (as one trial) or steps (as the share of a full run's env steps
+    it trained, to its last evaluation): the steps a pruned trial did not spend buy more trials, and the trials
+    stage spends about `trials` x timesteps env steps."""
     seeds_per_trial: int = 3
     """Seeds each trial trains, in lock-step; the trial's value is the mean of their objectives."""
     top_k: int = 3
@@ -173,6 +179,7 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
             raise UserError(f"{where(key)} must be an integer >= {low}, got {value!r}")
     s.sampler = choice(s.sampler, SAMPLERS, "sampler")
     s.pruner = choice(s.pruner, PRUNERS, "pruner")
+    s.budget = choice(s.budget, BUDGETS, "budget")
     if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
                                        or s.prune_warmup < 0):
         raise UserError(f"{where('prune_warmup')} must be an integer >= 0 (env steps), got {s.prune_warmup!r}")

@@ -25,14 +25,15 @@ from harness.tuning.study import (
     FINISHED,
     Candidate,
     baseline_trial,
+    budget_spent,
     candidates,
     complete_trials,
     delete_study,
-    finished_count,
     open_study,
     recover_zombies,
+    spent,
 )
-from harness.tuning.worker import worker_process
+from harness.tuning.worker import budget_text, worker_process
 
 
 def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False,
@@ -147,7 +148,7 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
     base, s = cfg.base, cfg.settings
     console.print(f"[bold]{cfg.spec.name}[/]: {base.algo} on {base.env_id}, {base.budget()} per run, "
                   f"{s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''} per trial; "
-                  f"{finished_count(study)}/{s.trials} trials finished; {workers} worker(s); storage "
+                  f"{budget_text(study, cfg)}; {workers} worker(s); storage "
                   f"{cfg.describe_storage()}")
     ctx = processes.context()
     procs = [processes.process(ctx, worker_process, (cfg, i)) for i in range(workers)]
@@ -176,15 +177,17 @@ def watch(cfg: TuneConfig, procs: Sequence[multiprocessing.process.BaseProcess],
 
     study = open_study(cfg)
     seen: set[int] = {t.number for t in study.get_trials(deepcopy=False) if t.state.is_finished()}
-    bar = tqdm(total=cfg.settings.trials, initial=min(finished_count(study), cfg.settings.trials), desc="trials",
-               disable=not sys.stderr.isatty())
+    total = cfg.settings.trials
+    bar = tqdm(total=total, initial=min(budget_spent(study, cfg), total), desc="trials",
+               disable=not sys.stderr.isatty(), bar_format=None if cfg.settings.budget == "trials" else
+               "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total} full runs' worth [{elapsed}<{remaining}]")
     while True:
         alive = any([p.is_alive() for p in procs])  # every one polled: a dead worker is reaped, not a zombie
         for t in study.get_trials(deepcopy=False):
             if t.state.is_finished() and t.number not in seen:
                 seen.add(t.number)
                 if t.state in FINISHED:
-                    bar.update(1)
+                    bar.update(spent([t], cfg))
                 if bar.disable:
                     value = f"{t.value:.2f}" if t.value is not None else t.user_attrs.get("fail_reason", "")
                     console.print(f"  trial {t.number}: {t.state.name.lower()} {value}")

@@ -14,7 +14,7 @@ from harness.experiment.evaluations import learning_starts
 from harness.experiment.seeds import TUNING_SEED_BASE
 from harness.tuning.ablation import AblationResult
 from harness.tuning.claims import Exploratory, Importances
-from harness.tuning.config import TuneConfig
+from harness.tuning.config import TuneConfig, TuneSettings
 from harness.tuning.racing import Race
 from harness.tuning.result import StudyResult
 from harness.tuning.space import decode
@@ -180,8 +180,16 @@ def header(r: StudyResult) -> list[str]:
             f"pruner: {s.pruner}{pruning(cfg)}; {s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''}"
             f" per trial (derived from study and trial number, >= {TUNING_SEED_BASE:,}). Storage: "
             f"`{'journal.log (in this folder)' if cfg.storage_url is None else cfg.describe_storage()}`.", "",
-            "Trials: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
+            f"Trials{budget_words(s)}: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
             (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else "."), ""]
+
+
+def budget_words(s: TuneSettings) -> str:
+    """The study's budget when `[tune] budget` counts env steps (else nothing: `trials` finished trials)."""
+    if s.budget == "trials":
+        return ""
+    return (f" (a budget of {s.trials} full runs' worth of env steps, `[tune] budget = \"steps\"`: a pruned "
+            "trial counts the share of a run it trained)")
 
 
 def given_lines(r: StudyResult) -> list[str]:

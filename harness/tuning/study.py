@@ -196,6 +196,39 @@ def finished_count(study: optuna.Study) -> int:
     return len(study.get_trials(deepcopy=False, states=FINISHED))
 
 
+def trial_share(t: FrozenTrial, timesteps: int) -> float:
+    """What a finished trial takes of a `[tune] budget = "steps"` budget: a complete trial one, a pruned one the
+    share of `timesteps` it trained (its last reported evaluation's step; one when it reported none)."""
+    if t.state != TrialState.PRUNED or not t.intermediate_values:
+        return 1.0
+    return min(1.0, max(t.intermediate_values) / timesteps)
+
+
+def spent(trials: list[FrozenTrial], cfg: TuneConfig) -> float:
+    """How much of the study's `[tune] trials` budget `trials` take: finished ones as `[tune] budget` counts them
+    (trials: one each; steps: `trial_share`), RUNNING ones one each (a running trial may yet run to the end)."""
+    total = 0.0
+    for t in trials:
+        if t.state == TrialState.RUNNING or (t.state in FINISHED and cfg.settings.budget == "trials"):
+            total += 1.0
+        elif t.state in FINISHED:
+            total += trial_share(t, cfg.base.total_timesteps)
+    return total
+
+
+def budget_spent(study: optuna.Study, cfg: TuneConfig) -> float:
+    """The study's finished trials as they count towards `[tune] trials` (see `spent`)."""
+    return spent(study.get_trials(deepcopy=False, states=FINISHED), cfg)
+
+
+def budget_taken(study: optuna.Study, cfg: TuneConfig, before: int | None = None) -> bool:
+    """Whether finished and running trials (those numbered below `before`, if given) fill `[tune] trials`."""
+    trials = study.get_trials(deepcopy=False, states=(*FINISHED, TrialState.RUNNING))
+    if before is not None:
+        trials = [t for t in trials if t.number < before]
+    return spent(trials, cfg) >= cfg.settings.trials - 1e-9
+
+
 def complete_trials(study: optuna.Study) -> list[FrozenTrial]:
     """The COMPLETE trials, best first (by the study's direction)."""
     maximize = study.direction == optuna.study.StudyDirection.MAXIMIZE

@@ -23,7 +23,8 @@ from harness.tuning.study import (
     FINISHED,
     LEGACY_NOT_RUN_REASON,
     NOT_RUN,
-    finished_count,
+    budget_spent,
+    budget_taken,
     is_not_run,
     open_study,
     recover_zombies,
@@ -45,11 +46,9 @@ def objective(cfg: TuneConfig) -> Callable[[optuna.Trial], float]:
     def run(trial: optuna.Trial) -> float:
         trial.set_user_attr("host", socket.gethostname())
         trial.set_user_attr("pid", os.getpid())
-        # MaxTrialsCallback checks after a trial, so concurrent workers can each start one too many. A trial whose
+        # the budget is checked after a trial, so concurrent workers can each start one too many. A trial whose
         # predecessors (finished or still running) already fill the budget does not run: --trials stays exact.
-        earlier = [t for t in trial.study.get_trials(deepcopy=False, states=(*FINISHED, TrialState.RUNNING))
-                   if t.number < trial.number]
-        if len(earlier) >= cfg.settings.trials:
+        if budget_taken(trial.study, cfg, before=trial.number):
             trial.set_user_attr(NOT_RUN, True)
             trial.set_user_attr("fail_reason", LEGACY_NOT_RUN_REASON)
             trial.study.stop()
@@ -57,6 +56,18 @@ def objective(cfg: TuneConfig) -> Callable[[optuna.Trial], float]:
         return train_trial(trial, cfg)
 
     return run
+
+
+class StopAtBudget:
+    """Stop a worker once finished and running trials fill the budget (`[tune] budget` counts them): Optuna's
+    MaxTrialsCallback, counting a pruned trial as `[tune] budget` says."""
+
+    def __init__(self, cfg: TuneConfig):
+        self.cfg = cfg
+
+    def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:
+        if budget_taken(study, self.cfg):
+            study.stop()
 
 
 class StopAfterFailures:
@@ -107,28 +118,37 @@ def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) 
     budget = cfg.settings.trials
     deadline = None if cfg.settings.timeout is None else time.monotonic() + cfg.settings.timeout
     waited_for: set[int] = set()
-    while finished_count(study) < budget and real_failures(study) < max(10, budget):
+    while budget_spent(study, cfg) < budget - 1e-9 and real_failures(study) < max(10, budget):
         left = None if deadline is None else deadline - time.monotonic()
         if left is not None and left <= 0:
             return
         running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
         queued = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
-        if queued or finished_count(study) + len(running) < budget:  # room for a trial: run trials
+        if queued or not budget_taken(study, cfg):  # room for a trial: run trials
             # stop once finished + running trials fill the budget: no worker starts a trial it cannot count, and
             # a trial that fails while running elsewhere brings this worker back through the loop above
             study.optimize(objective(cfg), timeout=left, catch=(TrialFailed, NotRun), gc_after_trial=True,
-                           callbacks=[optuna.study.MaxTrialsCallback(budget, states=(*FINISHED, TrialState.RUNNING)),
-                                      StopAfterFailures(max(10, budget))])
+                           callbacks=[StopAtBudget(cfg), StopAfterFailures(max(10, budget))])
             continue
         # the budget is taken only by trials still RUNNING elsewhere: wait for them, fail the dead ones
         for t in running:
             if t.number not in waited_for:
                 waited_for.add(t.number)
-                say(f"worker {index}: {finished_count(study)}/{budget} trials finished; waiting for trial "
+                say(f"worker {index}: {budget_text(study, cfg)}; waiting for trial "
                     f"{t.number} (worker {t.user_attrs.get('host', '?')}:{t.user_attrs.get('pid', '?')}): "
                     f"{_stale_rule(cfg)}")
         time.sleep(2.0 if cfg.storage_url is None else float(heartbeat_settings()[0]))
         _fail_dead(study, cfg, say)
+
+
+def budget_text(study: optuna.Study, cfg: TuneConfig) -> str:
+    """How far the study is through its budget, in words: "12/32 trials finished" (with `[tune] budget = "steps"`,
+    the finished trials and the full runs' worth of env steps they took)."""
+    n = len(study.get_trials(deepcopy=False, states=FINISHED))
+    if cfg.settings.budget == "trials":
+        return f"{n}/{cfg.settings.trials} trials finished"
+    return (f"{n} trials finished, {budget_spent(study, cfg):.1f}/{cfg.settings.trials} full runs' worth of env "
+            "steps")
 
 
 def _stale_rule(cfg: TuneConfig) -> str:
