@@ -1,4 +1,4 @@
-"""Ctrl-C around starting the forkserver: ignored for the server and its children, never lost for the command."""
+"""Ctrl-C around starting the forkserver: blocked for the server and its children, never lost for the command."""
 import os
 import signal
 import subprocess
@@ -21,27 +21,36 @@ def ctrl_c_handled():
     signal.signal(signal.SIGINT, old)
 
 
-def test_a_ctrl_c_while_sigint_is_held_ignored_is_raised_once_the_handler_is_back(ctrl_c_handled):
-    """The moment a command starts its forkserver, SIGINT is ignored so that the server inherits the ignore. A Ctrl-C
-    in that moment was lost (the command ran on to its end); held, it is raised as the block ends."""
+def test_a_ctrl_c_while_sigint_is_blocked_is_raised_as_the_block_ends(ctrl_c_handled):
+    """The moment a command starts its forkserver, SIGINT is blocked in the starting thread, so that the server
+    inherits the block. A Ctrl-C in that moment stays pending and is raised as the block ends; the handler is never
+    changed (an ignored SIGINT that another thread took was lost: the command ran on to its end)."""
     import threading
 
     with pytest.raises(KeyboardInterrupt):
-        with processes._sigint_ignored(held=True):
-            assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
-            # to this thread: a test process has other threads (pytest-xdist's), which would take a process-wide
-            # SIGINT and drop it, ignored; a command has none when it starts its forkserver
+        with processes.sigint_blocked():
+            assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
             signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
-def test_not_held_the_ignore_is_all_there_is(ctrl_c_handled):
-    """Without `held` (spawned children, where a block would not matter), a Ctrl-C meanwhile is ignored: the
-    difference the test above makes."""
-    with processes._sigint_ignored():
-        os.kill(os.getpid(), signal.SIGINT)
-    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+def test_a_ctrl_c_another_thread_takes_while_the_main_thread_blocks_sigint_still_stops_the_command(ctrl_c_handled):
+    """A command is not always alone in its process (a library's thread, pytest-xdist's): a Ctrl-C meanwhile goes
+    to a thread with SIGINT unblocked. With the handler left as it is, Python raises it in the main thread at once."""
+    import threading
+    import time
+
+    other = threading.Thread(target=lambda: time.sleep(1.0))
+    other.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with processes.sigint_blocked():
+                signal.pthread_kill(other.ident, signal.SIGINT)  # to the other thread, as the kernel may choose
+                for _ in range(100):  # raised here, in the block, by the main thread's own handler
+                    time.sleep(0.01)
+                pytest.fail("the Ctrl-C taken by another thread was lost")
+    finally:
+        other.join()
 
 
 CHILD = textwrap.dedent("""
@@ -50,7 +59,7 @@ CHILD = textwrap.dedent("""
 
     def report(path):
         from harness.common.processes import child_ready
-        before = (signal.getsignal(signal.SIGINT) == signal.SIG_IGN,
+        before = (signal.getsignal(signal.SIGINT) is signal.default_int_handler,
                   signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []))
         child_ready()
         after = (signal.getsignal(signal.SIGINT) is signal.default_int_handler,
@@ -58,6 +67,7 @@ CHILD = textwrap.dedent("""
         open(path, "w").write(repr((before, after)))
 
     if __name__ == "__main__":
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # as from a terminal, also where CI ignores it
         ctx = processes.context()
         p = processes.process(ctx, report, (sys.argv[1],))
         p.start()
@@ -66,10 +76,10 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def test_a_forkserver_child_starts_with_sigint_ignored_and_held_and_takes_it_in_child_ready(tmp_path):
-    """The server inherits the ignore and the block; a child it forks keeps both until `child_ready`, which takes
-    Ctrl-C again (a block left there would keep every run from ever seeing a Ctrl-C). The command itself ends the
-    window with SIGINT unblocked."""
+def test_a_forkserver_child_starts_with_sigint_blocked_and_takes_it_in_child_ready(tmp_path):
+    """The server inherits the block; a child it forks keeps it until `child_ready`, which takes Ctrl-C (a block
+    left there would keep every run from ever seeing a Ctrl-C). The command itself ends the window with SIGINT
+    unblocked, and never ignores it."""
     script = tmp_path / "child.py"
     script.write_text(CHILD)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -102,7 +112,7 @@ INTERRUPTED_START = textwrap.dedent("""
 
 
 def test_a_ctrl_c_as_the_forkserver_starts_stops_the_command_and_the_server_is_still_stopped_at_its_exit(tmp_path):
-    """The held Ctrl-C is raised as the window ends: the command stops, and the server it started is still one it
+    """The blocked Ctrl-C is raised as the window ends: the command stops, and the server it started is still one it
     stops at its exit (otherwise it would go on importing torch for seconds, holding the command's stdout open)."""
     script = tmp_path / "start.py"
     script.write_text(INTERRUPTED_START)

@@ -10,12 +10,14 @@ makes are the same, seed for seed (tests/data/tiny_study.json pins it). Where a 
 (Windows), processes are spawned.
 
 Ctrl-C: a terminal sends SIGINT to the whole process group, children too. A child must not print the traceback of
-whatever it was importing when it came, so every child starts with SIGINT ignored and takes it again in
-`child_ready`, once it can end quietly. The forkserver is started with SIGINT ignored (it passes that on to every
-child it forks), and held in this process meanwhile, so that a Ctrl-C in that moment is raised once the server is
-started rather than lost (while the main thread is the process's only one: another thread would take it and drop
-it, ignored); this process keeps its own Ctrl-C throughout, also while it waits seconds for the
-server's imports before the first child exists.
+whatever it was importing when it came, so every child starts with SIGINT blocked and takes it in `child_ready`,
+once it can end quietly (a Ctrl-C that came meanwhile is raised there). A blocked signal mask survives fork and exec,
+so the block is set in the thread that starts the forkserver (or a spawned child) while it does: the server keeps it,
+and passes it on to every child it forks. SIGINT is never ignored in the command itself: an ignored SIGINT that
+another thread of the process takes is discarded, which lost Ctrl-Cs (the command ran on to its end). Blocked in the
+starting thread only, a Ctrl-C meanwhile either goes to another thread, whose handler raises it in the main thread as
+always, or stays pending and is raised as the block ends; the command keeps its own Ctrl-C throughout, also while it
+waits seconds for the server's imports before the first child exists.
 """
 from __future__ import annotations
 
@@ -47,10 +49,9 @@ def context() -> ForkServerContext | SpawnContext:
     ctx.set_forkserver_preload(PRELOAD)  # only read when this process's forkserver starts (once)
     from multiprocessing import forkserver, resource_tracker
 
-    # first, outside the window below: its start blocks SIGINT and then unblocks it, which would let a Ctrl-C that
-    # came meanwhile be delivered while SIGINT is still ignored (lost)
+    # first, outside the window below: its start blocks SIGINT and then unblocks it, which would end the window early
     resource_tracker.ensure_running()
-    with _sigint_ignored(held=True):  # the server inherits it, and passes it on to every child (until `child_ready`)
+    with sigint_blocked():  # the server inherits the block, and passes it on to every child (until `child_ready`)
         forkserver.ensure_running()  # returns at once; the server imports PRELOAD before it forks the first child
         # inside the window: a Ctrl-C held meanwhile is raised as it ends, and the server must be stopped then too
         pid: int | None = getattr(forkserver._forkserver, "_forkserver_pid", None)  # no public way to ask
@@ -109,13 +110,13 @@ def _stop_server(pid: int) -> None:
 
 @contextlib.contextmanager
 def starting(ctx: ForkServerContext | SpawnContext) -> Iterator[None]:
-    """Around starting children of `ctx`. A forkserver's children start with SIGINT ignored already, so this process
+    """Around starting children of `ctx`. A forkserver's children start with SIGINT blocked already, so this process
     keeps its Ctrl-C (a KeyboardInterrupt here: stop the children started so far). Spawned children inherit the
-    disposition of this process, so SIGINT is ignored here meanwhile: a Ctrl-C in that moment is lost."""
+    signal mask of the thread that starts them, so SIGINT is blocked in it meanwhile (`sigint_blocked`)."""
     if isinstance(ctx, ForkServerContext):
         yield
     else:
-        with _sigint_ignored():
+        with sigint_blocked():
             yield
 
 
@@ -128,8 +129,8 @@ def child_ready() -> None:
     exit_with_parent()
     interrupt_on_sigterm()
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    if hasattr(signal, "pthread_sigmask"):  # blocked since the forkserver started (`_sigint_ignored(held=True)`)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    if hasattr(signal, "pthread_sigmask"):  # blocked since the forkserver started (`sigint_blocked`): a Ctrl-C that
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # came meanwhile is raised here
 
 
 def exit_with_parent() -> None:
@@ -151,23 +152,16 @@ def exit_with_parent() -> None:
 
 
 @contextlib.contextmanager
-def _sigint_ignored(held: bool = False) -> Iterator[None]:
-    """SIGINT ignored meanwhile (an ignored signal stays ignored across fork and exec). Only the main thread can set
-    a handler and runs Python's handlers: elsewhere, nothing.
-
-    `held`: also blocked in this thread meanwhile, so that a Ctrl-C in that moment is not lost but delivered once
-    the handler is back (Linux never discards a blocked signal as ignored; it stays pending while only this thread
-    runs, as when a command starts its forkserver). A child started meanwhile inherits the block with the ignore
-    (a signal mask survives fork and exec): `child_ready` unblocks it."""
-    if threading.current_thread() is not threading.main_thread():
+def sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked in this thread meanwhile, and only in it: a process this thread starts inherits the block
+    (a signal mask survives fork and exec; `child_ready` lifts it there). SIGINT's handler is left as it is, so a
+    Ctrl-C meanwhile is never lost: another thread takes it and Python raises it in the main thread, or it stays
+    pending here and is raised as the block ends. (Where there are no signal masks, nothing.)"""
+    if not hasattr(signal, "pthread_sigmask"):
         yield
         return
-    hold = held and hasattr(signal, "pthread_sigmask")
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if hold else None
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
-        if mask is not None:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a Ctrl-C that came meanwhile is raised here
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a Ctrl-C that came meanwhile is raised here
