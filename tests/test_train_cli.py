@@ -287,7 +287,7 @@ def _wait_for(what, proc, lines, results, timeout=120.0):
 @pytest.mark.parametrize("command", [["harness.tune", "rooms_qlearning", "--trials", "6"],
                                      ["harness.train", "rooms_a2c", "--seeds", "1-2"]], ids=["tune", "train"])
 @pytest.mark.parametrize("moment", ["importing", "started", "training"])
-def test_ctrl_c_at_any_moment_is_one_line_and_nothing_outlives_the_command(tmp_path, command, moment, request):
+def test_ctrl_c_at_any_moment_is_one_line_and_nothing_outlives_the_command(tmp_path, command, moment):
     """Ctrl-C as a terminal sends it (SIGINT to the whole process group) while the command imports torch, as it
     has started and asks the forkserver for its first children, and while trials or runs train: one line,
     "interrupted", never a traceback of whatever was importing, and no process of the command left behind (a
@@ -295,12 +295,6 @@ def test_ctrl_c_at_any_moment_is_one_line_and_nothing_outlives_the_command(tmp_p
     waited for as an event in the command's output or its results, not as a delay, so it holds at any load."""
     import threading
 
-    if command[0] == "harness.tune" and moment == "started":
-        # a known bug, not yet found: a Ctrl-C just after a study's first line is sometimes lost under full-suite
-        # load (the study runs to the end, exit 0); alone it passes. Holding SIGINT while the forkserver starts
-        # (harness.common.processes) did not cure it: the fresh-clone CI of 53bad52 lost it again. Kept running.
-        request.applymarker(pytest.mark.xfail(strict=False, reason="a Ctrl-C just after harness.tune's first line "
-                                              "is sometimes lost (exit 0), under full-suite load"))
     proc = subprocess.Popen([sys.executable, "-m", *command], cwd=ROOT,
                             env={**os.environ, "HARNESS_RESULTS": str(tmp_path), "PYTHONUNBUFFERED": "1"},
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
