@@ -69,6 +69,9 @@ tuners:   harness.tune beside RL Zoo's own tuner on the same budget (harness.per
           DQN study, default cartpole_dqn). RL Zoo's searches (about a core each) run --workers at once, each once
           our study at its sampler seed has set its budget. Resumable. Not part of the default set (about an hour
           per sampler seed).
+interrupts: a Ctrl-C to harness.tune's process group as it prints its first line (harness.perf.interrupts),
+          --repeats times (give 40 or so: the loss it checks for was rare): how many ended "interrupted" (exit 130)
+          and how many were lost (exit 0). About 10 s a try.
 
 Sections are kept between runs: `python -m harness.perf solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
@@ -86,9 +89,9 @@ from harness.common.fileio import write_text
 from harness.common.paths import PROJECT_ROOT, results_dir
 
 SECTIONS = ("overhead", "startup", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study", "tuning-power", "race-rules", "zoo", "tuners")
-LONG = ("tuning-power", "race-rules", "zoo", "tuners")
-"""Sections only run when named: they train for hours."""
+            "study", "tuning-power", "race-rules", "zoo", "tuners", "interrupts")
+LONG = ("tuning-power", "race-rules", "zoo", "tuners", "interrupts")
+"""Sections only run when named: they train for hours (interrupts: minutes, but it measures a bug, not speed)."""
 
 
 def make_parser() -> ArgumentParser:

@@ -505,6 +505,10 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         from harness.perf.zoo import zoo_section
 
         zoo_section(zoo, emit)
+    elif name == "interrupts":
+        from harness.perf.interrupts import interrupts_section
+
+        interrupts_section(repeats, emit)
     elif name == "tuners":
         from harness.perf.tuners import tuners_section
 
