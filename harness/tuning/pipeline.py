@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import optuna
+from optuna.trial import FrozenTrial
 from rich.console import Console
 from rich.table import Table
 
@@ -25,7 +26,6 @@ from harness.tuning.study import (
     FINISHED,
     Candidate,
     baseline_trial,
-    budget_spent,
     candidates,
     complete_trials,
     delete_study,
@@ -177,9 +177,14 @@ def watch(cfg: TuneConfig, procs: Sequence[multiprocessing.process.BaseProcess],
 
     study = open_study(cfg)
     seen: set[int] = {t.number for t in study.get_trials(deepcopy=False) if t.state.is_finished()}
-    total = cfg.settings.trials
-    bar = tqdm(total=total, initial=min(budget_spent(study, cfg), total), desc="trials",
-               disable=not sys.stderr.isatty(), bar_format=None if cfg.settings.budget == "trials" else
+    total, in_trials = cfg.settings.trials, cfg.settings.budget == "trials"
+
+    def share(trials: list[FrozenTrial]) -> float | int:  # whole trials shown as such: "3/32", not "3.0/32"
+        n = spent(trials, cfg)
+        return round(n) if in_trials else n
+
+    bar = tqdm(total=total, initial=min(share(study.get_trials(deepcopy=False, states=FINISHED)), total),
+               desc="trials", disable=not sys.stderr.isatty(), bar_format=None if in_trials else
                "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total} full runs' worth [{elapsed}<{remaining}]")
     while True:
         alive = any([p.is_alive() for p in procs])  # every one polled: a dead worker is reaped, not a zombie
@@ -187,7 +192,7 @@ def watch(cfg: TuneConfig, procs: Sequence[multiprocessing.process.BaseProcess],
             if t.state.is_finished() and t.number not in seen:
                 seen.add(t.number)
                 if t.state in FINISHED:
-                    bar.update(spent([t], cfg))
+                    bar.update(share([t]))
                 if bar.disable:
                     value = f"{t.value:.2f}" if t.value is not None else t.user_attrs.get("fail_reason", "")
                     console.print(f"  trial {t.number}: {t.state.name.lower()} {value}")
