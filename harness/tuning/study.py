@@ -192,10 +192,6 @@ def recover_zombies(study: optuna.Study) -> list[int]:
     return recovered
 
 
-def finished_count(study: optuna.Study) -> int:
-    return len(study.get_trials(deepcopy=False, states=FINISHED))
-
-
 def trial_share(t: FrozenTrial, timesteps: int) -> float:
     """What a finished trial takes of a `[tune] budget = "steps"` budget: a complete trial one, a pruned one the
     share of `timesteps` it trained (its last reported evaluation's step; one when it reported none)."""
