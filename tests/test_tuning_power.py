@@ -47,8 +47,15 @@ def test_racing_seeds_are_shared_and_disjoint_from_every_trial_seed():
 
 
 def test_a_resumed_study_draws_new_random_trials():
-    assert sampler_seed(0, 1, 0) == 1  # a new study: seed + worker, as before
+    assert sampler_seed(0, 1, 0) == sampler_seed(0, 1, 0)  # the same study, the same stream
     assert len({sampler_seed(0, 1, n) for n in (0, 3, 5)}) == 3
+
+
+def test_no_two_sampler_seeds_share_a_workers_stream():
+    # with seed + worker, sampler seed S's worker 1 drew exactly sampler seed S + 1's worker 0 trials
+    streams = [sampler_seed(s, w, 0) for s in range(100) for w in range(4)]
+    assert len(set(streams)) == len(streams)
+    assert all(0 <= x < 2**32 for x in streams)
 
 
 def test_anneal_is_counted_after_learning_starts():

@@ -93,7 +93,7 @@ class TuneSettings:
     timesteps: int | None = None
     """Env steps per run for trials and validation alike (default: the experiment's total_timesteps)."""
     sampler_seed: int = 0
-    """Seed of the sampler; worker i of this command uses sampler_seed + i."""
+    """Seed of the sampler; each worker draws its own stream from it (harness.tuning.study.sampler_seed)."""
     full_budget: bool = True
     """When `timesteps` is below the study file's own total_timesteps, also retrain the baseline and the best tuned
     configuration there on the validation seeds (what a user runs next)."""

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
+import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
@@ -100,7 +101,7 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
                                 load_if_exists=True)
     for k, v in cfg.attributes().items():
         study.set_user_attr(k, v)
-    study.set_user_attr("sampler", f"{s.sampler} (seed {s.sampler_seed} + worker index)")
+    study.set_user_attr("sampler", f"{s.sampler} (seed {s.sampler_seed}; worker streams by SeedSequence)")
     if not study.trials:  # trial 0: the study file's own configuration; then the priors ([tune] enqueue), once each
         if spec.baseline:
             study.enqueue_trial(optuna_params(spec.params, spec.baseline), user_attrs={"baseline": True})
@@ -110,12 +111,11 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
 
 
 def sampler_seed(seed: int, worker: int, trials_so_far: int) -> int:
-    """The seed of worker `worker`'s sampler: `seed + worker` in a new study; in a study resumed with trials already
-    in it, a different one for each resumption (else a resumed study's random trials repeat the first command's,
-    draw for draw)."""
-    if trials_so_far == 0:
-        return seed + worker
-    return (seed + worker + 1_000_003 * trials_so_far) % (2**32)
+    """The seed of worker `worker`'s sampler, drawn by numpy's SeedSequence from (seed, worker, trials so far):
+    each worker of a study draws its own stream, no two sampler seeds share one (with `seed + worker`, sampler
+    seed 15's second worker drew exactly sampler seed 16's first worker's trials), and a study resumed with trials
+    already in it draws new ones (else its random trials would repeat the first command's, draw for draw)."""
+    return int(np.random.SeedSequence([seed, worker, trials_so_far]).generate_state(1)[0])
 
 
 def check_same_study(study: optuna.Study, cfg: TuneConfig) -> None:
