@@ -73,6 +73,39 @@ def test_a_field_not_yet_validated_is_not_read_back_without_running(tmp_path):
     assert any("sampler seed 11: no finished study" in line for line in lines)
 
 
+def test_entrants_retrained_into_race_rules_are_read_back_without_running(tmp_path, monkeypatch):
+    """--no-run reads back the entrants' runs in <study>/race-rules/ once every one is complete (before, it
+    returned "not every entrant validated yet" however many had finished), and trains nothing."""
+    from harness.perf import race_rules
+    from harness.training import runfolder
+    from harness.tuning.scoring import Scored
+
+    study = _finished_study(tmp_path, validated=(3,))
+    cfg = race_rules.load_config(study, SEEDS)
+    exps = {t: apply_params(cfg.base, {"learning_rate": 1e-3 * t}) for t in (5, 7)}
+    folders = [runfolder.run_dir(study / race_rules.STAGE, exp, s) for exp in exps.values() for s in SEEDS]
+    read = []
+
+    def read_back(cfg_, wanted, seeds, stage, workers, report):  # what scoring.score returns for complete runs
+        read.append(stage)
+        return {exp.config_id(): Scored(hyperparams={}, config_id=exp.config_id(), seeds=list(seeds),
+                                        values=FIELD[t][2], mean=statistics.fmean(FIELD[t][2]),
+                                        ci=bootstrap_ci(FIELD[t][2]))
+                for t, exp in exps.items() if exp in wanted}
+
+    monkeypatch.setattr(scoring, "score", read_back)
+    for f in folders[:-1]:
+        f.mkdir(parents=True)
+        (f / runfolder.COMPLETE).write_text("")
+    assert validate_field(study, run=False) is None and read == []  # one run not complete: nothing read
+    folders[-1].mkdir(parents=True)
+    (folders[-1] / runfolder.COMPLETE).write_text("")
+    got = validate_field(study, run=False)
+    assert read == [race_rules.STAGE]
+    picks = {p.rule: p.trial for p in got.picks}
+    assert picks["mean"] == 3 and picks["worst seed"] == 5 and picks["oracle"] == 5
+
+
 def test_the_table_counts_how_often_each_rule_helped(tmp_path):
     _finished_study(tmp_path, 10)
     _finished_study(tmp_path, 11)

@@ -89,6 +89,7 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
     """Every entrant of a finished study's race on its validation seeds, and each rule's pick. None when the study
     has no race or (with run=False) not every entrant has been validated yet."""
     from harness.common.errors import UserError
+    from harness.training import runfolder
     from harness.tuning.space import apply_params
 
     race = racing.decode(scoring.read(study_dir / "race.json"))
@@ -108,10 +109,14 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
                                    if v.trial is not None and not v.baseline and list(v.seeds) == seeds}
     missing = [e for e in race.entrants if e.trial not in known]
     if missing and not run:
-        return None
+        # --no-run: read back the entrants' runs in race-rules/ only when every one of them is complete
+        if not all(runfolder.is_complete(runfolder.run_dir(cfg.study_dir / STAGE, exps[e.trial], s))
+                   for e in missing for s in seeds):
+            return None
     if missing:
         say(f"  {study_dir.parent.parent.name}: trials {', '.join(str(e.trial) for e in missing)} on seeds "
-            f"{seeds[0]}-{seeds[-1]} (runs already in {STAGE}/ are read back, the rest trained)")
+            f"{seeds[0]}-{seeds[-1]} (runs already in {STAGE}/ are read back"
+            f"{', the rest trained' if run else ''})")
         scored = scoring.score(cfg, [exps[e.trial] for e in missing], seeds, STAGE, workers, say)
         for e in missing:
             got = scored.get(e.config_id)
