@@ -87,7 +87,7 @@ def load_config(study_dir: Path, seeds: list[int], study: str = "cartpole_dqn") 
 def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emit = print,
                    study: str = "cartpole_dqn") -> StudyPicks | None:
     """Every entrant of a finished study's race on its validation seeds, and each rule's pick. None when the study
-    has no race or (with run=False) not every entrant has been validated yet."""
+    has no race or (with run=False) not every entrant has a validation or complete runs in race-rules/ yet."""
     from harness.common.errors import UserError
     from harness.training import runfolder
     from harness.tuning.space import apply_params
