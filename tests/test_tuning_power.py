@@ -1,11 +1,12 @@
 """The tuning protocol's parts that give it power: the race, the claim-centred ablation and its 'not tested'
 verdict, the anneal counted where it acts, sampler seeds on resume, the budget story of best.toml."""
 import json
+import zlib
 
 import pytest
 
 from harness.experiment import build_experiment
-from harness.experiment.seeds import RACING_SEED_BASE, racing_seeds, trial_seeds
+from harness.experiment.seeds import RACING_SEED_BASE, TUNING_SEED_BASE, racing_seeds, trial_seeds
 from harness.tuning import ablation
 from harness.tuning.config import load as plan
 from harness.tuning.study import sampler_seed
@@ -56,6 +57,19 @@ def test_no_two_sampler_seeds_share_a_workers_stream():
     streams = [sampler_seed(s, w, 0) for s in range(100) for w in range(4)]
     assert len(set(streams)) == len(streams)
     assert all(0 <= x < 2**32 for x in streams)
+
+
+def test_each_sampler_seed_trains_its_trials_and_race_on_its_own_seeds():
+    # before, every sampler seed trained trial 0 (the study file's configuration) on one seed: one lucky draw
+    # (281 against the 146 it validates at) steered TPE alike at every sampler seed, so replicates were not independent
+    trial0 = [trial_seeds("cartpole_dqn", 0, 1, s)[0] for s in range(50)]
+    assert len(set(trial0)) == 50
+    races = [tuple(racing_seeds("cartpole_dqn", 3, s)) for s in range(50)]
+    assert len(set(races)) == 50 and all(min(r) >= RACING_SEED_BASE for r in races)
+    assert max(max(trial_seeds("cartpole_dqn", n, 3, s)) for n in range(200) for s in range(20)) < RACING_SEED_BASE
+    # sampler seed 0, make run's default, keeps the seeds earlier rounds' studies were made on
+    assert trial_seeds("cartpole_dqn", 7, 1, 0) == trial_seeds("cartpole_dqn", 7, 1) == [
+        TUNING_SEED_BASE + 100 * (zlib.crc32(b"cartpole_dqn:7") % 10_000_000)]
 
 
 def test_anneal_is_counted_after_learning_starts():

@@ -4,9 +4,17 @@
     periodic evaluations seed + EVAL_SEED_OFFSET
     final evaluation     seed + FINAL_EVAL_SEED_OFFSET (a fresh env)
     reported runs        small seeds chosen by the user (`--seeds 0-4`), validation seeds (default 0-4)
-    tuning trials        >= TUNING_SEED_BASE, derived from (study, trial number): never a seed anything is reported on
-    racing               >= RACING_SEED_BASE, derived from the study: the seeds on which a study's leading candidates
-                         are re-scored before one is chosen (the same seeds for every candidate: a paired race)
+    tuning trials        >= TUNING_SEED_BASE, derived from (study, sampler seed, trial number): never a seed anything
+                         is reported on
+    racing               >= RACING_SEED_BASE, derived from (study, sampler seed): the seeds on which a study's leading
+                         candidates are re-scored before one is chosen (the same seeds for every candidate: a paired
+                         race)
+
+A study's sampler seed is its whole stream of chance: the configurations drawn and the seeds they train on. Two
+sampler seeds are independent replicates of the protocol (harness.perf tuning-power counts on it): before, every
+sampler seed trained trial 0, the study file's own configuration, on the same seed, so one lucky draw (281 there,
+against the 146 it validates at) steered the sampler the same way at every sampler seed. Sampler seed 0, make run's
+default, keeps the derivation it always had, so its studies are the studies earlier rounds made.
 """
 from __future__ import annotations
 
@@ -32,17 +40,26 @@ def final_eval_seed(seed: int) -> int:
     return seed + FINAL_EVAL_SEED_OFFSET
 
 
-def trial_seeds(study_name: str, trial_number: int, n: int) -> list[int]:
-    """Seeds for a tuning trial, derived from (study, trial number) only, and disjoint from the seeds below
-    TUNING_SEED_BASE that validation and `harness.train` use."""
-    base = TUNING_SEED_BASE + (zlib.crc32(f"{study_name}:{trial_number}".encode()) % 10_000_000) * 100
+def _stream(study_name: str, sampler_seed: int) -> str:
+    """The name a study's seeds are hashed from: the study's own at sampler seed 0 (as before sampler seeds
+    entered it), the study's and the sampler seed's otherwise."""
+    if sampler_seed < 0:
+        raise ValueError(f"sampler seed {sampler_seed} is negative")
+    return study_name if sampler_seed == 0 else f"{study_name}@sampler{sampler_seed}"
+
+
+def trial_seeds(study_name: str, trial_number: int, n: int, sampler_seed: int = 0) -> list[int]:
+    """Seeds for a tuning trial, derived from (study, sampler seed, trial number) only, and disjoint from the seeds
+    below TUNING_SEED_BASE that validation and `harness.train` use."""
+    key = f"{_stream(study_name, sampler_seed)}:{trial_number}"
+    base = TUNING_SEED_BASE + (zlib.crc32(key.encode()) % 10_000_000) * 100
     return [base + k for k in range(n)]
 
 
-def racing_seeds(study_name: str, n: int) -> list[int]:
-    """Seeds of a study's race, derived from the study only: above every trial seed (so never a seed a candidate
-    was chosen on) and far above the seeds validation, ablation and `harness.train` report on."""
-    base = RACING_SEED_BASE + (zlib.crc32(f"{study_name}:racing".encode()) % 1_000_000) * 100
+def racing_seeds(study_name: str, n: int, sampler_seed: int = 0) -> list[int]:
+    """Seeds of a study's race, derived from (study, sampler seed) only: above every trial seed (so never a seed a
+    candidate was chosen on) and far above the seeds validation, ablation and `harness.train` report on."""
+    base = RACING_SEED_BASE + (zlib.crc32(f"{_stream(study_name, sampler_seed)}:racing".encode()) % 1_000_000) * 100
     return [base + k for k in range(n)]
 
 

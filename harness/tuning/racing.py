@@ -52,7 +52,7 @@ def run_race(cfg: TuneConfig, field: Sequence[Candidate], workers: int,
     """Retrain the candidates (the best distinct tuned trials) on the study's racing seeds; best racing mean first.
     A candidate that did not finish every racing seed is out of the race."""
     n_seeds = cfg.settings.race_seeds
-    seeds = racing_seeds(cfg.spec.name, n_seeds)
+    seeds = racing_seeds(cfg.spec.name, n_seeds, cfg.settings.sampler_seed)
     if not field:
         return Race(seeds, [], cfg.maximize)
     report(f"race: trials {', '.join(str(c.trial) for c in field)} (the {len(field)} best by tuning value) "

@@ -87,7 +87,7 @@ def train_trial(trial: optuna.Trial, cfg: TuneConfig) -> float:
     seeds' objectives); the seeds, config-id and per-seed values are recorded on the trial."""
     values = sample(trial, cfg.spec.params)
     exp = apply_params(cfg.base, values)
-    seeds = trial_seeds(cfg.spec.name, trial.number, cfg.settings.seeds_per_trial)
+    seeds = trial_seeds(cfg.spec.name, trial.number, cfg.settings.seeds_per_trial, cfg.settings.sampler_seed)
     trial.set_user_attr("seeds", seeds)
     trial.set_user_attr("config_id", exp.config_id())
     given = cfg.settings.prune_warmup  # else the trial's own learning_starts (a searched one counts)
