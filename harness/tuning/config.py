@@ -75,7 +75,8 @@ class TuneSettings:
     (0 = no race). A trial's value on its own few seeds is mostly seed noise, so the best trial is often the
     luckiest (the winner's curse); the race picks on seeds nothing was chosen on."""
     race_seeds: int = 4
-    """Racing seeds per candidate (>= 2; the same seeds for every candidate, derived from the study)."""
+    """Racing seeds per candidate (>= 2; the same seeds for every candidate, derived from the study and its sampler
+    seed)."""
     startup_trials: int = 10
     """Trials the TPE sampler draws at random before it models the space (Optuna's n_startup_trials)."""
     prune_warmup: int | None = None
