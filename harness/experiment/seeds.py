@@ -13,8 +13,10 @@
 A study's sampler seed is its whole stream of chance: the configurations drawn and the seeds they train on. Two
 sampler seeds are independent replicates of the protocol (harness.perf tuning-power counts on it): before, every
 sampler seed trained trial 0, the study file's own configuration, on the same seed, so one lucky draw (281 there,
-against the 146 it validates at) steered the sampler the same way at every sampler seed. Sampler seed 0, make run's
-default, keeps the derivation it always had, so its studies are the studies earlier rounds made.
+against the 146 it validates at) was in every study, and every study raced on the same seeds (measured:
+docs/tuning-findings.md, "Each sampler seed's own trial seeds"). Sampler seed 0, make run's default, keeps the
+derivation it always had, so its studies are the studies earlier rounds made. A study resumed with another
+--sampler-seed trains its new trials and its race on that sampler seed's seeds.
 """
 from __future__ import annotations
 
