@@ -209,3 +209,13 @@ def test_the_steps_protocol_changes_only_how_the_budget_counts_a_pruned_trial(tm
     assert steps.settings.__dict__ | {"budget": "trials"} == now.settings.__dict__
     assert steps.spec.params == now.spec.params and steps.spec.baseline == now.spec.baseline
     assert steps.spec.base.config_id() == now.spec.base.config_id() and steps.spec.objective == now.spec.objective
+
+
+def test_the_noprune_protocol_changes_only_the_pruner(tmp_path):
+    from harness.perf.power import PROTOCOLS, study_file
+
+    off, now = plan(study_file(PROTOCOLS["noprune"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    assert off.settings.pruner == "none" and now.settings.pruner == "median"
+    assert off.settings.__dict__ | {"pruner": "median"} == now.settings.__dict__
+    assert off.spec.params == now.spec.params and off.spec.baseline == now.spec.baseline
+    assert off.spec.base.config_id() == now.spec.base.config_id() and off.spec.objective == now.spec.objective

@@ -79,6 +79,9 @@ PROTOCOLS = {
                       "32 trials counted as full runs' worth of env steps, so the steps a pruned trial did not "
                       "spend buy more trials (everything else as the file has it)",
                       tune={"budget": "steps"}),
+    "noprune": Protocol("noprune", "cartpole_dqn", "studies/cartpole_dqn.toml with [tune] pruner = \"none\": "
+                        "every one of the 32 trials trains its 20,000 steps (everything else as the file has it)",
+                        tune={"pruner": "none"}),
     "wide": Protocol("wide", "cartpole_dqn", "studies/cartpole_dqn.toml with all of RL Zoo's DQN dimensions in "
                      "[search]: batches of 256 and [400, 300] layers added to the file's (harness.perf.power."
                      "ZOO_DIMENSIONS), every other table as the file has it",
