@@ -49,6 +49,10 @@ race-rules: which rule should choose the race's winner (harness.perf.race_rules)
           study in --power-dir (--sampler-seeds), every race entrant retrained on the study's validation seeds,
           then each rule's pick (the racing mean, no race, median, mean less one SE, ...) and the oracle scored
           against the study's baseline; per rule how often tuning helped. --workers. Resumable.
+trial-mix: what the sampler drew in each finished tuning-power study in --power-dir (--sampler-seeds, --protocols:
+          one), by the values of one searched dimension (--dimension, default train_freq,gradient_steps): per study
+          trial 0's value and the trials on its value of the dimension (pruned), the pick's value; pooled, per value
+          the trials drawn, the share pruned, the completed trials' mean and best, the picks. Reads the journals only.
 zoo:      the classic rows (CartPole-v1 and LunarLander-v3 x DQN, A2C, PPO) beside RL Zoo's own code re-run here
           (harness.perf.zoo; needs pip install -e '.[zoo]'): per row and seed, `python -m rl_zoo3.train` with its
           own hyperparameters at the study file's budget, its final model scored by our final evaluation (same
@@ -89,8 +93,8 @@ from harness.common.fileio import write_text
 from harness.common.paths import PROJECT_ROOT, results_dir
 
 SECTIONS = ("overhead", "startup", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study", "tuning-power", "race-rules", "zoo", "tuners", "interrupts")
-LONG = ("tuning-power", "race-rules", "zoo", "tuners", "interrupts")
+            "study", "tuning-power", "race-rules", "trial-mix", "zoo", "tuners", "interrupts")
+LONG = ("tuning-power", "race-rules", "trial-mix", "zoo", "tuners", "interrupts")
 """Sections only run when named: they train for hours (interrupts: minutes, but it measures a bug, not speed)."""
 
 
@@ -132,6 +136,8 @@ def make_parser() -> ArgumentParser:
                         "lunarlander_dqn, 0-4 for the others)")
     p.add_argument("--timesteps", type=int, default=None,
                    help="zoo: train both sides at this budget instead of the study files' (a quick check)")
+    p.add_argument("--dimension", default="train_freq,gradient_steps",
+                   help="trial-mix: the searched dimension to count the trials by (default train_freq,gradient_steps)")
     p.add_argument("--workers", type=int, default=2, help="zoo, race-rules: runs at once; tuners: RL Zoo searches at once (default 2)")
     p.add_argument("--testbed-seeds", default="0-1999",
                    help="seeds of the smallruns section (default 0-1999: the whole testbed, 6000 runs)")
@@ -174,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     protocols = [p.strip() for p in given.split(",") if p.strip()]
     if not protocols or any(p not in PROTOCOLS for p in protocols):
         raise UserError(f"bad --protocols {given!r}; allowed: {', '.join(PROTOCOLS)}")
-    single = [s for s in ("tuners", "race-rules") if s in (args.sections or [])]
+    single = [s for s in ("tuners", "race-rules", "trial-mix") if s in (args.sections or [])]
     if single and args.protocols is not None and len(protocols) != 1:
         raise UserError(f"{single[0]} reads one protocol of ours, got --protocols {given!r}: give one of "
                         f"{', '.join(PROTOCOLS)}")
@@ -221,6 +227,7 @@ def main(argv: list[str] | None = None) -> int:
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
                 sampler_seeds=sampler_seeds, protocols=protocols if args.protocols is not None else None,
                 power_dir=power_dir, power_run=not args.no_run, zoo=zoo, tuners=tuners, workers=args.workers,
+                dimension=args.dimension,
                 validation_seeds=parse_reporting_seeds(args.validation_seeds, "--validation-seeds")
                 if args.validation_seeds else None)
         emit("")

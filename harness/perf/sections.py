@@ -453,7 +453,8 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
             solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-1999",
             sampler_seeds: list[int] | None = None, protocols: list[str] | None = None,
             power_dir: Path | None = None, power_run: bool = True, zoo: Any = None,
-            validation_seeds: list[int] | None = None, tuners: Any = None, workers: int = 2) -> None:
+            validation_seeds: list[int] | None = None, tuners: Any = None, workers: int = 2,
+            dimension: str = "train_freq,gradient_steps") -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
@@ -501,6 +502,11 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
 
         race_rules_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
                            workers=workers, run=power_run, protocol=(protocols or ["current"])[0])
+    elif name == "trial-mix":
+        from harness.perf.trial_mix import trial_mix_section
+
+        trial_mix_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
+                          protocol=(protocols or ["current"])[0], dimension=dimension)
     elif name == "zoo":
         from harness.perf.zoo import zoo_section
 
