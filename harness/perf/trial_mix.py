@@ -140,7 +140,7 @@ def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol
         return studies
     emit("")
     emit(f"| sampler seed | trials (pruned) | trial 0's value | drawn on trial 0's {dimension} (pruned) | pick's "
-         f"{dimension} (trial) | pick validated |")
+         f"{dimension} (trial) | pick validated (on the study's validation seeds) |")
     emit("|---|---|---|---|---|---|")
     for s in studies:
         t0 = "n/a" if s.trial0_value is None else f"{s.trial0_value:.1f}"
