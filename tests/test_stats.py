@@ -126,3 +126,11 @@ def test_slm_lab_metrics_are_blank_where_undefined():
     better = [0.0, 50.0, 40.0, 100.0]
     assert m.efficiency(better, ts, -180.0) > 0 and m.stability(better, -180.0) <= 1
     assert m.consistency([better, [10.0, 60.0, 50.0, 90.0]], -180.0) <= 1
+
+
+def test_the_rate_of_a_repeated_procedure_has_its_exact_interval():
+    from harness.reports.stats import rate_ci
+
+    lo, hi = rate_ci(12, 15)  # Clopper-Pearson, as tables of the binomial give it
+    assert (round(lo, 2), round(hi, 2)) == (0.52, 0.96)
+    assert rate_ci(5, 5)[1] == 1.0 and rate_ci(0, 5)[0] == 0.0 and 0.47 < rate_ci(7, 8)[0] < 0.48

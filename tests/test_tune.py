@@ -202,7 +202,9 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results, monkeyp
     assert len(rows) == 1 and rows[0].reused and rows[0].seeds == [0, 1]
     row = next(line for line in lines if line.startswith("| current | 0 |"))
     assert "(reused)" in row and f"{rows[0].env_steps:,}" in row and rows[0].env_steps > 0
-    assert any(line.startswith("- current: tuning helped in ") for line in lines)
+    summary = next(line for line in lines if line.startswith("- current: tuning helped in "))
+    helped = int(rows[0].answer == "better")
+    assert f"in {helped} of 1 sampler seeds (exact 95% CI of the rate [{0.03 if helped else 0.0:.2f}, " in summary
 
 
 def tmp_path_factory_dir(results):

@@ -309,6 +309,8 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
     """The table: per protocol and sampler seed, the verdict, both validated scores, the difference with its CI,
     wall time and env steps; then per protocol how often tuning helped and the goal was met. `run=False` reads
     back the finished studies only and says which were not run."""
+    from harness.reports.stats import rate_ci
+
     emit("## Tuning power: make run's protocol, once per sampler seed (harness.perf tuning-power)")
     emit("")
     emit("Each row is a fresh `harness.tune cartpole_dqn` study (trials, race, validation; no ablation: it does not "
@@ -356,7 +358,11 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
         goal = sum(o.meets_goal for o in mine)
         wall = sum(o.wall_seconds for o in mine) / max(len(mine), 1)
         cpu = sum(o.cpu_seconds for o in mine) / max(len(mine), 1)
-        emit(f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds, the goal met in {goal} of "
+        rate = ""
+        if mine:
+            lo, hi = rate_ci(helped, len(mine))
+            rate = f" (exact 95% CI of the rate [{lo:.2f}, {hi:.2f}])"
+        emit(f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds{rate}, the goal met in {goal} of "
              f"{len(mine)}; per study a mean wall of {wall / 60:.1f} min and {cpu / 60:.1f} min of the runs' CPU.")
     for line in paired_lines(rows, protocols):
         emit(line)

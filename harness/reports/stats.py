@@ -129,3 +129,12 @@ def probability_of_improvement_ci(x: Values, y: Values, confidence: float = 0.95
                           n_resamples=N_RESAMPLES // 5, method="percentile", vectorized=True,
                           rng=np.random.default_rng(BOOTSTRAP_SEED))
     return (float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
+def rate_ci(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) confidence interval of a rate, `successes` of `trials` (scipy.stats.binomtest):
+    how often a procedure finds an effect, from that many independent repeats of it."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="exact")
+    return float(ci.low), float(ci.high)
