@@ -201,21 +201,14 @@ def test_a_protocol_leaving_out_an_entry_the_study_file_lacks_says_so(tmp_path):
         study_file(Protocol("narrow", "cartpole_dqn", "?", search={}, without=("gamma", "tau")), tmp_path)
 
 
-def test_the_steps_protocol_changes_only_how_the_budget_counts_a_pruned_trial(tmp_path):
+@pytest.mark.parametrize("protocol,setting,theirs,ours", [("steps", "budget", "steps", "trials"),
+                                                          ("noprune", "pruner", "none", "median")])
+def test_a_tune_protocol_changes_only_its_one_setting(tmp_path, protocol, setting, theirs, ours):
+    """`steps`: a pruned trial counts the share of a run it trained; `noprune`: no pruner. Nothing else differs."""
     from harness.perf.power import PROTOCOLS, study_file
 
-    steps, now = plan(study_file(PROTOCOLS["steps"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
-    assert steps.settings.budget == "steps" and now.settings.budget == "trials"
-    assert steps.settings.__dict__ | {"budget": "trials"} == now.settings.__dict__
-    assert steps.spec.params == now.spec.params and steps.spec.baseline == now.spec.baseline
-    assert steps.spec.base.config_id() == now.spec.base.config_id() and steps.spec.objective == now.spec.objective
-
-
-def test_the_noprune_protocol_changes_only_the_pruner(tmp_path):
-    from harness.perf.power import PROTOCOLS, study_file
-
-    off, now = plan(study_file(PROTOCOLS["noprune"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
-    assert off.settings.pruner == "none" and now.settings.pruner == "median"
-    assert off.settings.__dict__ | {"pruner": "median"} == now.settings.__dict__
-    assert off.spec.params == now.spec.params and off.spec.baseline == now.spec.baseline
-    assert off.spec.base.config_id() == now.spec.base.config_id() and off.spec.objective == now.spec.objective
+    other, now = plan(study_file(PROTOCOLS[protocol], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    assert getattr(other.settings, setting) == theirs and getattr(now.settings, setting) == ours
+    assert other.settings.__dict__ | {setting: ours} == now.settings.__dict__
+    assert other.spec.params == now.spec.params and other.spec.baseline == now.spec.baseline
+    assert other.spec.base.config_id() == now.spec.base.config_id() and other.spec.objective == now.spec.objective
