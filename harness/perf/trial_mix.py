@@ -46,14 +46,13 @@ class StudyMix:
 
 
 def load_study(study_dir: Path) -> optuna.Study:
+    """The finished study in `study_dir`, from its journal (the storage harness.tune made it in)."""
     import optuna
 
-    from harness.tuning.storage import journal_path
+    from harness.tuning.storage import make_storage
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(str(journal_path(study_dir))))
-    return optuna.load_study(study_name=study_dir.name, storage=storage)
+    return optuna.load_study(study_name=study_dir.name, storage=make_storage(study_dir, None))
 
 
 def study_mix(study_dir: Path, sampler_seed: int, dimension: str) -> StudyMix:
