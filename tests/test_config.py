@@ -177,3 +177,25 @@ def test_python_api_takes_set_keys_as_python_values():
         api.experiment("cartpole_ppo", sets={"learning_rat": 1})
     with pytest.raises(UserError, match="seeds is empty"):
         api.train("cartpole_ppo", seeds=[])
+
+
+@pytest.mark.parametrize("timesteps,learning_starts,fix", [
+    (1280, 1000, 100),     # 280 steps of learning: evaluations at 1,100 and 1,200 (once this said eval_freq=1)
+    (1500, 1000, 200),     # at 1,200 and 1,400
+    (20_000, 1000, 9_500),
+    (1001, 1000, None),    # one step of learning cannot hold two evaluations
+])
+def test_too_few_evaluations_suggests_the_largest_round_eval_freq_that_works(timesteps, learning_starts, fix):
+    from harness.experiment.evaluations import too_few_evaluations, trained_evaluations
+
+    exp = build_experiment("cartpole_dqn", timesteps=timesteps,
+                           sets=[f"learning_starts={learning_starts}", f"eval_freq={timesteps + 1}"])
+    message = too_few_evaluations(exp)
+    assert message is not None and "leave 0 evaluation(s)" in message
+    if fix is None:
+        assert "raise --timesteps" in message and "eval_freq=" not in message.split(";")[1]
+        return
+    assert message.endswith(f"set --set eval_freq={fix} (or raise --timesteps)"), message
+    fixed = build_experiment("cartpole_dqn", timesteps=timesteps,
+                             sets=[f"learning_starts={learning_starts}", f"eval_freq={fix}"])
+    assert too_few_evaluations(fixed) is None and len(trained_evaluations(fixed)) == 2  # two: no more than it needs

@@ -10,13 +10,15 @@ from harness.perf.command import main as perf_main
 from harness.perf.tuners import VARIANTS, zoo_env_steps, zoo_tune_command
 
 # RL Zoo's own hyperparameters for CartPole-v1 DQN (those of studies/cartpole_dqn.toml), so that our run of RL Zoo's
-# converted pick trains what RL Zoo's training of it does; a budget of 1,500 steps (RL Zoo learns from step 1,000).
+# converted pick trains what RL Zoo's training of it does; a budget of 1,280 steps (RL Zoo learns from step 1,000:
+# 280 steps of learning, where RL Zoo's space reaches batches of 2,048 on [400, 300] at every step; 1,280 is five of
+# the 256-step rollouts of train_freq 256, so our trials stop at it too).
 TINY = """description = "a tiny DQN study for harness.perf tuners"
 [experiment]
 env_id = "CartPole-v1"
 algo = "dqn"
-total_timesteps = 1500
-eval_freq = 250
+total_timesteps = 1280
+eval_freq = 128
 eval_episodes = 2
 final_eval_episodes = 2
 [hyperparams]
@@ -121,13 +123,13 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
             if line.startswith(("| harness.tune | 3", "| RL Zoo (defaults) | 3"))}
     assert set(rows) == {"harness.tune", "RL Zoo (defaults)"}
     ours_steps, zoo_steps = (int(rows[t][3].replace(",", "")) for t in ("harness.tune", "RL Zoo (defaults)"))
-    # ours: 2 trials (trial 0 the baseline) + the 1 tuned trial raced on 2 seeds, ~1,500 steps each; RL Zoo: as
-    # many 1,500-step trials as it takes to spend at least as many, and at most one more: RL Zoo stops its study
+    # ours: 2 trials (trial 0 the baseline) + the 1 tuned trial raced on 2 seeds, 1,280 steps each; RL Zoo: as
+    # many 1,280-step trials as it takes to spend at least as many, and at most one more: RL Zoo stops its study
     # with Optuna's MaxTrialsCallback, called as a trial ends, by which time its other job may have started one)
-    assert 4 * 1500 <= ours_steps < 4 * 1600 and ours_steps <= zoo_steps < ours_steps + 2 * 1500
+    assert ours_steps == 4 * 1280 and ours_steps <= zoo_steps < ours_steps + 2 * 1280
     meta = json.loads((power / "tuners" / "zoo" / "defaults" / "sampler_3" / "meta.json").read_text())
-    assert meta["trials"] == -(-ours_steps // 1500) and meta["rounds"][0]["command"].startswith(
-        "-m rl_zoo3.train --algo dqn --env CartPole-v1 -n 1500 -optimize")
+    assert meta["trials"] == -(-ours_steps // 1280) and meta["rounds"][0]["command"].startswith(
+        "-m rl_zoo3.train --algo dqn --env CartPole-v1 -n 1280 -optimize")
     assert "| 3 | " in bench.split("Ours minus RL Zoo's")[1]  # the comparison row, with a verdict
     # RL Zoo's own training of its converted pick trains what our run of it does: the same score, seed for seed
     conversion = [line for line in bench.split("The conversion checked")[1].splitlines()

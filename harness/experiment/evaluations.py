@@ -35,6 +35,22 @@ def trained_evaluations(exp: Experiment) -> list[int]:
     return [t for t in evaluation_steps(exp) if t > start]
 
 
+def largest_eval_freq(exp: Experiment, needed: int) -> int | None:
+    """The largest eval_freq, as round as it can be (a multiple of 100, else of 10, else any), that leaves at least
+    `needed` evaluations after training starts; None when the budget does not exceed learning_starts by `needed`
+    steps."""
+    import dataclasses
+
+    room = exp.total_timesteps - learning_starts(exp)
+    for unit in (100, 10, 1):
+        freq = room // needed // unit * unit
+        while freq >= max(unit, exp.n_envs):
+            if len(trained_evaluations(dataclasses.replace(exp, eval_freq=freq))) >= needed:
+                return freq
+            freq -= unit
+    return None
+
+
 def too_few_evaluations(exp: Experiment, needed: int = 2) -> str | None:
     """None when the budget leaves at least `needed` evaluations after training starts, else the sentence that
     says so, with the numbers and the fix."""
@@ -42,8 +58,7 @@ def too_few_evaluations(exp: Experiment, needed: int = 2) -> str | None:
     if len(have) >= needed:
         return None
     start = learning_starts(exp)
-    room = exp.total_timesteps - start
-    fix = max((room // (needed + 1)) // 100 * 100, 1) if room > needed else None
+    fix = largest_eval_freq(exp, needed)
     why = (f"{exp.total_timesteps:,} steps with eval_freq {exp.eval_freq:,} leave {len(have)} evaluation(s) after "
            f"training starts (step 0{f' and learning_starts {start:,}' if start else ''} judge an untrained policy)")
     if fix is None:
