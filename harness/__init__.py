@@ -23,3 +23,8 @@ _CHILD = "--multiprocessing-fork" in _sys.argv or (_sys.argv[:1] == ["-c"] and "
 # harness keeps its own excepthook.
 if _sys.argv[:1] == ["-m"] or _os.path.basename(_sys.argv[0] if _sys.argv else "") == "harness" or _CHILD:
     _sys.excepthook = _interrupted
+    # Here, not only in `cli`: a command module may import torch as it loads (harness.tune does, through SB3),
+    # before its `cli` wrapper runs, and a Ctrl-C inside torch's C++ initialisation aborts the process (exit -6)
+    from harness.common.interrupts import shield_torch_import as _shield_torch_import
+
+    _shield_torch_import()

@@ -5,6 +5,7 @@ import re
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from types import SimpleNamespace
 
@@ -381,3 +382,32 @@ def test_a_ctrl_c_while_torch_imports_is_held_until_the_import_has_finished():
     spec = TorchImportShield().find_spec("torch")
     assert spec is not None and "TorchImportShield" in spec.loader.exec_module.__qualname__
     assert TorchImportShield().find_spec("numpy") is None  # only torch
+
+
+def test_a_command_holds_ctrl_c_from_its_first_import_of_torch():
+    """`python -m harness.tune` imports torch as its module loads (through SB3), before its `cli` wrapper runs:
+    the shield is put in place as the harness package loads, so no command's torch import runs unshielded (a
+    fresh clone's CI aborted with exit -6 when the Ctrl-C test's "importing" moment fell there)."""
+    probe = textwrap.dedent("""
+        import importlib, pkgutil, sys
+        asked = []
+
+        class Probe:  # behind the shield, it is never asked for torch
+            def find_spec(self, fullname, path=None, target=None):
+                if fullname == "torch":
+                    asked.append(fullname)
+                return None
+
+        sys.meta_path.insert(0, Probe())
+        sys.argv = ["-m"]  # as `python -m harness.X` has it while the package loads
+        import harness
+        for info in pkgutil.iter_modules(harness.__path__):
+            if not info.ispkg and not info.name.startswith("_"):
+                importlib.import_module(f"harness.{info.name}")
+        loaded = "torch" in sys.modules
+        import torch  # wherever it comes first
+        print(loaded, asked)
+    """)
+    out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    loaded, asked = out.split()
+    assert asked == "[]", f"torch was imported without the shield: {out}"

@@ -3,8 +3,10 @@
 torch's C++ extension calls back into Python while it initialises (pybind11). A KeyboardInterrupt raised in one
 of those callbacks crosses into C++, where nothing catches it: `terminate called after throwing an instance of
 'pybind11::error_already_set'`, and the command dies of SIGABRT (exit -6), its runs not marked interrupted. So
-`cli` puts `TorchImportShield` first on sys.meta_path: the top-level `import torch` in the main thread runs with
-SIGINT and SIGTERM noted instead of raised, and a noted one is raised as KeyboardInterrupt once torch is in.
+the harness package, as a command loads it (and `cli`, for a command called from Python), puts `TorchImportShield`
+first on sys.meta_path: the top-level `import torch` in the main thread runs with SIGINT and SIGTERM noted instead
+of raised, and a noted one is raised as KeyboardInterrupt once torch is in. As the package loads, not only in
+`cli`: a command module may import torch before its `cli` wrapper runs (harness.tune does, through SB3).
 """
 from __future__ import annotations
 
