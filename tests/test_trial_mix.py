@@ -14,13 +14,13 @@ CHOICES = CategoricalDistribution(["[256, 128]", "[1, 1]", "[4, 4]"])
 LR = FloatDistribution(1e-5, 5e-2, log=True)
 
 
-def _study(root, seed, trials):
+def _study(root, seed, trials, protocol="current"):
     """A tuning-power study folder: its journal holds `trials` as (schedule, state, value, user attrs); its
     validation.json validates trial 3 at 400 beside the baseline at 150."""
     from harness.perf.power import study_folder
     from harness.tuning.storage import make_storage
 
-    out = study_folder(root, "current", seed)
+    out = study_folder(root, protocol, seed)
     study = optuna.create_study(study_name="cartpole_dqn", storage=make_storage(out, None), direction="maximize")
     for schedule, state, value, attrs in trials:
         study.add_trial(create_trial(
@@ -61,7 +61,7 @@ def test_the_section_pools_the_studies_and_says_which_seeds_have_none(tmp_path):
     trial_mix_section([10, 11, 12], tmp_path, lines.append)
     text = "\n".join(lines)
     assert "sampler seed 12: no finished study" in text
-    assert "| 10 | 6 (2) | 120.0 | 2 of 4 (1) | [1, 1] (3) | 400.0 |" in text
+    assert "| current | 10 | 6 (2) | 120.0 | 2 of 4 (1) | [1, 1] (3) | 400.0 |" in text
     assert "| [256, 128] | 4 | 50% | 2 (50%) | 250.0 | 250.0 | 0 |  |" in text  # pooled over 10 and 11
     assert "| [1, 1] | 4 | 50% | 2 (50%) | 300.0 | 300.0 | 2 | 400.0 |" in text
 
@@ -86,3 +86,18 @@ def test_the_command_writes_its_section_and_refuses_an_unsearched_dimension_in_o
     assert code == 0, err
     bench = (tmp_path / "bench.md").read_text()
     assert "<!-- section trial-mix -->" in bench and "| [1, 1] | 2 | 50% | 1 (50%) | 300.0 |" in bench
+
+
+def test_several_protocols_get_a_row_per_study_and_a_pooled_table_each(tmp_path):
+    """A designed test's two arms in one section: each protocol's studies named in their rows, each pooled apart."""
+    _study(tmp_path, 15, TRIALS)
+    _study(tmp_path, 15, TRIALS[:4], protocol="noprune")
+    lines = []
+    mixes = trial_mix_section([15, 16], tmp_path, lines.append, protocol=["current", "noprune"])
+    text = "\n".join(lines)
+    assert len(mixes) == 2 and "protocols `current`, `noprune`" in text
+    assert "- current, sampler seed 16: no finished study" in text and "- noprune, sampler seed 16:" in text
+    assert "| current | 15 | 6 (2) |" in text and "| noprune | 15 | 4 (1) |" in text
+    current, noprune = text.split("`current` pooled over sampler seeds 15")[1].split("`noprune` pooled over sampler seeds 15")
+    assert "| [256, 128] | 2 | 50% | 1 (50%) | 250.0 |" in current  # trials 2 and 5
+    assert "| [256, 128] | 1 | 50% | 1 (100%) | n/a |" in noprune  # trial 2 only (its trials 0-3)

@@ -50,9 +50,10 @@ race-rules: which rule should choose the race's winner (harness.perf.race_rules)
           then each rule's pick (the racing mean, no race, median, mean less one SE, ...) and the oracle scored
           against the study's baseline; per rule how often tuning helped. --workers. Resumable.
 trial-mix: what the sampler drew in each finished tuning-power study in --power-dir (--sampler-seeds, --protocols:
-          one), by the values of one searched dimension (--dimension, default train_freq,gradient_steps): per study
+          default current, one row per protocol and seed), by the values of one searched dimension (--dimension, default train_freq,gradient_steps): per study
           trial 0's value and the trials on its value of the dimension (pruned), the pick's value; pooled, per value
-          the trials drawn, the share pruned, the completed trials' mean and best, the picks. Reads the journals only.
+          the trials drawn, the share pruned, the completed trials' mean and best, the picks (per protocol). Reads the
+          journals only.
 zoo:      the classic rows (CartPole-v1 and LunarLander-v3 x DQN, A2C, PPO) beside RL Zoo's own code re-run here
           (harness.perf.zoo; needs pip install -e '.[zoo]'): per row and seed, `python -m rl_zoo3.train` with its
           own hyperparameters at the study file's budget, its final model scored by our final evaluation (same
@@ -117,8 +118,8 @@ def make_parser() -> ArgumentParser:
                    help="tuning-power: protocols to measure, comma-separated: current (make run's), round3 (its "
                         "space before RL Zoo's dimensions), round2, wide (current with RL Zoo's batches of 256 and "
                         "[400, 300] layers too), steps (a pruned trial counts the share of a run it trained), "
-                        "noprune (no pruner) (default current,round2); tuners, race-rules and trial-mix: one of them, "
-                        "the studies they read (default current)")
+                        "noprune (no pruner) (default current,round2); tuners and race-rules: one of them, the studies "
+                        "they read (default current); trial-mix: one or several (default current)")
     p.add_argument("--validation-seeds", default=None,
                    help="tuning-power: validate on these seeds instead of the study file's (e.g. 20-25); tuners: "
                         "the fresh seeds both picks are retrained on (default 200-205)")
@@ -180,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     protocols = [p.strip() for p in given.split(",") if p.strip()]
     if not protocols or any(p not in PROTOCOLS for p in protocols):
         raise UserError(f"bad --protocols {given!r}; allowed: {', '.join(PROTOCOLS)}")
-    single = [s for s in ("tuners", "race-rules", "trial-mix") if s in (args.sections or [])]
+    single = [s for s in ("tuners", "race-rules") if s in (args.sections or [])]
     if single and args.protocols is not None and len(protocols) != 1:
         raise UserError(f"{single[0]} reads one protocol of ours, got --protocols {given!r}: give one of "
                         f"{', '.join(PROTOCOLS)}")

@@ -506,7 +506,7 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         from harness.perf.trial_mix import trial_mix_section
 
         trial_mix_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
-                          protocol=(protocols or ["current"])[0], dimension=dimension)
+                          protocol=protocols or ["current"], dimension=dimension)
     elif name == "zoo":
         from harness.perf.zoo import zoo_section
 

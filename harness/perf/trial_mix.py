@@ -114,51 +114,61 @@ def pooled(studies: list[StudyMix]) -> list[ValueMix]:
     return sorted(rows.values(), key=lambda r: (-r.drawn, r.value))
 
 
-def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol: str = "current",
+def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol: str | list[str] = "current",
                       dimension: str = DEFAULT_DIMENSION) -> list[StudyMix]:
+    """The section over the finished studies of each protocol in `protocol` (one name or several, as
+    --protocols gives them) at `sampler_seeds`: one row per (protocol, sampler seed), pooled per protocol."""
     from harness.perf.power import study_folder
 
-    studies: list[StudyMix] = []
+    protocols = [protocol] if isinstance(protocol, str) else list(protocol)
+    found: list[tuple[str, StudyMix]] = []
     missing: list[str] = []  # read first: a dimension no study searches is refused before anything is printed
-    for seed in sampler_seeds:
-        out = study_folder(root, protocol, seed)
-        if (out / "validation.json").is_file():
-            studies.append(study_mix(out, seed, dimension))
-        else:
-            missing.append(f"- sampler seed {seed}: no finished study in {out.parent.parent}")
+    for name in protocols:
+        for seed in sampler_seeds:
+            out = study_folder(root, name, seed)
+            if (out / "validation.json").is_file():
+                found.append((name, study_mix(out, seed, dimension)))
+            else:
+                missing.append(f"- {name}, sampler seed {seed}: no finished study in {out.parent.parent}")
     emit(f"## What the sampler drew, by {dimension} (harness.perf trial-mix)")
     emit("")
-    emit(f"The finished `harness.perf tuning-power` studies in `{root}` (protocol `{protocol}`), read from their "
-         "journals: nothing trained. *Drawn*: the sampler's finished trials (trial 0, the study file's own "
-         "configuration, and the enqueued priors apart). Descriptive only: TPE draws more where earlier trials "
-         "did well, so a pattern here is a hypothesis for a designed experiment, not evidence of a cause.")
+    emit(f"The finished `harness.perf tuning-power` studies in `{root}` (protocol{'s' if len(protocols) > 1 else ''} "
+         f"{', '.join(f'`{n}`' for n in protocols)}), read from their journals: nothing trained. *Drawn*: the "
+         "sampler's finished trials (trial 0, the study file's own configuration, and the enqueued priors apart). "
+         "Descriptive only: TPE draws more where earlier trials did well, so a pattern here is a hypothesis for a "
+         "designed experiment, not evidence of a cause.")
     emit("")
     for line in missing:
         emit(line)
-    if not studies:
-        return studies
+    if not found:
+        return []
     emit("")
-    emit(f"| sampler seed | trials (pruned) | trial 0's value | drawn on trial 0's {dimension} (pruned) | pick's "
-         f"{dimension} (trial) | pick validated (on the study's validation seeds) |")
-    emit("|---|---|---|---|---|---|")
-    for s in studies:
+    emit(f"| protocol | sampler seed | trials (pruned) | trial 0's value | drawn on trial 0's {dimension} (pruned) | "
+         f"pick's {dimension} (trial) | pick validated (on the study's validation seeds) |")
+    emit("|---|---|---|---|---|---|---|")
+    for name, s in found:
         t0 = "n/a" if s.trial0_value is None else f"{s.trial0_value:.1f}"
         score = "n/a" if s.pick_score is None else f"{s.pick_score:.1f}"
-        emit(f"| {s.sampler_seed} | {s.finished} ({s.pruned}) | {t0} | {s.drawn_on_own} of {len(s.drawn)} "
+        emit(f"| {name} | {s.sampler_seed} | {s.finished} ({s.pruned}) | {t0} | {s.drawn_on_own} of {len(s.drawn)} "
              f"({s.pruned_on_own}) | {s.pick_value} ({s.pick_trial}) | {score} |")
-    emit("")
-    emit(f"Pooled over sampler seeds {', '.join(str(s.sampler_seed) for s in studies)}, per value of {dimension} "
-         f"(trial 0's: {studies[0].own_value}):")
-    emit("")
-    emit("| value | drawn | share of drawn | pruned | completed: mean value | best value | picks | picks' mean "
-         "validated |")
-    emit("|---|---|---|---|---|---|---|---|")
-    total = sum(r.drawn for r in pooled(studies)) or 1
-    for r in pooled(studies):
-        mean = f"{statistics.fmean(r.completed):.1f}" if r.completed else "n/a"
-        best = f"{max(r.completed):.1f}" if r.completed else "n/a"
-        share = f"{r.pruned / r.drawn:.0%}" if r.drawn else "n/a"
-        picks = f"{statistics.fmean(r.picks):.1f}" if r.picks else ""
-        emit(f"| {r.value} | {r.drawn} | {r.drawn / total:.0%} | {r.pruned} ({share}) | {mean} | {best} | "
-             f"{len(r.picks)} | {picks} |")
-    return studies
+    for name in protocols:
+        studies = [s for n, s in found if n == name]
+        if not studies:
+            continue
+        emit("")
+        emit(f"`{name}` pooled over sampler seeds {', '.join(str(s.sampler_seed) for s in studies)}, per value of "
+             f"{dimension} (trial 0's: {studies[0].own_value}):")
+        emit("")
+        emit("| value | drawn | share of drawn | pruned | completed: mean value | best value | picks | picks' mean "
+             "validated |")
+        emit("|---|---|---|---|---|---|---|---|")
+        rows = pooled(studies)
+        total = sum(r.drawn for r in rows) or 1
+        for r in rows:
+            mean = f"{statistics.fmean(r.completed):.1f}" if r.completed else "n/a"
+            best = f"{max(r.completed):.1f}" if r.completed else "n/a"
+            share = f"{r.pruned / r.drawn:.0%}" if r.drawn else "n/a"
+            picks = f"{statistics.fmean(r.picks):.1f}" if r.picks else ""
+            emit(f"| {r.value} | {r.drawn} | {r.drawn / total:.0%} | {r.pruned} ({share}) | {mean} | {best} | "
+                 f"{len(r.picks)} | {picks} |")
+    return [s for _, s in found]
