@@ -174,7 +174,7 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
         if not isinstance(getattr(s, key), bool):
             raise UserError(f"{where(key)} must be true or false, got {getattr(s, key)!r}")
     for key, low in (("trials", 1), ("seeds_per_trial", 1), ("top_k", 0), ("race", 0), ("race_seeds", 2),
-                     ("startup_trials", 0), ("prune_startup", 0)):
+                     ("startup_trials", 0), ("prune_startup", 0), ("sampler_seed", 0)):
         value = getattr(s, key)
         if not isinstance(value, int) or isinstance(value, bool) or value < low:
             raise UserError(f"{where(key)} must be an integer >= {low}, got {value!r}")
