@@ -28,8 +28,15 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
     (["cartpole_dqn", "--timesteps", "many"], "invalid int value: 'many'"),
     # refused before a run starts: the algorithm is built once on the env (the values it refuses, the envs it
     # cannot work on), a best.toml of another experiment, a best.toml a tuning run has not made yet
-    (["rooms_qlearning", "--set", "gamma=1.5", "--seeds", "0"], "gamma must be in [0, 1], got 1.5"),
-    (["cartpole_dqn", "--set", "learning_rate=-1"], "Invalid learning rate: -1"),
+    (["cartpole_ppo", "--set", "batch_size=1", "--seeds", "0"], "ppo refuses this configuration on CartPole-v1: "
+     "`batch_size` must be greater than 1"),
+    # values SB3 takes without a word and trains nonsense with: refused by their range (hyperparams.RANGES)
+    (["rooms_qlearning", "--set", "gamma=1.5", "--seeds", "0"],
+     "gamma = 1.5 is outside the values it can take (a discount factor): from 0 to 1"),
+    (["cartpole_dqn", "--set", "learning_rate=-1"], "learning_rate = -1.0 is outside the values it can take"),
+    (["cartpole_dqn", "--set", "batch_size=0"], "batch_size = 0 is outside the values it can take (a number of "
+     "transitions): >= 1"),
+    (["cartpole_dqn", "--set", "exploration_fraction=2"], "exploration_fraction = 2.0 is outside"),
     (["cartpole_dqn", "--algo", "value_iteration"], "plans on an exact model (env.unwrapped.P)"),
     (["cartpole_dqn", "--algo", "qlearning"], "needs a Discrete observation space"),
     (["rooms_dqn", "--params", "results/published/studies/cartpole_dqn/best.toml"],

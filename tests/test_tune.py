@@ -81,6 +81,9 @@ def test_bad_spaces(table, message):
     ({"learning_rat": {"uniform": [1e-4, 1e-3]}}, "unknown hyperparameter 'learning_rat'"),
     ({"policy_kwargs": {"activation_fn": {"choice": ["relu", "swish"]}}}, "unknown name 'swish'"),
     ({"batch_size": {"choice": [32, "big"]}}, "batch_size: expected an integer"),
+    # a bound outside the values the hyperparameter can take: refused when the study loads, not at that trial
+    ({"gamma": {"uniform": [0.9, 1.01]}}, "[search] gamma: gamma = 1.01 is outside the values it can take"),
+    ({"batch_size": {"int": [0, 64]}}, "[search] batch_size: batch_size = 0 is outside"),
 ])
 def test_space_values_are_checked_against_the_algorithm(table, message):
     with pytest.raises(UserError) as info:

@@ -193,6 +193,49 @@ def coerce(value: Any, annotation: Any, where: str) -> Any:
     return value
 
 
+# The values a hyperparameter can take, by its name in any algorithm that has it: (lowest, highest, what it is).
+# SB3 takes gamma = 1.5, batch_size = 0 or exploration_fraction = 2 without a word and trains nonsense (a batch of
+# none learns nothing); here they are refused before anything runs. A bound is inclusive unless the name is in
+# OPEN_BELOW (greater than, not equal to, the lowest). Schedules and None are not numbers and are not checked.
+RANGES: dict[str, tuple[float | None, float | None, str]] = {
+    "gamma": (0.0, 1.0, "a discount factor"),
+    "gae_lambda": (0.0, 1.0, "GAE's lambda"),
+    "tau": (0.0, 1.0, "the soft-update coefficient (1: copy the weights)"),
+    "exploration_fraction": (0.0, 1.0, "a fraction of the run"),
+    "exploration_initial_eps": (0.0, 1.0, "a probability"),
+    "exploration_final_eps": (0.0, 1.0, "a probability"),
+    "epsilon": (0.0, 1.0, "a probability"),
+    "learning_rate": (0.0, None, "a step size"),
+    "max_grad_norm": (0.0, None, "a gradient norm"),
+    "clip_range": (0.0, None, "PPO's clipping range"),
+    "theta": (0.0, None, "value iteration's stopping threshold"),
+    "ent_coef": (0.0, None, "a loss coefficient"),
+    "vf_coef": (0.0, None, "a loss coefficient"),
+    "batch_size": (1, None, "a number of transitions"),
+    "buffer_size": (1, None, "a number of transitions"),
+    "n_steps": (1, None, "steps per env per update"),
+    "n_epochs": (1, None, "passes over each rollout"),
+    "target_update_interval": (1, None, "env steps between target updates"),
+    "train_freq": (1, None, "env steps between updates"),
+    "learning_starts": (0, None, "env steps before learning"),
+}
+OPEN_BELOW = {"learning_rate", "max_grad_norm", "clip_range", "theta"}
+
+
+def check_range(name: str, value: Any, where: str) -> None:
+    """Raise UserError if `value`, a number for hyperparameter `name`, is outside the values it can take."""
+    if name not in RANGES or not _is_number(value):
+        return
+    low, high, what = RANGES[name]
+    below = low is not None and (value <= low if name in OPEN_BELOW else value < low)
+    if below or (high is not None and value > high):
+        if high is not None:
+            allowed = f"from {low:g} to {high:g}"
+        else:
+            allowed = f"> {low:g}" if name in OPEN_BELOW else f">= {low:g}"
+        raise UserError(f"{where} = {value!r} is outside the values it can take ({what}): {allowed}")
+
+
 def sb3_hyperparams(exp: Experiment) -> dict[str, Any]:
     """An experiment's hyperparameters as SB3 objects (activation classes, schedules), ready for the constructor."""
     return resolve(exp.algo_spec(), exp.policy, exp.hyperparams)
@@ -212,6 +255,7 @@ def resolve(spec: AlgoSpec, policy: str, hyperparams: dict[str, Any]) -> dict[st
             out[name] = resolve_policy_kwargs(spec, policy, value)
         else:
             out[name] = coerce(value, params[name].annotation, name)
+            check_range(name, out[name], name)
     return out
 
 
