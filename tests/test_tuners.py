@@ -131,6 +131,11 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
     assert meta["trials"] == -(-ours_steps // 1280) and meta["rounds"][0]["command"].startswith(
         "-m rl_zoo3.train --algo dqn --env CartPole-v1 -n 1280 -optimize")
     assert "| 3 | " in bench.split("Ours minus RL Zoo's")[1]  # the comparison row, with a verdict
+    # the section holds the record, not the progress lines printed on the way (a round's command, validating ...)
+    section = bench.split("<!-- section tuners -->")[1]
+    assert "running to" not in section and "validating" not in section
+    shown = [line for line in section.split("_Measured")[1].splitlines()[1:] if line and not line.startswith("<!--")]
+    assert shown[0].startswith("## harness.tune beside RL Zoo"), shown[:3]  # an HTML comment (our command) aside
     # RL Zoo's own training of its converted pick trains what our run of it does: the same score, seed for seed
     conversion = [line for line in bench.split("The conversion checked")[1].splitlines()
                   if line.startswith("| RL Zoo (defaults), sampler seed 3 |")]

@@ -318,6 +318,11 @@ def check_conversions(cfg: Any, picks: list[Pick], seeds: list[int], power_dir: 
 
 # ---- both searches, at every sampler seed ------------------------------------------------------------------------
 
+def _say(line: str) -> None:
+    """A progress line: printed, not written into bench.md's section (it landed above the section's heading)."""
+    print(line, flush=True)
+
+
 def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit,
              zoo: Callable[..., Path] | None = None) -> list[Pick]:
     """Every tuner's pick, per sampler seed: ours, then RL Zoo's variants. Our studies run one after another (each
@@ -341,8 +346,9 @@ def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit
             ours[seed] = our_pick(opts.study, seed, opts.power_dir, emit, opts.protocol)
             if opts.run:
                 for v in variants:
+                    # its progress goes to the terminal only: a line per round is not part of the section
                     running[(seed, v.name)] = pool.submit(zoo, base, v, seed, ours[seed].env_steps, opts.power_dir,
-                                                          emit)
+                                                          _say)
         done, _ = wait(running.values(), return_when=FIRST_EXCEPTION)
         for f in done:
             f.result()  # a failure stops the others (below)
@@ -410,9 +416,9 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
                    if not all(is_complete(run_dir(cfg.study_dir / "validation", e, s)) for s in opts.validation_seeds)}
         exps = [e for e in exps if e.config_id() not in pending]
     n_runs = len({e.config_id() for e in exps}) * len(opts.validation_seeds)
-    emit(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {fmt.seeds(opts.validation_seeds)} "
+    _say(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {fmt.seeds(opts.validation_seeds)} "
          f"({n_runs} runs; those already there are read back)")
-    scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=opts.workers, report=emit)
+    scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=opts.workers, report=_say)
     conversion = check_conversions(cfg, picks, opts.validation_seeds[:2], opts.power_dir, workers=opts.workers,
                                    run=opts.run)
     if base.config_id() not in scored:
