@@ -37,6 +37,11 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
     (["cartpole_dqn", "--set", "batch_size=0"], "batch_size = 0 is outside the values it can take (a number of "
      "transitions): >= 1"),
     (["cartpole_dqn", "--set", "exploration_fraction=2"], "exploration_fraction = 2.0 is outside"),
+    (["cartpole_dqn", "--set", "tau=0"], "tau = 0.0 is outside the values it can take"),
+    (["cartpole_dqn", "--set", "gradient_steps=0"], "gradient_steps = 0 is outside the values it can take "
+     "(gradient steps per update): >= 1, or -1"),
+    (["cartpole_dqn", "--set", "policy_kwargs.net_arch=[-5]"], "has a layer of -5 units: each layer needs >= 1"),
+    (["cartpole_ppo", "--set", "policy_kwargs.net_arch={pi=[64], vf=[0]}"], "has a layer of 0 units"),
     (["cartpole_dqn", "--algo", "value_iteration"], "plans on an exact model (env.unwrapped.P)"),
     (["cartpole_dqn", "--algo", "qlearning"], "needs a Discrete observation space"),
     (["rooms_dqn", "--params", "results/published/studies/cartpole_dqn/best.toml"],

@@ -219,11 +219,26 @@ RANGES: dict[str, tuple[float | None, float | None, str]] = {
     "train_freq": (1, None, "env steps between updates"),
     "learning_starts": (0, None, "env steps before learning"),
 }
-OPEN_BELOW = {"learning_rate", "max_grad_norm", "clip_range", "theta"}
+OPEN_BELOW = {"learning_rate", "max_grad_norm", "clip_range", "theta", "tau"}  # tau = 0 never updates the target
+
+
+def _layer_sizes(value: Any) -> list[Any]:
+    """Every layer width in a net_arch: a list of ints, or a dict of such lists (pi/vf, qf)."""
+    if isinstance(value, dict):
+        return [w for v in value.values() for w in _layer_sizes(v)]
+    return list(value) if isinstance(value, (list, tuple)) else []
 
 
 def check_range(name: str, value: Any, where: str) -> None:
     """Raise UserError if `value`, a number for hyperparameter `name`, is outside the values it can take."""
+    if name == "net_arch":  # a layer of no units (or fewer) is a traceback inside torch, or a net that is no net
+        bad = [w for w in _layer_sizes(value) if _is_number(w) and w < 1]
+        if bad:
+            raise UserError(f"{where} = {value!r} has a layer of {bad[0]!r} units: each layer needs >= 1")
+        return
+    if name == "gradient_steps" and _is_number(value) and not (value == -1 or value >= 1):
+        raise UserError(f"{where} = {value!r} is outside the values it can take (gradient steps per update): "
+                        ">= 1, or -1 (as many as env steps collected)")
     if name not in RANGES or not _is_number(value):
         return
     low, high, what = RANGES[name]
@@ -271,6 +286,7 @@ def resolve_policy_kwargs(spec: AlgoSpec, policy: str, value: Any) -> dict[str, 
                 f"valid: {', '.join(sorted(params))}"
             )
         out[key] = coerce(v, params[key].annotation, f"policy_kwargs.{key}")
+        check_range(key, out[key], f"policy_kwargs.{key}")
     return out
 
 
