@@ -37,6 +37,8 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
     (["cartpole_dqn", "--set", "batch_size=0"], "batch_size = 0 is outside the values it can take (a number of "
      "transitions): >= 1"),
     (["cartpole_dqn", "--set", "exploration_fraction=2"], "exploration_fraction = 2.0 is outside"),
+    (["cartpole_dqn", "--set", "learning_rate=lin_0.001"], "expected a number or a schedule ({linear = [start, "
+     "end]} or {linear_to_zero = start}), got str 'lin_0.001'; RL Zoo's 'lin_0.001' is {linear_to_zero = 0.001} here"),
     (["cartpole_dqn", "--set", "tau=0"], "tau = 0.0 is outside the values it can take"),
     (["cartpole_dqn", "--set", "gradient_steps=0"], "gradient_steps = 0 is outside the values it can take "
      "(gradient steps per update): >= 1, or -1"),

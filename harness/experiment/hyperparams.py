@@ -133,6 +133,11 @@ def coerce(value: Any, annotation: Any, where: str) -> Any:
                 return coerce(value, alt, where)
             except UserError:
                 pass
+        if _accepts_schedule(annotation):  # say how a schedule is written (RL Zoo writes "lin_0.001")
+            hint = (f"; RL Zoo's {value!r} is {{linear_to_zero = {value[4:]}}} here"
+                    if isinstance(value, str) and value.startswith("lin_") else "")
+            raise UserError(f"{where}: expected a number or a schedule ({{linear = [start, end]}} or "
+                            f"{{linear_to_zero = start}}), got {type(value).__name__} {value!r}{hint}")
         raise UserError(f"{where}: expected {_describe(annotation)}, got {type(value).__name__} {value!r}")
     if annotation is type(None):
         if value is None:
