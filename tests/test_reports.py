@@ -76,6 +76,10 @@ def test_compare_line_and_refusals(course_results, monkeypatch, capsys):
     assert mixed.returncode == 2 and "refusing to compare different envs" in mixed.stderr
     unknown = run_here("harness.compare", "rooms_qlearning", "nope", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert unknown.returncode == 2 and "no experiment 'nope'" in unknown.stderr
+    # a misspelt name is said first, before another name's missing runs (cartpole_dqn has none here)
+    typo = run_here("harness.compare", "cartpole_dqn", "cartpole_dqm", results=course_results, monkeypatch=monkeypatch,
+                    capsys=capsys)
+    assert typo.returncode == 2 and "no experiment 'cartpole_dqm' (did you mean: cartpole_dqn" in typo.stderr
 
 
 def test_no_runs_is_a_clear_error(tmp_path, monkeypatch, capsys):
