@@ -144,6 +144,16 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
     code, out, err = run_main(perf_main, *args[1:], "--no-run", monkeypatch=monkeypatch, capsys=capsys)
     assert code == 0, err
     assert out.count("| RL Zoo (defaults) | 3 |") == 1 and "running to" not in out
+    # a variant whose search is not there: said inside the section (it once sat above the heading), and the
+    # verdict says which variant it was made without
+    both = [a if a != "defaults" else "defaults,pruning" for a in args[1:]]
+    code, out, err = run_main(perf_main, *both, "--no-run", monkeypatch=monkeypatch, capsys=capsys)
+    assert code == 0, err
+    section = (tmp_path / "bench.md").read_text().split("<!-- section tuners -->")[1]
+    heading, after = section.split("## harness.tune beside RL Zoo")
+    assert "not run" not in heading
+    assert "Not in the table: RL Zoo (pruning), sampler seed 3 (not run: no finished search in" in after
+    assert "(without RL Zoo's pruning: not finished) |" in after.split("Ours minus RL Zoo's")[1]
     # --no-run trains nothing: a pick whose validation runs are gone is said to be not validated yet, and stays so
     import shutil
 

@@ -325,7 +325,8 @@ def _say(line: str) -> None:
 
 def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit,
              zoo: Callable[..., Path] | None = None) -> list[Pick]:
-    """Every tuner's pick, per sampler seed: ours, then RL Zoo's variants. Our studies run one after another (each
+    """Every tuner's pick, per sampler seed: ours, then RL Zoo's variants; `emit` is told of each one that is not
+    there (with --no-run, a search or study not finished), a line for the section. Our studies run one after another (each
     uses the cores itself); each RL Zoo search starts as soon as our study at its sampler seed has set its budget,
     up to `opts.workers` of them at once beside the next study (one is one process, about a core), so that the
     bench's hours are spread over the cores. Interrupted, the running searches are stopped (SIGTERM) and left to
@@ -343,7 +344,7 @@ def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit
             if not opts.run and not finished(opts.power_dir, _protocol(opts.study, opts.protocol).name, seed):
                 emit(f"  harness.tune, sampler seed {seed}: not run (no finished study in {opts.power_dir})")
                 continue
-            ours[seed] = our_pick(opts.study, seed, opts.power_dir, emit, opts.protocol)
+            ours[seed] = our_pick(opts.study, seed, opts.power_dir, _say, opts.protocol)  # its progress: terminal
             if opts.run:
                 for v in variants:
                     # its progress goes to the terminal only: a line per round is not part of the section
@@ -406,7 +407,8 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
         raise UserError(f"--validation-seeds {clash} were used by a tuner (the study's validation seeds "
                         f"{cfg.settings.validation_seed_list}, RL Zoo's --seed = the sampler seeds): choose fresh ones")
     variants = [v for v in VARIANTS if v.name in opts.variants]
-    picks = searches(opts, base, variants, emit)
+    missing: list[str] = []  # searches or studies not finished: said inside the section, below its table
+    picks = searches(opts, base, variants, lambda line: missing.append(line.strip()))
     exps = [base] + [experiment_of(cfg, p) for p in picks]
     pending: set[str] = set()
     if not opts.run:  # read back only: a configuration not validated on every seed yet is left out, and said so
@@ -468,8 +470,12 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
              f"[{s.ci[0]:.1f}, {s.ci[1]:.1f}] | {sum(s.final) / len(s.final):.1f} | {p.reported - s.mean:+.1f} | "
              f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] |")
     emit("")
-    emit("Ours minus RL Zoo's, validated on the same seeds (RL Zoo's better-validated variant at each sampler seed; "
-         "difference of means with its bootstrap CI; *better* / *worse* when the CI excludes 0):")
+    if missing:
+        emit("Not in the table: " + "; ".join(m.replace(": not run (", " (not run: ", 1) for m in missing) + ".")
+        emit("")
+    emit("Ours minus RL Zoo's, validated on the same seeds (RL Zoo's better-validated variant at each sampler seed, "
+         "of those in the table; difference of means with its bootstrap CI; *better* / *worse* when the CI "
+         "excludes 0):")
     emit("")
     emit("| sampler seed | ours | RL Zoo's (variant) | ours - RL Zoo [95% CI] | Welch p | verdict |")
     emit("|---|---|---|---|---|---|")
@@ -483,6 +489,9 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
         p, best = max(theirs, key=lambda x: x[1].mean)
         d, lo, hi = mean_difference_ci(mine.values, best.values)
         words = {1: "ours better", -1: "RL Zoo's better", 0: "cannot be told apart"}[side_of_zero((d, lo, hi))]
+        absent = [v.name for v in variants if not any(q.tuner == f"RL Zoo ({v.name})" for q, _ in theirs)]
+        if absent:  # the better-validated variant of fewer than were asked for: a verdict to be read as such
+            words += f" (without RL Zoo's {', '.join(absent)}: not finished)"
         emit(f"| {seed} | {mine.mean:.1f} | {best.mean:.1f} ({p.tuner.split('(')[1].rstrip(')')}) | {d:+.1f} "
              f"[{lo:+.1f}, {hi:+.1f}] | {welch_p(mine.values, best.values):.3g} | {words} |")
     emit("")
