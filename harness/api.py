@@ -99,6 +99,15 @@ def train(name: str | Experiment, seeds: int | str | Iterable[int] = 0, *, times
                           "path": o.result.path} for o in sorted(outcomes, key=lambda o: o.seed) if o.result])
 
 
+def _no_runs(name: str, where: str, seen: Iterable[str]) -> UserError:
+    """The one line for an experiment name with no runs `where` (a misspelling gets its suggestion)."""
+    from harness.common.errors import suggest
+
+    seen = sorted(seen)
+    return UserError(f"no run folder of {name!r} {where}{suggest(name, seen)}; experiments with runs there: "
+                     f"{', '.join(seen) or 'none'}")
+
+
 def runs(results: str | Path | None = None, name: str | None = None) -> pd.DataFrame:
     """Every run folder under `results` (of experiment `name`, if given), one row each: experiment, config, env_id,
     algo, seed, complete, score (the exact return of its policy where the env has a model, else the final mean
@@ -121,10 +130,7 @@ def runs(results: str | Path | None = None, name: str | None = None) -> pd.DataF
             "commit": (run.meta.get("git") or {}).get("commit"), "path": path,
         })
     if name is not None and not rows:
-        from harness.common.errors import suggest
-
-        raise UserError(f"no run folder of {name!r} under {_root(results)}{suggest(name, sorted(seen))}; "
-                        f"experiments with runs there: {', '.join(sorted(seen)) or 'none'}")
+        raise _no_runs(name, f"under {_root(results)}", seen)
     columns = ["experiment", "config", "env_id", "algo", "seed", "complete", "score", "final_return", "timesteps",
                "wall_seconds", "fps", "commit", "path"]
     return pd.DataFrame(rows, columns=columns).sort_values(["experiment", "config", "seed"], ignore_index=True)
@@ -135,14 +141,18 @@ def curves(results: str | Path | None = None, name: str | None = None) -> pd.Dat
     seed, timesteps, mean_return, std_return (plot with seaborn/matplotlib, group by experiment and config)."""
     from harness.training import runfolder
 
-    frames = []
+    frames, seen = [], set()
     for path in runfolder.iter_run_dirs(_root(results)):
         run = runfolder.load_run(path)
+        if run.complete:
+            seen.add(run.experiment.name)
         if not run.complete or (name is not None and run.experiment.name != name):
             continue
         ev = run.evaluations()[["timesteps", "mean_return", "std_return"]]
         frames.append(ev.assign(experiment=run.experiment.name, config=run.meta.get("config_id", path.parent.name),
                                 seed=run.seed))
+    if name is not None and not frames:  # a misspelt name is an error, not an empty table
+        raise _no_runs(name, f"under {_root(results)} that is complete", seen)
     columns = ["experiment", "config", "seed", "timesteps", "mean_return", "std_return"]
     return pd.concat(frames, ignore_index=True)[columns] if frames else pd.DataFrame(columns=columns)
 
@@ -165,10 +175,10 @@ def plot_curves(results: str | Path | None = None, env: str | None = None, names
         raise UserError(f"the runs cover {len(envs)} envs ({', '.join(envs)}); say which with env=")
     gs = board.groups_of(envs[0])
     if names is not None:
-        wanted = set(names)
+        wanted, there = set(names), {g.name for g in gs}
+        for name in sorted(wanted - there):  # every name checked: a misspelt one is not silently left out
+            raise _no_runs(name, f"on {envs[0]}", there)
         gs = [g for g in gs if g.name in wanted]
-        if not gs:
-            raise UserError(f"no runs of {', '.join(sorted(wanted))} on {envs[0]}")
     rows = board.df[board.df["env"] == envs[0]]
     levels = untrained(gs)
     labels = legend_labels(gs, rows)

@@ -31,6 +31,9 @@ def test_runs_curves_and_the_leaderboard_read_the_same_runs(trained):
     assert list(api.runs(results, name="rooms_qlearning")["score"]) == list(q["score"])
     curves = api.curves(results, name="rooms_qlearning")
     assert set(curves["seed"]) == {0, 1, 2} and curves["timesteps"].min() == 0
+    for read in (api.runs, api.curves):  # a misspelt name: one line with a suggestion, not an empty table
+        with pytest.raises(UserError, match=r"no run folder of 'rooms_qlearnin'.*did you mean.*rooms_qlearning"):
+            read(results, name="rooms_qlearnin")
     board = api.leaderboard(results)
     assert set(board["experiment"]) == {"rooms_qlearning", "rooms_random"}
     assert set(board["seeds"]) == {3}
@@ -47,8 +50,11 @@ def test_compare_says_who_is_ahead_and_the_picture_draws_both(trained):
     assert any("rooms_qlearning" in x for x in labels) and any("rooms_random" in x for x in labels)
     with pytest.raises(UserError, match="give at least two experiment names"):
         api.compare("rooms_qlearning", results=results)
-    with pytest.raises(UserError, match="no runs of nothing_here"):
+    with pytest.raises(UserError, match="no run folder of 'nothing_here' on course/Rooms-v0"):
         api.plot_curves(results, names=["nothing_here"])
+    # a misspelt name beside a right one is refused, not silently left out of the picture
+    with pytest.raises(UserError, match=r"no run folder of 'rooms_qlearnin' on .*did you mean.*rooms_qlearning"):
+        api.plot_curves(results, names=["rooms_random", "rooms_qlearnin"])
 
 
 def test_experiments_lists_every_study_file():
