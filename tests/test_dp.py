@@ -136,6 +136,16 @@ def test_solve_cli_json_labels_and_gymnasium_envs(monkeypatch, capsys):
     assert bad.returncode == 2 and "no exact model" in bad.stderr and len(bad.stderr.splitlines()) == 1
     bad = run_cli("harness.solve", "course/GridWorld-v0", "--set", "layout=nowhere")
     assert bad.returncode == 2 and "unknown layout preset" in bad.stderr
+    bad = run_cli("harness.solve", "course/Rooms-v0", "--gamma", "2")
+    assert bad.returncode == 2 and bad.stderr.strip() == "error: gamma must be in [0, 1] (a discount factor), got 2.0"
+
+
+def test_solve_from_python_names_the_argument_not_the_flag():
+    from harness import api
+    from harness.common.errors import UserError
+
+    with pytest.raises(UserError, match=r"^gamma must be in \[0, 1\] \(a discount factor\), got 2.0$"):
+        api.solve("course/Rooms-v0", gamma=2.0)
 
 
 def test_solve_at_gamma_1_prints_a_policy_that_reaches_the_goal_in_time():

@@ -75,7 +75,7 @@ def solve(env: gym.Env, gamma: float | None = None) -> dict[str, Any]:
                         "harness.solve works on the course envs, FrozenLake-v1, CliffWalking and Taxi")
     gamma = getattr(env.unwrapped, "default_gamma", 0.99) if gamma is None else gamma
     if not 0.0 <= gamma <= 1.0:
-        raise UserError(f"--gamma must be in [0, 1], got {gamma}")
+        raise UserError(f"gamma must be in [0, 1] (a discount factor), got {gamma}")
     model = dp.model_of(env)
     V, Q, policy = dp.value_iteration(model, gamma)
     horizon = dp.time_limit(env)
