@@ -82,6 +82,10 @@ PROTOCOLS = {
     "noprune": Protocol("noprune", "cartpole_dqn", "studies/cartpole_dqn.toml with [tune] pruner = \"none\": "
                         "every one of the 32 trials trains its 20,000 steps (everything else as the file has it)",
                         tune={"pruner": "none"}),
+    "noclaim": Protocol("noclaim", "cartpole_dqn", "studies/cartpole_dqn.toml with [tune] enqueue = []: no trial 1 "
+                        "at the lecture notes' claim, its place taken by one more trial the sampler draws "
+                        "(everything else as the file has it)",
+                        tune={"enqueue": []}),
     "wide": Protocol("wide", "cartpole_dqn", "studies/cartpole_dqn.toml with all of RL Zoo's DQN dimensions in "
                      "[search]: batches of 256 and [400, 300] layers added to the file's (harness.perf.power."
                      "ZOO_DIMENSIONS), every other table as the file has it",
