@@ -176,8 +176,9 @@ def plot_curves(results: str | Path | None = None, env: str | None = None, names
     gs = board.groups_of(envs[0])
     if names is not None:
         wanted, there = set(names), {g.name for g in gs}
-        for name in sorted(wanted - there):  # every name checked: a misspelt one is not silently left out
-            raise _no_runs(name, f"on {envs[0]}", there)
+        absent = sorted(wanted - there)  # every name checked: a misspelt one is not silently left out
+        if absent:
+            raise _no_runs(absent[0], f"on {envs[0]}", there)
         gs = [g for g in gs if g.name in wanted]
     rows = board.df[board.df["env"] == envs[0]]
     levels = untrained(gs)
