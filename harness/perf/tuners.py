@@ -327,9 +327,9 @@ def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit
              zoo: Callable[..., Path] | None = None) -> list[Pick]:
     """Every tuner's pick, per sampler seed: ours, then RL Zoo's variants; `emit` is told of each one that is not
     there (with --no-run, a search or study not finished), a line for the section. Our studies run one after
-    another (each uses the cores itself); each RL Zoo search starts as soon as our study at its sampler seed has set its budget,
-    up to `opts.workers` of them at once beside the next study (one is one process, about a core), so that the
-    bench's hours are spread over the cores. Interrupted, the running searches are stopped (SIGTERM) and left to
+    another (each uses the cores itself); each RL Zoo search starts as soon as our study at its sampler seed has
+    set its budget, up to `opts.workers` of them at once beside the next study (one is one process, about a core),
+    so that the bench's hours are spread over the cores. Interrupted, the running searches are stopped (SIGTERM) and left to
     resume. `zoo` stands in for `run_zoo_tuner` in tests."""
     from concurrent.futures import FIRST_EXCEPTION, Future, ThreadPoolExecutor, wait
 
