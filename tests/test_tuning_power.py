@@ -214,3 +214,12 @@ def test_a_tune_protocol_changes_only_its_one_setting(tmp_path, protocol, settin
     assert other.settings.__dict__ | {setting: ours} == now.settings.__dict__
     assert other.spec.params == now.spec.params and other.spec.baseline == now.spec.baseline
     assert other.spec.base.config_id() == now.spec.base.config_id() and other.spec.objective == now.spec.objective
+
+
+def test_a_protocol_with_no_finished_study_says_so_rather_than_0_of_0(tmp_path):
+    from harness.perf.power import power_section
+
+    lines: list[str] = []
+    assert power_section([10], ["current", "noclaim"], tmp_path, lines.append, run=False) == []
+    assert "- noclaim: no finished study at these sampler seeds" in lines
+    assert not any("0 of 0" in line or "0.0 min" in line for line in lines), lines

@@ -358,14 +358,15 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
     emit("")
     for name in protocols:
         mine = [o for o in rows if o.protocol == name]
+        if not mine:  # nothing to count or average (it said "0 of 0 ... a mean wall of 0.0 min")
+            emit(f"- {name}: no finished study at these sampler seeds")
+            continue
         helped = sum(o.answer == "better" for o in mine)
         goal = sum(o.meets_goal for o in mine)
-        wall = sum(o.wall_seconds for o in mine) / max(len(mine), 1)
-        cpu = sum(o.cpu_seconds for o in mine) / max(len(mine), 1)
-        rate = ""
-        if mine:
-            lo, hi = rate_ci(helped, len(mine))
-            rate = f" (exact 95% CI of the rate [{lo:.2f}, {hi:.2f}])"
+        wall = sum(o.wall_seconds for o in mine) / len(mine)
+        cpu = sum(o.cpu_seconds for o in mine) / len(mine)
+        lo, hi = rate_ci(helped, len(mine))
+        rate = f" (exact 95% CI of the rate [{lo:.2f}, {hi:.2f}])"
         emit(f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds{rate}, the goal met in {goal} of "
              f"{len(mine)}; per study a mean wall of {wall / 60:.1f} min and {cpu / 60:.1f} min of the runs' CPU.")
     for line in paired_lines(rows, protocols):
