@@ -342,7 +342,7 @@ def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit
     try:
         for seed in opts.sampler_seeds:
             if not opts.run and not finished(opts.power_dir, _protocol(opts.study, opts.protocol).name, seed):
-                emit(f"  harness.tune, sampler seed {seed}: not run (no finished study in {opts.power_dir})")
+                emit(f"harness.tune, sampler seed {seed} (not run: no finished study in {opts.power_dir})")
                 continue
             ours[seed] = our_pick(opts.study, seed, opts.power_dir, _say, opts.protocol)  # its progress: terminal
             if opts.run:
@@ -366,7 +366,7 @@ def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit
         for v in variants:
             folder = zoo_folder(opts.power_dir, v, seed)
             if not (folder / COMPLETE).is_file():
-                emit(f"  RL Zoo ({v.name}), sampler seed {seed}: not run (no finished search in {folder})")
+                emit(f"RL Zoo ({v.name}), sampler seed {seed} (not run: no finished search in {folder})")
                 continue
             picks.append(zoo_pick(base, v, seed, folder))
     return picks
@@ -408,7 +408,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
                         f"{cfg.settings.validation_seed_list}, RL Zoo's --seed = the sampler seeds): choose fresh ones")
     variants = [v for v in VARIANTS if v.name in opts.variants]
     missing: list[str] = []  # searches or studies not finished: said inside the section, below its table
-    picks = searches(opts, base, variants, lambda line: missing.append(line.strip()))
+    picks = searches(opts, base, variants, missing.append)
     exps = [base] + [experiment_of(cfg, p) for p in picks]
     pending: set[str] = set()
     if not opts.run:  # read back only: a configuration not validated on every seed yet is left out, and said so
@@ -471,7 +471,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
              f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] |")
     emit("")
     if missing:
-        emit("Not in the table: " + "; ".join(m.replace(": not run (", " (not run: ", 1) for m in missing) + ".")
+        emit("Not in the table: " + "; ".join(missing) + ".")
         emit("")
     emit("Ours minus RL Zoo's, validated on the same seeds (RL Zoo's better-validated variant at each sampler seed, "
          "of those in the table; difference of means with its bootstrap CI; *better* / *worse* when the CI "
