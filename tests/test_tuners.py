@@ -130,6 +130,8 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
     meta = json.loads((power / "tuners" / "zoo" / "defaults" / "sampler_3" / "meta.json").read_text())
     assert meta["trials"] == -(-ours_steps // 1280) and meta["rounds"][0]["command"].startswith(
         "-m rl_zoo3.train --algo dqn --env CartPole-v1 -n 1280 -optimize")
+    # its trials' SB3 logger folder inside the search's (without $SB3_LOGDIR: an empty /tmp/SB3-<date> per trial)
+    assert (power / "tuners" / "zoo" / "defaults" / "sampler_3" / "logs" / "sb3_logger").is_dir()
     assert "| 3 | " in bench.split("Ours minus RL Zoo's")[1]  # the comparison row, with a verdict
     # the section holds the record, not the progress lines printed on the way (a round's command, validating ...)
     section = bench.split("<!-- section tuners -->")[1]

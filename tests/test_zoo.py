@@ -67,6 +67,8 @@ def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path, m
         assert meta["command"].startswith(f"-m rl_zoo3.train --algo dqn --env CartPole-v1 --seed {seed} -n 2000")
         assert "net_arch=[256, 256]" in (run / "zoo_config.yml").read_text()  # RL Zoo's own hyperparameters
         assert final["episodes"] == 20 and final["final_eval_seed"] == 2_000_000 + seed
+        # SB3's logger folder inside the run's (without $SB3_LOGDIR, each learn() left an empty /tmp/SB3-<date>)
+        assert (run / "rl_zoo" / "sb3_logger").is_dir()
         ours = next((tmp_path / "runs" / "cartpole_dqn").glob(f"*/seed_{seed}"))
         assert json.loads((ours / "final.json").read_text())["episodes"] == 20
     bench = (tmp_path / "bench.md").read_text()

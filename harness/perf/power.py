@@ -220,15 +220,16 @@ _LIVE_LOCK = threading.Lock()
 STOP_GRACE = 120.0
 
 
-def run_process(cmd: list[str], sink: Any, tick: tuple[float, Callable[[], None]] | None = None) -> tuple[int, float]:
+def run_process(cmd: list[str], sink: Any, tick: tuple[float, Callable[[], None]] | None = None,
+                env: dict[str, str] | None = None) -> tuple[int, float]:
     """Run a command to its end, its output into `sink`: its exit status and the CPU seconds it and its children
     used (its own rusage, so that processes running beside it in other threads are not counted). Interrupted
     (Ctrl-C, SIGTERM), it is asked to stop the way a user would (SIGTERM: a harness command marks its runs
     interrupted and stops its own workers) and waited for, rather than SIGKILLed as subprocess.run does, which
     would leave its worker processes running. Safe to call from several threads at once; `stop_running` stops
     every command still running. `tick = (seconds, call)` calls `call()` every `seconds` while it runs (a progress
-    line; an error in it is the line's, not the command's)."""
-    proc = subprocess.Popen(cmd, cwd=PROJECT_ROOT, stdout=sink, stderr=subprocess.STDOUT)
+    line; an error in it is the line's, not the command's); `env`, the command's environment (default: ours)."""
+    proc = subprocess.Popen(cmd, cwd=PROJECT_ROOT, stdout=sink, stderr=subprocess.STDOUT, env=env)
     with _LIVE_LOCK:
         _LIVE.add(proc)
     try:

@@ -180,7 +180,7 @@ def _fail_running(folder: Path) -> None:
 def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir: Path, emit: Emit) -> Path:
     """RL Zoo's tuner at `seed` until its trials have spent at least `budget` training env steps (resumable)."""
     from harness.perf.power import Interrupted, run_process
-    from harness.perf.zoo import require_zoo
+    from harness.perf.zoo import require_zoo, zoo_environment
 
     folder = zoo_folder(power_dir, variant, seed)
     if (folder / COMPLETE).is_file():
@@ -213,7 +213,8 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
                              have, budget)
         try:
             with open(folder / "zoo.log", "a") as log:  # its own CPU: other searches may run beside it
-                code, cpu = run_process(cmd, log, tick=(PROGRESS_SECONDS, progress))
+                code, cpu = run_process(cmd, log, tick=(PROGRESS_SECONDS, progress),
+                                        env=zoo_environment(folder / "logs"))
         except Interrupted as stop:
             cpu = stop.cpu_seconds
             raise

@@ -15,6 +15,7 @@ a complete folder is read back, anything else is wiped and retrained (resumable,
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import shutil
 import subprocess
@@ -82,6 +83,13 @@ def zoo_command(exp: Experiment, seed: int, log_folder: Path) -> list[str]:
             "--num-threads", "1", "--device", "cpu", "--vec-env", "dummy", "--verbose", "0"]
 
 
+def zoo_environment(log_folder: Path) -> dict[str, str]:
+    """The environment an RL Zoo process runs in: ours, with SB3's logger folder inside `log_folder`. RL Zoo trains
+    without a logger folder, so each of its models' `learn()` made an empty /tmp/SB3-<date> directory (SB3's
+    `logger.configure` falls back to one when $SB3_LOGDIR is unset): hundreds left behind by one search."""
+    return {**os.environ, "SB3_LOGDIR": str(log_folder / "sb3_logger")}
+
+
 def read_zoo_run(path: Path, row: str, seed: int) -> ZooRun:
     """A complete RL Zoo run folder read back."""
     score = zoo_score(path)
@@ -116,7 +124,8 @@ def train_with_zoo(exp: Experiment, seed: int, path: Path, label: str, params: d
         write_json(path / "meta.json", meta, durable=False)
         start = time.perf_counter()
         with open(path / "train.log", "w") as log:
-            done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
+            done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False,
+                                  env=zoo_environment(path / RL_ZOO_LOGS))
         train_seconds = time.perf_counter() - start
         if done.returncode != 0:
             meta.update(status="failed", error=f"rl_zoo3.train exited {done.returncode} (see train.log)")
