@@ -41,10 +41,10 @@ def main(argv: list[str] | None = None) -> int:
 
     from harness.course.solution import format_text, solve
     from harness.experiment.envs import check_env_id
-    from harness.experiment.overrides import parse_set
+    from harness.experiment.overrides import parse_sets
 
     check_env_id(args.env_id)
-    kwargs = dict(parse_set(s) for s in args.sets)
+    kwargs = dict(parse_sets(args.sets))
     try:
         env = gym.make(args.env_id, **kwargs)
     except (TypeError, ValueError) as exc:

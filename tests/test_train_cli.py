@@ -17,6 +17,8 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
     (["cartpol_dqn"], "unknown experiment 'cartpol_dqn' (did you mean: cartpole_dqn"),
     (["cartpole_dqn", "--set", "learning_rat=1e-3"], "unknown hyperparameter 'learning_rat'"),
     (["cartpole_dqn", "--set", "learning_rate"], "malformed --set 'learning_rate'"),
+    (["cartpole_dqn", "--set", "gamma=0.99", "--set", "gamma=0.9"],  # the last one silently won
+     "--set gamma given twice (0.99 and 0.9): give each key once"),
     (["cartpole_dqn", "--set", "policy_kwargs.net_arch=[64,64"], "cannot parse value"),
     (["cartpole_dqn", "--set", "batch_size=big"], "batch_size: expected an integer"),
     (["cartpole_dqn", "--params", "missing/best.toml"], "--params file not found: missing/best.toml"),

@@ -1,6 +1,6 @@
 """Overrides from the command line and from files, and the precedence that combines them.
 
-Lowest precedence first: the study file, `--params FILE`, `--timesteps N`, `--set KEY=VALUE`.
+Lowest precedence first: the study file, `--params FILE`, `--timesteps N`, `--set KEY=VALUE` (each key once).
 
     --set learning_rate=3e-4                  a hyperparameter (TOML or JSON literal, or a bare word as a string)
     --set policy_kwargs.net_arch=[64,64]      a nested one (dotted key)
@@ -15,6 +15,7 @@ import json
 import re
 import tomllib
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +55,18 @@ def parse_set(item: str) -> tuple[str, Any]:
     if not all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", part) for part in key.split(".")):
         raise UserError(f"malformed --set key {key!r}: use names joined by dots, e.g. policy_kwargs.net_arch")
     return key, parse_value(value.strip())
+
+
+def parse_sets(items: Sequence[str]) -> list[tuple[str, Any]]:
+    """Every --set of a command line parsed; a key given twice is refused rather than the last one silently
+    winning (`--set gamma=0.99 --set gamma=0.9` is a typo, or two experiments that want two commands)."""
+    pairs = [parse_set(item) for item in items]
+    seen: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in seen:
+            raise UserError(f"--set {key} given twice ({seen[key]!r} and {value!r}): give each key once")
+        seen[key] = value
+    return pairs
 
 
 def apply_sets(exp: Experiment, sets: list[tuple[str, Any]]) -> Experiment:
@@ -153,7 +166,7 @@ def build_experiment(
     With `check_env`, the env is also built once so a bad env kwarg fails here, before anything is written.
     `algo` (or `--set algo=...`) swaps the algorithm: see `switch_algo`; what it drops is appended to `notes`."""
     exp, _ = load_experiment_file(name, studies_dir)
-    return resolve_experiment(exp, params_file=params_file, timesteps=timesteps, sets=[parse_set(s) for s in sets],
+    return resolve_experiment(exp, params_file=params_file, timesteps=timesteps, sets=parse_sets(sets),
                               check_env=check_env, algo=algo, notes=notes)
 
 

@@ -36,7 +36,7 @@ from harness.experiment.algorithms import trains
 from harness.experiment.evaluations import too_few_evaluations
 from harness.experiment.experiment import PARAMS_EXPERIMENT_FIELDS, Experiment
 from harness.experiment.files import load_experiment_file
-from harness.experiment.overrides import parse_set, resolve_experiment
+from harness.experiment.overrides import parse_sets, resolve_experiment
 from harness.experiment.seeds import parse_reporting_seeds
 from harness.tuning.ablation_plan import AblationPlan, parse_ablation
 from harness.tuning.baseline import baseline_values, contains, explain
@@ -289,7 +289,7 @@ def load(name: str, results: Path, flags: dict[str, Any], *, sets: Sequence[str]
     flags on top, [ablation], the base experiment at the study's budget, every value the space can produce."""
     file_exp, others = load_experiment_file(name)
     s = resolve_settings(others.get("tune", {}), flags)
-    pairs = [*s.experiment.items(), *(parse_set(x) for x in sets)]  # [tune] experiment, then --set
+    pairs = [*s.experiment.items(), *parse_sets(sets)]  # [tune] experiment, then --set
     params = parse_space(others.get("search", {}))  # first: a file with nothing to tune says so, whatever else
     base = resolve_experiment(file_exp, timesteps=s.timesteps, sets=pairs, check_env=True)
     if not trains(base.algo):
