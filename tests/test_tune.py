@@ -531,3 +531,21 @@ def test_the_budget_is_trials_or_steps(tmp_path):
     with pytest.raises(UserError, match="unknown budget 'episodes'; allowed: trials, steps"):
         config.resolve_settings({"budget": "episodes"}, {})
     assert config.resolve_settings({}, {"budget": "steps"}).budget == "steps"
+
+
+def test_a_stage_says_how_far_it_is_with_an_eta(tmp_path, monkeypatch):
+    """The race, validation and ablation said nothing for minutes (make run's race: 7.6 min); each run trained now
+    says how many are done and what is left (at most every PROGRESS_SECONDS), a stage read back says nothing."""
+    from harness.tuning import config, scoring
+
+    monkeypatch.setattr(scoring, "PROGRESS_SECONDS", 0.0)
+    cfg = config.load("rooms_qlearning", tmp_path, {})
+    lines: list[str] = []
+    scored = scoring.score(cfg, [cfg.base], [0, 1], "race", workers=1, report=lines.append)
+    assert list(scored) == [cfg.base.config_id()] and scored[cfg.base.config_id()].seeds == [0, 1]
+    assert [line.split(" · ")[0] for line in lines] == ["  race: 1/2 finished (1 trained, 0 already complete)",
+                                                        "  race: 2/2 finished (2 trained, 0 already complete)"]
+    assert "ETA" in lines[0], lines
+    again: list[str] = []
+    scoring.score(cfg, [cfg.base], [0, 1], "race", workers=1, report=again.append)
+    assert again == []  # read back: nothing trained, nothing to say

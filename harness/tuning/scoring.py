@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import statistics
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,8 @@ from harness.reports.stats import bootstrap_ci
 from harness.training import runfolder
 from harness.training.pool import run_many
 from harness.tuning.config import TuneConfig
+
+PROGRESS_SECONDS = 15.0
 
 
 @dataclass(kw_only=True)
@@ -53,11 +56,26 @@ class Scored:
 def score(cfg: TuneConfig, exps: Sequence[Experiment], seeds: Sequence[int], stage: str, workers: int,
           report: Callable[[str], None] = print) -> dict[str, Scored]:
     """Train every distinct configuration of `exps` on every seed into `<study>/<stage>/` and score each run.
-    Returns a record per config-id holding the runs that finished (a failed run is reported and left out)."""
+    Returns a record per config-id holding the runs that finished (a failed run is reported and left out). Each
+    run trained says how far the stage is, with an ETA (`progress.Tracker`), at most every PROGRESS_SECONDS: a stage
+    of DQN runs takes many minutes, one of tabular runs seconds."""
+    from harness.training.progress import Tracker, past_runs
+
     distinct = {exp.config_id(): exp for exp in exps}
     results_root = cfg.study_dir.parent.parent
-    outcomes = run_many([(exp, s) for exp in distinct.values() for s in seeds], cfg.study_dir / stage,
-                        workers=workers, command=cfg.command, long_lived=True)
+    jobs = [(exp, s) for exp in distinct.values() for s in seeds]
+    tracker = Tracker(jobs, workers, past=past_runs(cfg.study_dir / stage))
+
+    said = [time.monotonic()]
+
+    def finished(o: Any) -> None:
+        tracker.finish(o)
+        if o.ok and o.result is not None and not o.result.skipped and time.monotonic() - said[0] >= PROGRESS_SECONDS:
+            said[0] = time.monotonic()
+            report(f"  {stage}: {tracker.line()}")
+
+    outcomes = run_many(jobs, cfg.study_dir / stage, workers=workers, command=cfg.command, long_lived=True,
+                        report=finished, on_start=tracker.start)
     by_config: dict[str, dict[int, Any]] = {}
     for o in outcomes:
         if o.ok and o.result is not None:
