@@ -5,7 +5,7 @@ results/runs/NAME/<config-id>/seed_<k>/. Complete seeds are skipped (--force ret
 """
 from __future__ import annotations
 
-from harness.common.cli import ArgumentParser, add_results_flags, cli, command_line, default_workers
+from harness.common.cli import ArgumentParser, add_results_flags, cli, command_line, default_workers, step_count
 from harness.common.cli import console as make_console
 from harness.common.errors import UserError
 from harness.common.paths import results_dir
@@ -17,7 +17,8 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--seeds", default="0", help="seeds to train, e.g. 0-4 or 0,3,7 (default: 0)")
     p.add_argument("--workers", type=int, default=None,
                    help=f"parallel training processes (default: the number of cores, {default_workers()})")
-    p.add_argument("--timesteps", type=int, default=None, help="override the experiment's total_timesteps")
+    p.add_argument("--timesteps", type=step_count, default=None, metavar="N",
+                   help="override the experiment's total_timesteps (20000, 20_000 or 2e4)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a hyperparameter (or an [experiment] field); TOML/JSON literal values, repeatable")
     p.add_argument("--params", default=None, metavar="FILE",

@@ -27,7 +27,9 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
     (["cartpole_dqn", "--workers", "0"], "--workers must be >= 1"),
     (["cartpole_dqn", "--set", "env_id=NoSuchEnv-v0"], "unknown env id 'NoSuchEnv-v0'"),
     (["cartpole_dqn", "--set", "algo=sac"], "unknown algorithm 'sac'"),
-    (["cartpole_dqn", "--timesteps", "many"], "invalid int value: 'many'"),
+    (["cartpole_dqn", "--timesteps", "many"], "expected a whole number of steps, e.g. 20000, 20_000 or 2e4, got 'many'"),
+    (["cartpole_dqn", "--timesteps", "2500.5"], "got '2500.5'"),  # 2e4 and 2.5e3 are fine; half a step is not
+    (["cartpole_dqn", "--timesteps", "1e-3"], "got '1e-3'"),
     # refused before a run starts: the algorithm is built once on the env (the values it refuses, the envs it
     # cannot work on), a best.toml of another experiment, a best.toml a tuning run has not made yet
     (["cartpole_ppo", "--set", "batch_size=1", "--seeds", "0"], "ppo refuses this configuration on CartPole-v1: "
@@ -63,6 +65,14 @@ def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monke
     assert message in lines[0]
     assert "Traceback" not in err
     assert files_under(results) == []
+
+
+@pytest.mark.parametrize("text,steps", [("20000", 20_000), ("20_000", 20_000), ("2e4", 20_000), ("2.5e3", 2_500)])
+def test_timesteps_as_people_write_them(text, steps):
+    """--timesteps takes what --set total_timesteps=2e4 and SB3's learn(2e4) take (it said "invalid int value")."""
+    from harness.train import make_parser
+
+    assert make_parser().parse_args(["cartpole_dqn", "--timesteps", text]).timesteps == steps
 
 
 def test_list_shows_every_experiment(monkeypatch, capsys):

@@ -127,6 +127,24 @@ def add_results_flags(p: argparse.ArgumentParser, what: str = "where outputs go"
                    help="the published benchmark, results/published/ (committed) instead of your workspace")
 
 
+def step_count(text: str) -> int:
+    """An argparse type for a number of env steps as people write them: 20000, 20_000 or 2e4 (what `--set
+    total_timesteps=2e4` and SB3's `learn(2e4)` take); a fraction or a word is refused (the range is checked later,
+    with the experiment's other fields)."""
+    try:
+        return int(text.replace("_", "")) if text.strip().lstrip("+-").replace("_", "").isdigit() else _whole(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of steps, e.g. 20000, 20_000 or 2e4, got {text!r}") \
+            from None
+
+
+def _whole(text: str) -> int:
+    value = float(text)
+    if not value.is_integer():
+        raise ValueError(text)
+    return int(value)
+
+
 def default_workers() -> int:
     """The cores this process may use: the default number of worker processes (`--workers`)."""
     import os

@@ -88,7 +88,7 @@ import platform
 from datetime import UTC, datetime
 from pathlib import Path
 
-from harness.common.cli import ArgumentParser, add_results_flags, cli
+from harness.common.cli import ArgumentParser, add_results_flags, cli, step_count
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.paths import PROJECT_ROOT, results_dir
@@ -107,7 +107,7 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--pg-url", default=None, help="PostgreSQL URL for the storage section (default: a throwaway "
                                                  "local cluster)")
     p.add_argument("--tune-trials", type=int, default=12, help="trials per tuning measurement (default 12)")
-    p.add_argument("--tune-timesteps", type=int, default=10_000, help="steps per tuning run (default 10,000)")
+    p.add_argument("--tune-timesteps", type=step_count, default=10_000, help="steps per tuning run (default 10,000)")
     p.add_argument("--solve-study", default="cartpole_ppo,cartpole_ppo_fast",
                    help="the configurations the solve section times, comma-separated, the first the reference "
                         "(default cartpole_ppo,cartpole_ppo_fast)")
@@ -136,7 +136,7 @@ def make_parser() -> ArgumentParser:
     p.add_argument("--seeds", default=None,
                    help="zoo: seeds for every row (default: each row's in the classic suite: 0-9 for "
                         "lunarlander_dqn, 0-4 for the others)")
-    p.add_argument("--timesteps", type=int, default=None,
+    p.add_argument("--timesteps", type=step_count, default=None,
                    help="zoo: train both sides at this budget instead of the study files' (a quick check)")
     p.add_argument("--dimension", default="train_freq,gradient_steps",
                    help="trial-mix: the searched dimension to count the trials by (default train_freq,gradient_steps)")
