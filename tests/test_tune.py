@@ -2,6 +2,7 @@
 import json
 import os
 import re
+import time
 
 import optuna
 import pandas as pd
@@ -131,6 +132,8 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results, monkeyp
     for t in finished(study):
         assert len(t.user_attrs["seed_values"]) == 1 and min(t.user_attrs["seeds"]) >= TUNING_SEED_BASE
         assert t.value == pytest.approx(t.user_attrs["seed_values"][0])
+    cost = json.loads((out / "cost.json").read_text())
+    assert cost["commands"] == 1 and cost["total_seconds"] == pytest.approx(sum(cost["stage_seconds"].values()), abs=0.2)
 
     again = run_here("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, "--seeds-per-trial", "1", results=results,
                      monkeypatch=monkeypatch, capsys=capsys)
@@ -139,6 +142,10 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results, monkeyp
     numbers = [t.number for t in finished(study)]
     assert len(numbers) == 5 and len(set(numbers)) == 5            # nothing lost, nothing repeated
     assert {t.number: t.value for t in finished(study) if t.number in first} == first
+    # the study's wall is both commands' (it was the last command's alone: a resumed study looked cheap)
+    resumed = json.loads((out / "cost.json").read_text())
+    assert resumed["commands"] == 2 and resumed["stage_seconds"]["trials"] > cost["stage_seconds"]["trials"]
+    assert resumed["total_seconds"] > cost["total_seconds"] and "over the 2 commands that worked on it" in again.stdout
 
     best = (out / "best.toml").read_text()
     import tomllib
@@ -549,3 +556,22 @@ def test_a_stage_says_how_far_it_is_with_an_eta(tmp_path, monkeypatch):
     again: list[str] = []
     scoring.score(cfg, [cfg.base], [0, 1], "race", workers=1, report=again.append)
     assert again == []  # read back: nothing trained, nothing to say
+
+
+def test_an_interrupted_stage_counts_in_the_studys_wall(tmp_path):
+    """A command stopped in its validation and resumed: cost.json said the second command's minutes alone."""
+    from harness.tuning.pipeline import LEDGER, Clock
+
+    first = Clock(tmp_path / LEDGER)
+    with first.stage("trials"):
+        time.sleep(0.2)
+    with pytest.raises(KeyboardInterrupt), first.stage("validation"):
+        time.sleep(0.2)
+        raise KeyboardInterrupt
+    second = Clock(tmp_path / LEDGER)
+    with second.stage("validation"):
+        time.sleep(0.1)
+    assert second.seconds == {"validation": pytest.approx(0.1, abs=0.1)}  # this command's
+    study = second.study_seconds()
+    assert study["trials"] == pytest.approx(0.2, abs=0.1) and study["validation"] == pytest.approx(0.3, abs=0.1)
+    assert second.commands() == 2

@@ -6,10 +6,11 @@ every file. `load` rebuilds the same `StudyResult` from a finished study's files
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import optuna
@@ -37,55 +38,62 @@ from harness.tuning.worker import budget_text, worker_process
 
 
 def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False,
-        stage_workers: int | None = None) -> StudyResult:
+        stage_workers: int | None = None, clock: Clock | None = None) -> StudyResult:
     """The stages, each once, in order: trials on `workers` processes until the study's budget, the race,
     validation (the race's winner, or the top_k trials, beside the baseline), the ablation, the summary. The race,
     validation and ablation run their runs on `stage_workers` processes (default `workers`): seeded, independent
-    runs, whose numbers do not depend on how many run at once."""
+    runs, whose numbers do not depend on how many run at once. `clock` times the stages (see `Clock`)."""
     say = console.print
     runners = stage_workers or workers
     if fresh:
         delete_study(cfg)
         say(f"deleted study {cfg.spec.name} and {cfg.study_dir}")
-    clock = Clock()
-    study = run_trials(cfg, workers, console)
-    clock.lap("trials")
+    clock = clock or Clock(cfg.study_dir / LEDGER)
+    with clock.stage("trials"):
+        study = run_trials(cfg, workers, console)
     console.print(top_table(study))
     result = StudyResult(cfg, study)
     s = cfg.settings
     if s.race:
-        result.race = racing.run_race(cfg, candidates(study, cfg.spec.params, s.race), runners, report=say)
-        clock.lap("race")
+        with clock.stage("race"):
+            result.race = racing.run_race(cfg, candidates(study, cfg.spec.params, s.race), runners, report=say)
     winner = result.race.winner if result.race else None
     chosen = ([Candidate(winner.trial, winner.tuning_value, winner.hyperparams)] if winner is not None
               else candidates(study, cfg.spec.params, s.top_k))
     if winner is not None or s.top_k:
-        result.validation = validation.validate(cfg, baseline_trial(study), chosen, runners, report=say)
-        clock.lap("validation")
+        with clock.stage("validation"):
+            result.validation = validation.validate(cfg, baseline_trial(study), chosen, runners, report=say)
     tuned = result.validation.best_tuned
     if cfg.spec.ablation is not None and s.ablation and result.validation.validated:
         starts = {"baseline": {}, **({"best": tuned.hyperparams} if tuned is not None else {})}
-        result.ablation = ablation.run_ablation(cfg, cfg.spec.ablation, starts, runners, report=say)
-        clock.lap("ablation")
+        with clock.stage("ablation"):
+            result.ablation = ablation.run_ablation(cfg, cfg.spec.ablation, starts, runners, report=say)
     summarise(result)
-    result.cost = {"workers": workers, "tuning_seconds": clock.seconds["trials"], "stage_seconds": clock.seconds,
-                   "env_steps": env_steps(cfg.study_dir)}
+    result.cost = {"workers": workers, "env_steps": env_steps(cfg.study_dir)}
     return result
 
 
 def tune(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False,
          stage_workers: int | None = None) -> StudyResult:
-    """`harness.tune NAME`: run the study, write its files, say what it found and what it cost."""
-    clock = Clock()
-    result = run(cfg, workers, console, fresh=fresh, stage_workers=stage_workers)
+    """`harness.tune NAME`: run the study, write its files, say what it found and what it cost: this command's wall
+    time, and in cost.json the study's over every command that worked on it (`Clock`)."""
+    if fresh:  # before the clock reads the study's ledger of seconds: it goes with the study
+        delete_study(cfg)
+        console.print(f"deleted study {cfg.spec.name} and {cfg.study_dir}")
+    clock = Clock(cfg.study_dir / LEDGER)
+    result = run(cfg, workers, console, stage_workers=stage_workers, clock=clock)
     outputs.write(result)
-    result.cost["stage_seconds"]["reports"] = round(clock.total() - sum(result.cost["stage_seconds"].values()), 1)
-    result.cost["total_seconds"] = round(clock.total(), 1)
+    clock.add("reports", clock.total() - sum(clock.seconds.values()))
+    study = clock.study_seconds()
+    result.cost.update(tuning_seconds=study.get("trials", 0.0), stage_seconds=study,
+                       total_seconds=round(sum(study.values()), 1), commands=clock.commands())
     outputs.write_cost(result)
     outputs.tell(result, console)
-    stages = result.cost["stage_seconds"]
-    console.print(f"wall time of this command: {result.cost['total_seconds'] / 60:.1f} min: "
-                  + ", ".join(f"{k.replace('_', ' ')} {v / 60:.1f}" for k, v in stages.items()))
+    console.print(f"wall time of this command: {clock.total() / 60:.1f} min: "
+                  + ", ".join(f"{k.replace('_', ' ')} {v / 60:.1f}" for k, v in clock.seconds.items()))
+    if clock.commands() > 1:
+        console.print(f"wall time of the study over the {clock.commands()} commands that worked on it: "
+                      f"{result.cost['total_seconds'] / 60:.1f} min (cost.json)")
     return result
 
 
@@ -123,17 +131,58 @@ def summarise(result: StudyResult) -> None:
                                                         result.episode_length)
 
 
+LEDGER = "stage_seconds.json"
+"""The study's wall seconds by stage, summed over every command that worked on it (see `Clock`)."""
+
+
 class Clock:
-    """Wall seconds by stage."""
+    """Wall seconds by stage: this command's (`seconds`), and the study's, summed over every command that worked on
+    it, kept in the study's LEDGER as each stage ends or is interrupted: a study stopped in its validation and
+    resumed spent the first command's trials, race and part of its validation too (cost.json said the second
+    command's 7.5 minutes for a study that took 30)."""
 
-    def __init__(self) -> None:
-        self.start = self.last = time.perf_counter()
+    def __init__(self, ledger: Path | None = None) -> None:
+        self.start = time.perf_counter()
         self.seconds: dict[str, float] = {}
+        self.ledger = ledger
+        self._counted = False
 
-    def lap(self, stage: str) -> None:
-        now = time.perf_counter()
-        self.seconds[stage] = round(now - self.last, 1)
-        self.last = now
+    @contextlib.contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        started = time.perf_counter()
+        try:
+            yield
+        finally:  # an interrupted stage's seconds count too: the next command resumes from its runs
+            self.add(name, time.perf_counter() - started)
+
+    def add(self, name: str, seconds: float) -> None:
+        self.seconds[name] = round(self.seconds.get(name, 0.0) + seconds, 1)
+        if self.ledger is None or not self.ledger.parent.is_dir():
+            return
+        from harness.common.fileio import write_json
+
+        kept = self._read()
+        kept["stage_seconds"][name] = round(kept["stage_seconds"].get(name, 0.0) + seconds, 1)
+        if not self._counted:
+            kept["commands"] += 1
+            self._counted = True
+        write_json(self.ledger, kept, durable=False)
+
+    def _read(self) -> dict:
+        import json
+
+        try:
+            kept = json.loads(self.ledger.read_text()) if self.ledger is not None else {}
+        except (OSError, ValueError):
+            kept = {}
+        return {"stage_seconds": dict(kept.get("stage_seconds", {})), "commands": int(kept.get("commands", 0))}
+
+    def study_seconds(self) -> dict[str, float]:
+        """The study's seconds by stage over every command (this one's where there is no ledger)."""
+        return self._read()["stage_seconds"] if self.ledger is not None and self.ledger.is_file() else dict(self.seconds)
+
+    def commands(self) -> int:
+        return max(self._read()["commands"], 1)
 
     def total(self) -> float:
         return time.perf_counter() - self.start
