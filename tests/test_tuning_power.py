@@ -223,3 +223,20 @@ def test_a_protocol_with_no_finished_study_says_so_rather_than_0_of_0(tmp_path):
     assert power_section([10], ["current", "noclaim"], tmp_path, lines.append, run=False) == []
     assert "- noclaim: no finished study at these sampler seeds" in lines
     assert not any("0 of 0" in line or "0.0 min" in line for line in lines), lines
+
+
+def test_a_study_resumed_before_its_commands_were_summed_has_no_known_wall(tmp_path):
+    """cost.json without `commands` (before the ledger) holds the last command's seconds; where its trials stage is
+    shorter than trials.csv shows the trials running, the wall is 'not known', not a tiny number in the table."""
+    from harness.perf.power import minutes, stage_walls
+
+    (tmp_path / "trials.csv").write_text("number,state,datetime_start,duration\n"
+                                         "0,COMPLETE,2026-12-21 15:00:00,0 days 00:02:00\n"
+                                         "1,COMPLETE,2026-12-21 15:20:00,0 days 00:02:00\n")  # 22 minutes of trials
+    resumed = {"stage_seconds": {"trials": 13.8, "race": 0.2, "validation": 432.1}, "total_seconds": 451.8}
+    (tmp_path / "cost.json").write_text(json.dumps(resumed))
+    assert stage_walls(tmp_path) is None and minutes(None) == "not known (resumed)"
+    (tmp_path / "cost.json").write_text(json.dumps({**resumed, "stage_seconds": {"trials": 1320.0}}))
+    assert stage_walls(tmp_path) == {"trials": 1320.0}  # one command, start to end
+    (tmp_path / "cost.json").write_text(json.dumps({**resumed, "commands": 2}))  # summed by the ledger
+    assert stage_walls(tmp_path) == resumed["stage_seconds"]

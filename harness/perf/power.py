@@ -136,7 +136,8 @@ class Outcome:
     baseline_ci: tuple[float, float]
     difference: tuple[float, float, float]
     seeds: list[int]
-    wall_seconds: float
+    wall_seconds: float | None
+    """None: not known (a study resumed before cost.json summed its commands: `stage_walls`)."""
     env_steps: int
     reused: bool
     cpu_seconds: float = 0.0
@@ -148,6 +149,30 @@ class Outcome:
     @property
     def meets_goal(self) -> bool:
         return self.answer == "better" and self.tuned >= GOAL_SCORE
+
+
+def stage_walls(study_dir: Path) -> dict[str, float] | None:
+    """A finished study's wall seconds by stage (cost.json), or None where they are not known: a study stopped and
+    resumed before cost.json summed every command that worked on it (it has `commands` since) holds the last
+    command's seconds alone (a study of 30 minutes said 0.2 for its trials and race). Told apart by its trials,
+    which trials.csv shows running for longer than its trials stage took."""
+    import pandas as pd
+
+    cost = json.loads((study_dir / "cost.json").read_text())
+    stages = {k: float(v) for k, v in cost.get("stage_seconds", {}).items()}
+    if "commands" in cost or not stages:
+        return stages
+    trials = pd.read_csv(study_dir / "trials.csv").dropna(subset=["datetime_start", "duration"])
+    if trials.empty:
+        return stages
+    start = pd.to_datetime(trials["datetime_start"])
+    span = ((start + pd.to_timedelta(trials["duration"])).max() - start.min()).total_seconds()
+    return stages if stages.get("trials", 0.0) >= 0.5 * span else None
+
+
+def minutes(seconds: float | None) -> str:
+    """A wall time in a table cell: "12.3 min", or "not known (resumed)" (see `stage_walls`)."""
+    return "not known (resumed)" if seconds is None else f"{seconds / 60:.1f} min"
 
 
 def run_cpu_seconds(study_dir: Path, stages: tuple[str, ...] = ("trials", "race", "validation")) -> float:
@@ -201,9 +226,9 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
         raise UserError(f"{out} was validated on seeds {tuned.seeds}, not {validation_seeds}: give another "
                         "--power-dir, or the seeds it used")
     # the verdict's own cost: a study that also ran the ablation (make run) counts everything but it
-    stages = cost.get("stage_seconds", {})
-    wall = float(cost["total_seconds"]) - float(stages.get("ablation", 0.0))
-    with_ablation = not stages and bool(cost.get("env_steps", {}).get("ablation"))  # no stage times recorded
+    stages = stage_walls(out)
+    wall = None if stages is None else float(cost["total_seconds"]) - stages.get("ablation", 0.0)
+    with_ablation = stages == {} and bool(cost.get("env_steps", {}).get("ablation"))  # no stage times recorded
     steps = {k: n for k, n in cost.get("env_steps", {}).items() if k != "ablation"}
     return Outcome(protocol.name, seed, v.answer, v.sentence("the objective"), tuned.mean, tuned.ci, tuned.trial,
                    base.mean, base.ci, v.difference, tuned.seeds, wall, int(sum(steps.values())), reused,
@@ -353,7 +378,7 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
                      "no evidence of a difference": "no evidence"}[o.answer]
             emit(f"| {name} | {seed} | {words} | {o.tuned:.1f} ({o.tuned_trial}) [{o.tuned_ci[0]:.1f}, "
                  f"{o.tuned_ci[1]:.1f}] | {o.baseline:.1f} [{o.baseline_ci[0]:.1f}, {o.baseline_ci[1]:.1f}] | "
-                 f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {o.seeds[0]}-{o.seeds[-1]} | {o.wall_seconds / 60:.1f} min"
+                 f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {o.seeds[0]}-{o.seeds[-1]} | {minutes(o.wall_seconds)}"
                  f"{' (reused)' if o.reused else ''}{', ablation included' if o.wall_has_ablation else ''} | {o.cpu_seconds / 60:.1f} min | {o.env_steps:,} | "
                  f"{'yes' if o.meets_goal else 'no'} |")
     emit("")
@@ -364,12 +389,14 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
             continue
         helped = sum(o.answer == "better" for o in mine)
         goal = sum(o.meets_goal for o in mine)
-        wall = sum(o.wall_seconds for o in mine) / len(mine)
+        walls = [o.wall_seconds for o in mine if o.wall_seconds is not None]
+        wall = (f"{sum(walls) / len(walls) / 60:.1f} min" + (f" (of the {len(walls)} known)" if len(walls) < len(mine)
+                                                           else "")) if walls else "not known"
         cpu = sum(o.cpu_seconds for o in mine) / len(mine)
         lo, hi = rate_ci(helped, len(mine))
         rate = f" (exact 95% CI of the rate [{lo:.2f}, {hi:.2f}])"
         emit(f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds{rate}, the goal met in {goal} of "
-             f"{len(mine)}; per study a mean wall of {wall / 60:.1f} min and {cpu / 60:.1f} min of the runs' CPU.")
+             f"{len(mine)}; per study a mean wall of {wall} and {cpu / 60:.1f} min of the runs' CPU.")
     for line in paired_lines(rows, protocols):
         emit(line)
     return rows

@@ -74,7 +74,8 @@ class Pick:
     env_steps: int
     """Training env steps of the search (ours: trials and race; RL Zoo: every trial, to where it stopped)."""
     cpu_seconds: float
-    wall_seconds: float
+    wall_seconds: float | None
+    """None: not known (our study resumed before cost.json summed its commands: `power.stage_walls`)."""
     reported: float
     """The number the tuner reports for its pick (ours: validated on its own seeds; RL Zoo: the best trial's value)."""
     hyperparams: dict[str, Any]
@@ -89,7 +90,7 @@ class Pick:
 def our_pick(study: str, seed: int, power_dir: Path, emit: Emit, protocol_name: str = "current") -> Pick:
     """make run's protocol (or another tuning-power protocol) at `seed`: the tuning-power study (run when missing),
     read back."""
-    from harness.perf.power import run_cpu_seconds, run_protocol, study_folder
+    from harness.perf.power import run_cpu_seconds, run_protocol, stage_walls, study_folder
     from harness.tuning import scoring, validation
 
     protocol = _protocol(study, protocol_name)
@@ -100,7 +101,7 @@ def our_pick(study: str, seed: int, power_dir: Path, emit: Emit, protocol_name: 
     assert winner is not None  # run_protocol refuses a study without a verdict
     cost = json.loads((out / "cost.json").read_text())
     steps = cost.get("env_steps", {})
-    stages = cost.get("stage_seconds", {})
+    stages = stage_walls(out)
     import pandas as pd
 
     trials = pd.read_csv(out / "trials.csv")
@@ -108,7 +109,7 @@ def our_pick(study: str, seed: int, power_dir: Path, emit: Emit, protocol_name: 
     return Pick(tuner="harness.tune", sampler_seed=seed, trials=len(trials), pruned=int(states.get("PRUNED", 0)),
                 env_steps=int(steps.get("trials", 0)) + int(steps.get("race", 0)),
                 cpu_seconds=run_cpu_seconds(out, ("trials", "race")),
-                wall_seconds=float(stages.get("trials", 0.0)) + float(stages.get("race", 0.0)),
+                wall_seconds=None if stages is None else stages.get("trials", 0.0) + stages.get("race", 0.0),
                 reported=winner.mean, hyperparams={} if winner.baseline else dict(winner.hyperparams),
                 note=("its best.toml holds the study file's own configuration" if winner.baseline
                       else f"trial {winner.trial}") + f"; its own verdict: {o.answer}")
@@ -432,7 +433,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     metric = cfg.spec.objective.describe()
     emit("## harness.tune beside RL Zoo's tuner, on the same budget (harness.perf tuners)")
     emit("")
-    from harness.perf.power import PROTOCOLS
+    from harness.perf.power import PROTOCOLS, minutes
 
     ours_is = ("make run's protocol" if opts.protocol == "current" else
                f"the `{opts.protocol}` protocol ({PROTOCOLS[opts.protocol].about})")
@@ -467,7 +468,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
             continue
         d, lo, hi = mean_difference_ci(s.values, baseline.values)
         emit(f"| {p.tuner} | {p.sampler_seed} | {p.trials} ({p.pruned}) | {p.env_steps:,} | "
-             f"{p.cpu_seconds / 60:.1f} min | {p.wall_seconds / 60:.1f} min | {p.reported:.1f} | {s.mean:.1f} "
+             f"{p.cpu_seconds / 60:.1f} min | {minutes(p.wall_seconds)} | {p.reported:.1f} | {s.mean:.1f} "
              f"[{s.ci[0]:.1f}, {s.ci[1]:.1f}] | {sum(s.final) / len(s.final):.1f} | {p.reported - s.mean:+.1f} | "
              f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] |")
     emit("")
