@@ -48,6 +48,8 @@ def test_compare_says_who_is_ahead_and_the_picture_draws_both(trained):
     ax = api.plot_curves(results)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert any("rooms_qlearning" in x for x in labels) and any("rooms_random" in x for x in labels)
+    board_reference = api.leaderboard(results)["reference"].dropna().iloc[0]
+    assert f"reference ({board_reference:.4g})" in labels, labels  # the dashed line says its value (it said "reference")
     with pytest.raises(UserError, match="give at least two experiment names"):
         api.compare("rooms_qlearning", results=results)
     with pytest.raises(UserError, match="no run folder of 'nothing_here' on course/Rooms-v0"):

@@ -77,7 +77,7 @@ def draw_curves(ax: Axes, curves: dict[str, pd.DataFrame], title: str = "", refe
         ax.plot(x, mid, color=colour, label=f"{shown} (n={frame.shape[1]})")
         ax.fill_between(x, band[:, 0], band[:, 1], color=colour, alpha=0.2)
     if reference is not None:
-        ax.axhline(reference, color="grey", linestyle="--", linewidth=1, label="reference")
+        ax.axhline(reference, color="grey", linestyle="--", linewidth=1, label=f"reference ({reference:.4g})")
         lines.append(float(reference))
     if lines and np.isfinite(band_low):
         # one seed's early collapse can stretch a band far below every line (LunarLander's A2C: -2,500 under
