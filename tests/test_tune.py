@@ -540,6 +540,7 @@ def test_the_budget_is_trials_or_steps(tmp_path):
     assert config.resolve_settings({}, {"budget": "steps"}).budget == "steps"
 
 
+@pytest.mark.slow  # two runs on a worker process
 def test_a_stage_says_how_far_it_is_with_an_eta(tmp_path, monkeypatch):
     """The race, validation and ablation said nothing for minutes (make run's race: 7.6 min); each run trained now
     says how many are done and what is left (at most every PROGRESS_SECONDS), a stage read back says nothing."""
