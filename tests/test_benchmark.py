@@ -166,6 +166,19 @@ def test_eta_spreads_what_is_left_over_the_workers():
     assert Tracker([_job("b")], workers=1, past=[]).eta() is None
 
 
+def test_jobs_handed_out_beyond_the_workers_are_queued_not_half_done():
+    """A pool gives each worker its next batch early: four jobs out on two workers are two running, two waiting
+    (the ETA took all four as 10 s along, and the line said "4 running")."""
+    jobs = [_job("a", s) for s in range(4)]
+    exp = jobs[0][0]
+    t = Tracker(jobs, workers=2, past=[PastRun("a", exp.config_id(), exp.env_id, exp.algo, 1000, 30.0)])
+    for k, job in enumerate(jobs):
+        t.start(Running(*job, started=float(k)))  # handed out in order
+    assert t.eta(now=10.0) == ((30 - 10) + (30 - 9) + 30 + 30) / 2
+    assert "2 running, 2 queued" in t.line(now=10.0)
+    assert [line.split(" (")[0] for line in t.running_lines(now=10.0)] == ["  running a seed 0", "  running a seed 1"]
+
+
 def test_a_run_folder_being_trained_by_another_process_is_refused_not_shared(results):
     from harness.training import runfolder
     from harness.training.run import run

@@ -94,6 +94,13 @@ class Tracker:
             self.done += 1
             self.finished_walls.append(o.result.wall_seconds if o.result is not None else 0.0)
 
+    def _running(self) -> tuple[list[tuple[tuple[str, str, int], Running]], list[tuple[str, str, int]]]:
+        """(the jobs running, those handed out but waiting): a pool gives each worker its next batch before it
+        ends the last, so more jobs are out than workers run; the oldest `workers` of them are the ones running
+        (the ETA counted the waiting ones as half done: "ETA 3s" with a run still to start)."""
+        out = sorted(self.running.items(), key=lambda kv: kv[1].started)
+        return out[:max(self.workers, 1)], [key for key, _ in out[max(self.workers, 1):]]
+
     def eta(self, now: float | None = None) -> float | None:
         """Seconds until every job is done, or None while nothing is known to estimate from."""
         now = time.monotonic() if now is None else now
@@ -103,13 +110,14 @@ class Tracker:
             e = self._expected.get(key)
             return e if e is not None else fallback
 
+        running, queued = self._running()
         left = 0.0
-        for key in self._pending:
+        for key in [*self._pending, *queued]:
             e = expected(key)
             if e is None:
                 return None
             left += e
-        for key, job in self.running.items():
+        for key, job in running:
             e = expected(key)
             if e is None:
                 return None
@@ -121,12 +129,15 @@ class Tracker:
         total = len(self.jobs)
         finished = self.done + self.skipped + self.failed
         eta = self.eta(now)
+        running, queued = self._running()
         parts = [f"{finished}/{total} finished ({self.done} trained, {self.skipped} already complete)",
-                 f"{len(self.running)} running", f"{self.failed} failed", f"elapsed {duration(now - self.started)}",
+                 f"{len(running)} running" + (f", {len(queued)} queued" if queued else ""), f"{self.failed} failed",
+                 f"elapsed {duration(now - self.started)}",
                  "ETA " + (f"≈ {duration(eta)}" if eta is not None else "unknown yet")]
         return " · ".join(parts)
 
     def running_lines(self, now: float | None = None) -> list[str]:
         now = time.monotonic() if now is None else now
+        running, _ = self._running()
         return [f"  running {name} seed {seed} ({duration(now - job.started)})"
-                for (name, _, seed), job in sorted(self.running.items())]
+                for (name, _, seed), job in sorted(running)]
