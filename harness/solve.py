@@ -41,10 +41,12 @@ def main(argv: list[str] | None = None) -> int:
 
     from harness.course.solution import format_text, solve
     from harness.experiment.envs import check_env_id
-    from harness.experiment.overrides import parse_sets
+    from harness.experiment.overrides import parse_sets, repeated_sets
 
     check_env_id(args.env_id)
     kwargs = dict(parse_sets(args.sets))
+    for note in repeated_sets(args.sets):  # on stderr: --format json's stdout is the answer alone
+        print(note, file=sys.stderr)
     try:
         env = gym.make(args.env_id, **kwargs)
     except (TypeError, ValueError) as exc:

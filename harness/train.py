@@ -56,8 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     short = too_few_evaluations(exp) if trains(exp.algo) else None  # a planner or random agent has no curve to show
     if short:
         notes.append(f"warning: {short}; the learning curve will barely show learning")
+    from harness.experiment.overrides import repeated_sets
+
+    notes += repeated_sets(args.sets)
     for note in notes:
-        console.print(note if note.startswith("warning:") else f"note: {note}")
+        console.print(note if note.startswith(("warning:", "note:")) else f"note: {note}", markup=False)
     budget = exp.budget() if trains(exp.algo) else "no training steps (evaluations only)"
     console.print(f"[bold]{exp.name}[/]: {exp.algo} on {exp.env_id}, {budget}, "
                   f"config {exp.config_id()}, seeds {args.seeds}, {min(workers, len(seeds))} worker(s)")

@@ -58,6 +58,10 @@ def main(argv: list[str] | None = None) -> int:
                       sets=[*args.sets, *(["tensorboard=true"] if args.tensorboard else [])], storage_url=args.storage,
                       study_name=args.study_name, command=shlex.join(["python", "-m", "harness.tune", *shown]))
     console = make_console()
+    from harness.experiment.overrides import repeated_sets
+
+    for note in repeated_sets(args.sets):
+        console.print(note, markup=False)
     if args.report:
         pipeline.report(cfg, console)
     else:

@@ -17,8 +17,6 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
     (["cartpol_dqn"], "unknown experiment 'cartpol_dqn' (did you mean: cartpole_dqn"),
     (["cartpole_dqn", "--set", "learning_rat=1e-3"], "unknown hyperparameter 'learning_rat'"),
     (["cartpole_dqn", "--set", "learning_rate"], "malformed --set 'learning_rate'"),
-    (["cartpole_dqn", "--set", "gamma=0.99", "--set", "gamma=0.9"],  # the last one silently won
-     "--set gamma given twice (0.99 and 0.9): give each key once"),
     (["cartpole_dqn", "--set", "policy_kwargs.net_arch=[64,64"], "cannot parse value"),
     (["cartpole_dqn", "--set", "batch_size=big"], "batch_size: expected an integer"),
     (["cartpole_dqn", "--params", "missing/best.toml"], "--params file not found: missing/best.toml"),
@@ -73,6 +71,17 @@ def test_timesteps_as_people_write_them(text, steps):
     from harness.train import make_parser
 
     assert make_parser().parse_args(["cartpole_dqn", "--timesteps", text]).timesteps == steps
+
+
+def test_a_key_set_twice_takes_the_last_value_and_says_so(results, monkeypatch, capsys):
+    """A script's base list then its override (the kill tests' eval_freq), or a typo: the last value is used, and
+    the command says so (it did not say a word)."""
+    proc = run_here("harness.train", "rooms_qlearning", "--seeds", "0", "--set", "gamma=0.99", "--set", "gamma=0.9",
+                    results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert proc.returncode == 0, proc.stderr
+    assert "note: --set gamma given 2 times (0.99, then 0.9): the last, 0.9, is used" in proc.stdout
+    config = next(results.glob("runs/rooms_qlearning/*/seed_0/experiment.toml")).read_text()
+    assert "gamma = 0.9\n" in config, config
 
 
 def test_list_shows_every_experiment(monkeypatch, capsys):

@@ -333,8 +333,6 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
     (["cartpole_dqn", "--race", "-1"], "--race must be an integer >= 0"),
     (["cartpole_dqn", "--prune-warmup", "-5"], "--prune-warmup must be an integer >= 0"),
     (["cartpole_dqn", "--sampler-seed", "-1"], "--sampler-seed must be an integer >= 0"),  # was numpy's traceback
-    (["cartpole_dqn", "--set", "total_timesteps=5000", "--set", "total_timesteps=8000"],
-     "--set total_timesteps given twice (5000 and 8000)"),
 ])
 def test_bad_tune_input(args, message, results, monkeypatch, capsys):
     from harness.tune import main

@@ -1,6 +1,6 @@
 """Overrides from the command line and from files, and the precedence that combines them.
 
-Lowest precedence first: the study file, `--params FILE`, `--timesteps N`, `--set KEY=VALUE` (each key once).
+Lowest precedence first: the study file, `--params FILE`, `--timesteps N`, `--set KEY=VALUE` (a key set twice: the last).
 
     --set learning_rate=3e-4                  a hyperparameter (TOML or JSON literal, or a bare word as a string)
     --set policy_kwargs.net_arch=[64,64]      a nested one (dotted key)
@@ -58,15 +58,19 @@ def parse_set(item: str) -> tuple[str, Any]:
 
 
 def parse_sets(items: Sequence[str]) -> list[tuple[str, Any]]:
-    """Every --set of a command line parsed; a key given twice is refused rather than the last one silently
-    winning (`--set gamma=0.99 --set gamma=0.9` is a typo, or two experiments that want two commands)."""
-    pairs = [parse_set(item) for item in items]
-    seen: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in seen:
-            raise UserError(f"--set {key} given twice ({seen[key]!r} and {value!r}): give each key once")
-        seen[key] = value
-    return pairs
+    """Every --set of a command line parsed, in order: a key given twice takes its last value, as a script that
+    puts its own overrides after a base list expects; `repeated_sets` says which (the commands print it)."""
+    return [parse_set(item) for item in items]
+
+
+def repeated_sets(items: Sequence[str]) -> list[str]:
+    """A note per --set key given more than once (`--set gamma=0.99 --set gamma=0.9`: a typo, or a base list and
+    an override), saying which value is used: the last."""
+    values: dict[str, list[Any]] = {}
+    for key, value in parse_sets(items):
+        values.setdefault(key, []).append(value)
+    return [f"note: --set {key} given {len(vs)} times ({', then '.join(map(repr, vs))}): the last, {vs[-1]!r}, is used"
+            for key, vs in values.items() if len(vs) > 1]
 
 
 def apply_sets(exp: Experiment, sets: list[tuple[str, Any]]) -> Experiment:
