@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import math
 import signal
 import sys
 from collections.abc import Callable
@@ -132,16 +133,11 @@ def step_count(text: str) -> int:
     total_timesteps=2e4` and SB3's `learn(2e4)` take); a fraction or a word is refused (the range is checked later,
     with the experiment's other fields)."""
     try:
-        return int(text.replace("_", "")) if text.strip().lstrip("+-").replace("_", "").isdigit() else _whole(text)
+        value = float(text)  # takes 20_000 too
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of steps, e.g. 20000, 20_000 or 2e4, got {text!r}") \
-            from None
-
-
-def _whole(text: str) -> int:
-    value = float(text)
+        value = math.nan
     if not value.is_integer():
-        raise ValueError(text)
+        raise argparse.ArgumentTypeError(f"expected a whole number of steps, e.g. 20000, 20_000 or 2e4, got {text!r}")
     return int(value)
 
 

@@ -37,17 +37,14 @@ from harness.tuning.study import (
 from harness.tuning.worker import budget_text, worker_process
 
 
-def run(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False,
-        stage_workers: int | None = None, clock: Clock | None = None) -> StudyResult:
+def run(cfg: TuneConfig, workers: int, console: Console, *, stage_workers: int | None = None,
+        clock: Clock | None = None) -> StudyResult:
     """The stages, each once, in order: trials on `workers` processes until the study's budget, the race,
     validation (the race's winner, or the top_k trials, beside the baseline), the ablation, the summary. The race,
     validation and ablation run their runs on `stage_workers` processes (default `workers`): seeded, independent
     runs, whose numbers do not depend on how many run at once. `clock` times the stages (see `Clock`)."""
     say = console.print
     runners = stage_workers or workers
-    if fresh:
-        delete_study(cfg)
-        say(f"deleted study {cfg.spec.name} and {cfg.study_dir}")
     clock = clock or Clock(cfg.study_dir / LEDGER)
     with clock.stage("trials"):
         study = run_trials(cfg, workers, console)
