@@ -216,6 +216,26 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results, monkeyp
     helped = int(rows[0].answer == "better")
     assert f"in {helped} of 1 sampler seeds (exact 95% CI of the rate [{0.03 if helped else 0.0:.2f}, " in summary
 
+    # validated again on more seeds (as harness.perf tuning-power does to a finished study asked for other ones):
+    # its trials and race are read back, only the runs on the new seed are trained, and asking for the first seeds
+    # again reads the first verdict back
+    first_verdict = json.loads((out / "validation.json").read_text())["validated"]
+    runs = out / "validation" / "runs"
+    kept = {p: p.stat().st_mtime_ns for p in runs.glob("cartpole_dqn/*/seed_*/complete")}
+    more = run_here("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, "--seeds-per-trial", "1",
+                    "--validation-seeds", "0-2", results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert more.returncode == 0, more.stdout + more.stderr
+    validated = json.loads((out / "validation.json").read_text())["validated"]
+    assert all(v["seeds"] == [0, 1, 2] for v in validated)
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept           # the runs on seeds 0-1 read back, not retrained
+    assert len(list(runs.glob("cartpole_dqn/*/seed_2/complete"))) == len(validated)
+    assert len(finished(optuna.load_study(study_name="cartpole_dqn", storage=storage))) == 5  # no trial added
+    with pytest.raises(UserError, match=r"validated on seeds \[0, 1, 2\], not \[0, 1\]: run without --no-run"):
+        power_section([0], ["current"], power, lines.append, run=False, validation_seeds=[0, 1])
+    back = run_here("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, "--seeds-per-trial", "1",
+                    results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert back.returncode == 0 and json.loads((out / "validation.json").read_text())["validated"] == first_verdict
+
 
 def tmp_path_factory_dir(results):
     return results.parent

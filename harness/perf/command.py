@@ -44,7 +44,8 @@ tuning-power: make run's protocol (`harness.tune cartpole_dqn`: trials, race, va
           sampler seed (--sampler-seeds, default 0,1,2), each a fresh study, through the real command; per seed the
           verdict, tuned and baseline validated scores, the difference with its CI, wall time and env steps; the
           same for round 2's protocol (--protocols current,round2). Resumable: finished studies in --power-dir
-          (default results/tuning-power/) are read back. Not part of the default set (about 30 min per study).
+          (default results/tuning-power/) are read back; one validated on other --validation-seeds is validated again
+          on them (only the runs it lacks are trained). Not part of the default set (about 30 min per study).
 race-rules: which rule should choose the race's winner (harness.perf.race_rules): for each finished tuning-power
           study in --power-dir (--sampler-seeds), every race entrant retrained on the study's validation seeds,
           then each rule's pick (the racing mean, no race, median, mean less one SE, ...) and the oracle scored

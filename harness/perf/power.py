@@ -194,15 +194,34 @@ def finished(root: Path, protocol: str, seed: int) -> bool:
     return (out / "cost.json").is_file() and (out / "validation.json").is_file()
 
 
+def validated_on(study_dir: Path) -> list[int] | None:
+    """The seeds a finished study's verdict was made on (validation.json), or None when it has none."""
+    from harness.tuning import scoring, validation
+
+    v = validation.decode(scoring.read(study_dir / "validation.json")).verdict
+    return None if v is None else list(v.tuned.seeds)
+
+
 def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
-                 validation_seeds: list[int] | None = None) -> Outcome:
+                 validation_seeds: list[int] | None = None, revalidate: bool = True) -> Outcome:
     """One sampler seed of one protocol: the real command into its own folder, or its finished study read back.
-    `validation_seeds`: instead of the study file's (a finished study validated on others is refused)."""
+    `validation_seeds`: instead of the study file's. A finished study validated on other seeds is validated again
+    on these (`harness.tune` resumes it: its trials and race are read back, and only the validation runs it lacks
+    are trained; its runs on the old seeds stay, so asking for those again reads its first verdict back), or,
+    with `revalidate` False (`--no-run`), refused."""
     from harness.common.errors import UserError
     from harness.tuning import scoring, validation
 
     out = study_folder(root, protocol.name, seed)
+    log = out.parent.parent / "tune.log"
     reused = finished(root, protocol.name, seed)
+    if reused and validation_seeds and validated_on(out) != list(validation_seeds):
+        if not revalidate:
+            raise UserError(f"{out} was validated on seeds {validated_on(out)}, not {validation_seeds}: run "
+                            "without --no-run to validate it on these, or give the seeds it used")
+        say(f"<!-- {protocol.name}, sampler seed {seed}: validated again on seeds "
+            f"{validation_seeds[0]}-{validation_seeds[-1]} (was {validated_on(out)}) -->")
+        reused = False
     if not reused:
         cmd = [sys.executable, "-m", "harness.tune", study_file(protocol, root), "--study-name", "cartpole_dqn",
                "--results", str(out.parent.parent), "--sampler-seed", str(seed), "--no-ablation",
@@ -211,8 +230,7 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
             cmd += ["--validation-seeds", ",".join(map(str, validation_seeds))]
         say(f"<!-- {protocol.name}, sampler seed {seed}: {' '.join(cmd[1:])} -->")
         out.parent.parent.mkdir(parents=True, exist_ok=True)
-        log = out.parent.parent / "tune.log"
-        with open(log, "w") as sink:
+        with open(log, "a") as sink:  # a study resumed (validated again) keeps its first command's log above
             code = run_stoppably(cmd, sink)
         if code != 0:
             raise RuntimeError(f"{protocol.name} sampler seed {seed}: harness.tune exited {code}: "
@@ -222,9 +240,8 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
     if v is None:
         raise RuntimeError(f"{out}: validation has no tuned configuration beside the baseline")
     tuned, base = v.tuned, v.baseline
-    if validation_seeds and list(tuned.seeds) != list(validation_seeds):
-        raise UserError(f"{out} was validated on seeds {tuned.seeds}, not {validation_seeds}: give another "
-                        "--power-dir, or the seeds it used")
+    if validation_seeds and list(tuned.seeds) != list(validation_seeds):  # the command did not validate them
+        raise RuntimeError(f"{out} was validated on seeds {tuned.seeds}, not {validation_seeds} ({log})")
     # the verdict's own cost: a study that also ran the ablation (make run) counts everything but it
     stages = stage_walls(out)
     wall = None if stages is None else float(cost["total_seconds"]) - stages.get("ablation", 0.0)
@@ -364,7 +381,7 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
         for name in protocols:
             if run or finished(root, name, seed):
                 done[name, seed] = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True),
-                                                validation_seeds=validation_seeds)
+                                                validation_seeds=validation_seeds, revalidate=run)
     rows = []
     for name in protocols:
         for seed in seeds:
