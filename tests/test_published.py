@@ -45,7 +45,7 @@ def test_targets_say_met_or_missed_with_the_figures(df):
     assert "| CartPole-v1 cartpole_ppo: final eval >= 475 in >= 4 of 5 seeds | not run | no |" in lines
     assert "| CartPole-v1 PPO (100,000 steps) beside RL Zoo's own code re-run here | not run | - |" in lines
     assert ("| LunarLander-v3 PPO (1,000,000 steps) beside RL Zoo's own code re-run here, seeds 0-4 | IQM ours 264.2 "
-            "[259.8, 267.9], RL Zoo 264.2 [259.8, 267.9]; ours - RL Zoo +0.0 [-4.6, +4.6], Welch p 1.00; the same "
+            "[259.8, 267.9], RL Zoo 264.2 [259.8, 267.9]; ours - RL Zoo +0.0 [-6.0, +6.0], Welch p 1.00; the same "
             "score on 5 of 5 seeds; reported by RL Zoo (LunarLander-v2, 1 seed): 242.1, below our CI | "
             "the same, seed for seed |") in lines
     assert ("| LunarLander-v3 A2C (200,000 steps) beside RL Zoo's own code re-run here, seeds 0-4 | IQM ours 49.5 "

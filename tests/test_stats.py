@@ -58,13 +58,30 @@ def test_welch_matches_the_formula():
     assert np.isnan(welch_p([1.0], [2.0, 3.0]))
 
 
+def test_the_verdicts_interval_is_welchs_and_agrees_with_its_p():
+    """mean_difference_ci decides every verdict: Welch's t interval, by the formula; it leaves out 0 exactly when
+    Welch's p is under 0.05 (the committed study once said "helped" beside p = 0.088 from a percentile bootstrap)."""
+    from scipy import stats
+
+    d, lo, hi = mean_difference_ci([10, 11, 12], [1, 2, 3])  # se sqrt(1/3 + 1/3), 4 degrees of freedom
+    half = stats.t.ppf(0.975, 4) * np.sqrt(2 / 3)
+    assert d == pytest.approx(9) and (lo, hi) == pytest.approx((9 - half, 9 + half))
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a, b = rng.normal(1.0, 1.0, 6), rng.normal(0.0, 1.5, 6)
+        _, lo, hi = mean_difference_ci(a, b)
+        assert (lo > 0 or hi < 0) == (welch_p(a, b) < 0.05)
+    assert mean_difference_ci([9.4] * 6, [9.4] * 6) == (0.0, 0.0, 0.0)   # both constant: the point itself
+    d, lo, hi = mean_difference_ci([500.0] * 6, [100, 200, 300, 150, 120, 130])  # one constant: the other's spread
+    assert lo < d < hi and lo > 0
+    assert all(np.isnan(v) for v in mean_difference_ci([1.0], [2.0, 3.0])[1:])
+
+
 def test_bootstrap_intervals_are_reproducible_and_contain_the_estimate():
     x = [1.0, 3.0, 2.0, 5.0, 4.0]
     lo, hi = bootstrap_ci(x)
     assert lo <= np.mean(x) <= hi and (lo, hi) == bootstrap_ci(x)
     assert bootstrap_ci([2.0, 2.0]) == (2.0, 2.0)
-    d, lo, hi = mean_difference_ci([10, 11, 12], [1, 2, 3])
-    assert d == pytest.approx(9) and 7 <= lo <= 9 <= hi <= 11
     lo, hi = stratified_bootstrap_ci([[1, 2, 3, 4], [10, 11, 12, 13]])
     assert lo <= iqm([1, 2, 3, 4, 10, 11, 12, 13]) <= hi
     lo, hi = probability_of_improvement_ci([5, 6, 7, 8], [1, 2, 3, 6])

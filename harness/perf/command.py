@@ -78,6 +78,10 @@ tuners:   harness.tune beside RL Zoo's own tuner on the same budget (harness.per
 interrupts: a Ctrl-C to harness.tune's process group as it prints its first line (harness.perf.interrupts),
           --repeats times (give 40 or so: the loss it checks for was rare): how many ended "interrupted" (exit 130)
           and how many were lost (exit 0). About 10 s a try.
+verdict-ci: how often the verdict's 95% interval of mean(tuned) - mean(baseline) leaves out 0 when nothing is there
+          (harness.perf.verdict_ci): simulated studies (--repeats, default 2000) at 6 and 12 seeds a side, on score
+          distributions like cartpole_dqn's, for the percentile bootstrap it used before and Welch's t it uses now;
+          and the power of each under an effect of +80. Nothing is trained.
 
 Sections are kept between runs: `python -m harness.perf solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
@@ -95,16 +99,19 @@ from harness.common.fileio import write_text
 from harness.common.paths import PROJECT_ROOT, results_dir
 
 SECTIONS = ("overhead", "startup", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study", "tuning-power", "race-rules", "trial-mix", "zoo", "tuners", "interrupts")
-LONG = ("tuning-power", "race-rules", "trial-mix", "zoo", "tuners", "interrupts")
-"""Sections only run when named: they train for hours (interrupts: minutes, but it measures a bug, not speed)."""
+            "study", "tuning-power", "race-rules", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci")
+LONG = ("tuning-power", "race-rules", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci")
+"""Sections only run when named: they train for hours (interrupts: minutes, but it measures a bug, not speed;
+verdict-ci: a minute of simulation, a property of the statistics, not of this machine)."""
+VERDICT_CI_STUDIES = 2000
 
 
 def make_parser() -> ArgumentParser:
     p = ArgumentParser(prog="python -m harness.perf", description=__doc__.split("\n\n")[0])
     p.add_argument("sections", nargs="*", default=[], metavar="SECTION",
                    help=f"which figures (default: all): {', '.join(SECTIONS)}")
-    p.add_argument("--repeats", type=int, default=3, help="repetitions of each measurement (default 3)")
+    p.add_argument("--repeats", type=int, default=None,
+                   help="repetitions of each measurement (default 3; verdict-ci: simulated studies, default 2000)")
     p.add_argument("--pg-url", default=None, help="PostgreSQL URL for the storage section (default: a throwaway "
                                                  "local cluster)")
     p.add_argument("--tune-trials", type=int, default=12, help="trials per tuning measurement (default 12)")
@@ -173,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [s for s in args.sections if s not in SECTIONS]
     if unknown:
         raise UserError(f"unknown section {unknown[0]!r}; allowed: {', '.join(SECTIONS)}")
-    if args.repeats < 1:
+    if args.repeats is not None and args.repeats < 1:
         raise UserError(f"--repeats must be >= 1, got {args.repeats}")
     from harness.experiment.seeds import parse_reporting_seeds, parse_seeds
     from harness.perf.power import PROTOCOLS
@@ -225,7 +232,8 @@ def main(argv: list[str] | None = None) -> int:
             print(line, flush=True)
             lines.append(line)
 
-        measure(name, emit, repeats=args.repeats, pg_url=args.pg_url, tune_trials=args.tune_trials,
+        repeats = args.repeats or (VERDICT_CI_STUDIES if name == "verdict-ci" else 3)
+        measure(name, emit, repeats=repeats, pg_url=args.pg_url, tune_trials=args.tune_trials,
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
                 sampler_seeds=sampler_seeds, protocols=protocols if args.protocols is not None else None,

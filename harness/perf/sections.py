@@ -511,6 +511,10 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
         from harness.perf.zoo import zoo_section
 
         zoo_section(zoo, emit)
+    elif name == "verdict-ci":
+        from harness.perf.verdict_ci import verdict_ci_section
+
+        verdict_ci_section(emit, repeats=repeats)
     elif name == "interrupts":
         from harness.perf.interrupts import interrupts_section
 

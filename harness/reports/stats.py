@@ -30,15 +30,21 @@ def bootstrap_ci(values: Values, statistic: Callable[..., Any] = np.mean, confid
 
 
 def mean_difference_ci(a: Values, b: Values, confidence: float = 0.95) -> tuple[float, float, float]:
-    """(mean(a) - mean(b), CI low, CI high): independent-samples percentile bootstrap, fixed seed."""
+    """(mean(a) - mean(b), CI low, CI high): Welch's t interval (scipy.stats.ttest_ind with equal_var=False), which
+    leaves out 0 exactly when welch_p < 1 - confidence. This interval decides every verdict (validation, the
+    ablation, the tuners table, the benchmark targets). It was the independent-samples percentile bootstrap until
+    `harness.perf verdict-ci` measured that at 6 seeds a side it leaves out 0 in about 10% of studies with nothing to
+    find, twice its 5%; Welch's holds 5%. Both sides constant: the point itself; a side of one: nan."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    diff = float(a.mean() - b.mean())
+    diff = float(a.mean() - b.mean()) if len(a) and len(b) else float("nan")
     if len(a) < 2 or len(b) < 2:
         return diff, float("nan"), float("nan")
-    res = stats.bootstrap((a, b), lambda x, y, axis=-1: np.mean(x, axis=axis) - np.mean(y, axis=axis),
-                          confidence_level=confidence, n_resamples=N_RESAMPLES, method="percentile",
-                          vectorized=True, rng=np.random.default_rng(BOOTSTRAP_SEED))
-    return diff, float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if np.var(a) == 0 and np.var(b) == 0:
+        return diff, diff, diff
+    with warnings.catch_warnings():  # one constant side is fine for Welch's (its df come from the other); scipy warns
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ci = stats.ttest_ind(a, b, equal_var=False).confidence_interval(confidence_level=confidence)
+    return diff, float(ci.low), float(ci.high)
 
 
 def side_of_zero(difference: Sequence[float]) -> int:
