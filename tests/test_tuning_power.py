@@ -111,6 +111,12 @@ def test_claim_centred_ablation_shares_cells_and_says_what_it_did_not_test(tmp_p
     scoring.write(tmp_path / "ablation.json", ablation.encode(found))
     again = ablation.decode(scoring.read(tmp_path / "ablation.json"), p.spec.ablation)
     assert again is not None and [v.verdict for v in again.factors] == [v.verdict for v in found.factors]
+    # read back, the interval is made from the cells' scores by today's statistics, not the one stored when it ran
+    data = scoring.read(tmp_path / "ablation.json")
+    for f in data["factors"]:
+        f["difference"] = [0.0, 1.0, 2.0]  # as a study saved under another interval would hold it
+    stale = ablation.decode(data, p.spec.ablation)
+    assert stale is not None and [v.difference for v in stale.factors] == [v.difference for v in found.factors]
     from harness.tuning.report import ablation_lines
 
     found.anneals = ablation.anneal_words(p.base, p.spec.ablation, found.factors, 22.0)

@@ -153,7 +153,7 @@ def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
     emit(f"Each finished `harness.perf tuning-power` study in `{root}` (protocol `{protocol}`), its race held as it "
          "ran (the same field, the same racing runs): every entrant retrained on the study's validation seeds, "
          "then each rule's pick scored against the study's validated baseline as validation scores it (the "
-         "objective: mean of the last evaluations at 20,000 steps; the 95% bootstrap CI of the difference "
+         "objective: mean of the last evaluations at 20,000 steps; the 95% CI of the difference, Welch's t, "
          "decides *helped*). Rules see only the racing seeds and the trial's own seed. *Oracle*: the entrant that "
          "validated best, the ceiling any rule has at that race.")
     emit("")

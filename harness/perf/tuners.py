@@ -476,7 +476,7 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
         emit("Not in the table: " + "; ".join(missing) + ".")
         emit("")
     emit("Ours minus RL Zoo's, validated on the same seeds (RL Zoo's better-validated variant at each sampler seed, "
-         "of those in the table; difference of means with its bootstrap CI; *better* / *worse* when the CI "
+         "of those in the table; difference of means with its 95% CI (Welch's t); *better* / *worse* when the CI "
          "excludes 0):")
     emit("")
     emit("| sampler seed | ours | RL Zoo's (variant) | ours - RL Zoo [95% CI] | Welch p | verdict |")

@@ -326,7 +326,7 @@ def zoo_section(opts: ZooOptions, emit: Callable[[str], None]) -> None:
          "budget, no evaluation while training, one torch thread; its final model scored by our final evaluation. "
          "Ours: the shipped study file's run of the same seed. Both sides: the mean return of the same "
          "deterministic final episodes on the same evaluation seeds. IQM with a 95% bootstrap CI; the difference of "
-         "the means (ours - RL Zoo) with its bootstrap CI and Welch's p, over the seeds both sides have (unpaired, as if "
+         "the means (ours - RL Zoo) with its 95% CI and p (Welch's t), over the seeds both sides have (unpaired, as if "
          "the two codes were unrelated); *same score*: the seeds on which both sides scored the same (to 1e-6), i.e. "
          "trained the same policy.")
     emit("")

@@ -3,7 +3,7 @@
 
 A side's score per seed is the mean return of our final evaluation (the same episodes, evaluation seeds and envs on
 both sides); a side's summary is the IQM with its 95% bootstrap CI, as the leaderboard's rows; the two sides are
-compared by the difference of their means with its bootstrap CI and Welch's t-test, over the seeds both have.
+compared by the difference of their means with its 95% CI and p (Welch's t-test), over the seeds both have.
 """
 from __future__ import annotations
 

@@ -17,7 +17,7 @@ Start points:
   1 + 2 x factors + 1 configurations.
 Each configuration trains on the ablation seeds at the study's budget into results/studies/<study>/ablation/
 (configurations that coincide share their runs). A factor's verdict compares its claim value with its alternative
-from the same start point: the difference of mean objectives with a 95% bootstrap CI; *supported* when the CI is
+from the same start point: the difference of mean objectives with its 95% CI (Welch's t); *supported* when the CI is
 above 0, *refuted* when below, else *inconclusive*, and *not tested* when the two values act the same: the same
 effective run (an exploration anneal that ends before learning starts, for both values) or identical scores on
 every seed. Nothing here is mined from the optimiser's adaptively sampled trials, whose groups are confounded.
@@ -206,7 +206,9 @@ def decode(data: dict[str, Any] | None, plan: AblationPlan | None) -> AblationRe
         a, b = (cells.get((f["start"], label)) for label in f["cells"])
         if a is None or b is None:
             return None
+        # the interval from the cells' scores, as the ablation computed it, so a study read back is decided by the
+        # statistics of today's code (the stored "difference" is what it said when it ran)
         verdict = FactorVerdict(f["start"], Factor(f["factor"], f["claim"], f["alternative"]), a, b,
-                                tuple(f["difference"]), f.get("same", ""))
+                                mean_difference_ci(a.values, b.values), f.get("same", ""))
         (full if f["factor"] == "the full claim" else factors).append(verdict)
     return AblationResult(plan, list(cells.values()), factors, full)

@@ -104,7 +104,7 @@ def notes004_applies(cfg: TuneConfig) -> bool:
 
 def notes004(study: optuna.Study, cfg: TuneConfig, episode_length: float) -> Exploratory:
     """Each part of lecture notes 004's claim in the study's complete trials: the claimed group's mean objective
-    against the rest, with a 95% bootstrap CI of the difference."""
+    against the rest, with the 95% CI of the difference (Welch's t)."""
     trials = [t for t in study.trials if t.state == TrialState.COMPLETE]
     pruned = [t for t in study.trials if t.state == TrialState.PRUNED]
     steps, start = cfg.base.total_timesteps, learning_starts(cfg.base)

@@ -132,7 +132,7 @@ def ablation_lines(result: AblationResult, cfg: TuneConfig, episode_length: floa
               "alternative, everything else held. " if set(plan.starts) - {"claim"} else "") +
              f"Each configuration trained on seeds {fmt.seeds(list(plan.seeds))} (disjoint from tuning, racing and validation "
              f"seeds) at {steps} steps. Difference = mean score with the claim's value minus with the alternative, "
-             "95% bootstrap CI: *supported* above 0, *refuted* below, else *inconclusive*; *not tested* when the "
+             "95% CI (Welch's t): *supported* above 0, *refuted* below, else *inconclusive*; *not tested* when the "
              "two values act the same (the same effective runs, or identical scores on every seed).", ""]
     if result.anneals and episode_length:
         lines += [f"Anneal lengths, counted where they act: SB3 anneals epsilon from step 0 over exploration_fraction"
@@ -277,7 +277,7 @@ def exploratory_lines(x: Exploratory | None) -> list[str]:
              "that SLM Lab's tuning of its CartPole DQN found one hidden layer of 64 tanh units, a learning rate near "
              "0.02 and exploration annealed over ~10 episodes beating 50 or 100. Here: the mean objective of trials "
              "with the claimed setting minus that of the others (for the anneal, of those annealing over 50-100 "
-             "episodes), with a 95% bootstrap CI. Anneal length in episodes = (exploration_fraction x "
+             "episodes), with a 95% CI (Welch's t). Anneal length in episodes = (exploration_fraction x "
              f"{x.steps:,} steps - learning_starts {x.learning_starts:,}) / {x.episode_length:.1f} steps per episode "
              "(the random policy's mean episode length, 200 seeded episodes): SB3 acts at random until learning "
              "starts, so only the anneal after it acts (0 when it ends before).", "",

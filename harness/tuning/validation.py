@@ -53,7 +53,7 @@ class Verdict:
     tuned: Validated
     baseline: Validated
     difference: tuple[float, float, float]
-    """mean(tuned) - mean(baseline), with its 95% bootstrap CI: the CI decides the answer."""
+    """mean(tuned) - mean(baseline), with its 95% CI (Welch's t: stats.mean_difference_ci): the CI decides the answer."""
     p_improvement: tuple[float, float, float]
     """P(a tuned run beats a baseline run), with its 95% bootstrap CI."""
     welch: float
