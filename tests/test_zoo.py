@@ -86,3 +86,13 @@ def test_the_bench_trains_rl_zoos_code_and_ours_and_writes_both_rows(tmp_path, m
     again = run_here(*args, monkeypatch=monkeypatch, capsys=capsys)  # resumable: read back, nothing is trained
     assert again.returncode == 0 and "all 4 runs already complete (read back; nothing trained)" in again.stdout
     assert "[1/" not in again.stdout
+
+
+def test_each_row_is_planned_on_its_shipped_configurations_seeds():
+    """The classic suite also holds cartpole_dqn's tuned configuration (best.toml, seeds 10-14) under the row's name;
+    the row beside RL Zoo is the study file's own configuration, on its seeds (it once read back "not run")."""
+    from harness.perf.zoo import ROWS, planned_seeds
+
+    plan = planned_seeds(list(ROWS), None)
+    assert plan["cartpole_dqn"] == [0, 1, 2, 3, 4] and plan["lunarlander_dqn"] == list(range(10))
+    assert planned_seeds(["cartpole_dqn"], [7]) == {"cartpole_dqn": [7]}

@@ -293,7 +293,11 @@ def planned_seeds(rows: list[str], seeds: list[int] | None) -> dict[str, list[in
         return {row: list(seeds) for row in rows}
     from harness.experiment.suites import experiments_with_seeds, load_suite
 
-    own = {exp.name: s for exp, s in experiments_with_seeds(load_suite("classic"))}
+    # the suite also holds tuned configurations under a row's name (cartpole_dqn's best.toml on seeds 10-14): the
+    # row is its study file's own configuration, so its seeds are that entry's
+    shipped = {row: experiment(row).config_id() for row in rows}
+    own = {exp.name: s for exp, s in experiments_with_seeds(load_suite("classic"))
+           if exp.name in shipped and exp.config_id() == shipped[exp.name]}
     return {row: own.get(row, [0, 1, 2, 3, 4]) for row in rows}
 
 
