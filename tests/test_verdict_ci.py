@@ -1,0 +1,20 @@
+"""harness.perf verdict-ci: the verdict's interval measured by simulation (seeded, so these figures repeat)."""
+from harness.perf import verdict_ci
+
+
+def test_welchs_interval_holds_its_rate_where_the_bootstrap_does_not():
+    null = verdict_ci.cases()[0]  # both sides N(150, 40)
+    assert not null.effect
+    got = verdict_ci.rates(null, 6, 400)
+    boot, welch = got["percentile bootstrap (before)"], got["Welch's t (now)"]
+    assert sum(welch) / 400 <= 0.08          # about 5%: both sides together
+    assert sum(boot) > sum(welch)            # the bootstrap's interval is too narrow at 6 seeds a side
+    assert verdict_ci.rates(null, 6, 400) == got  # seeded
+
+
+def test_the_section_prints_a_row_per_case_size_and_interval():
+    lines: list[str] = []
+    verdict_ci.verdict_ci_section(lines.append, repeats=10)
+    rows = [line for line in lines if line.startswith("| ") and not line.startswith("| case")]
+    assert len(rows) == len(verdict_ci.cases()) * 2 * len(verdict_ci.METHODS)
+    assert any("the committed baseline's scores (" in r for r in rows)  # read from the committed study
