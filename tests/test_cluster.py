@@ -112,7 +112,7 @@ def test_a_suite_on_two_workers_survives_one_killed_and_matches_the_local_pool(t
     assert proc.returncode == 0, proc.stderr
 
     remote = tmp_path / "remote"
-    cluster = dasktemp.start(2)
+    cluster = dasktemp.start(2, root=tmp_path / "dask")
     try:
         bench = subprocess.Popen([sys.executable, "-m", "harness.benchmark", str(suite_file), "--cluster",
                                   cluster.address, "--results", str(remote), "--no-leaderboard"], cwd=ROOT,
@@ -169,7 +169,7 @@ def test_a_scheduler_lost_mid_suite_ends_in_one_line_and_keeps_what_came_home(tm
     suite_file = tmp_path / "quick.toml"
     suite_file.write_text(QUICK_SUITE)
     results = tmp_path / "results"
-    cluster = dasktemp.start(1)
+    cluster = dasktemp.start(1, root=tmp_path / "dask")
     try:
         bench = subprocess.Popen([sys.executable, "-m", "harness.benchmark", str(suite_file), "--cluster",
                                   cluster.address, "--results", str(results), "--no-leaderboard"], cwd=ROOT,
@@ -208,3 +208,18 @@ def test_a_run_folder_comes_home_whole_with_complete_last_and_never_outside_itse
     with pytest.raises(ValueError, match="outside the run folder"):
         unpack({"../../evil.txt": b"x"}, target)
     assert (target / "complete").is_file() and not (tmp_path / "runs" / "x" / "evil.txt").exists()
+
+
+@pytest.mark.slow
+def test_a_throwaway_cluster_keeps_its_files_in_its_folder_and_stop_removes_it():
+    """Its logs, worker folders and Dask's scratch space (the scheduler's went to /tmp/dask-scratch-space) in one
+    temporary folder, gone after stop(): suites of tests once left two folders in /tmp per run."""
+    from harness.perf import dasktemp
+
+    cluster = dasktemp.start(1)
+    try:
+        assert cluster.owns_root and (cluster.root / "scheduler.log").is_file()
+        assert (cluster.root / "dask-scratch-space").is_dir()
+    finally:
+        cluster.stop()
+    assert not cluster.root.exists()

@@ -1,9 +1,12 @@
 """A throwaway Dask cluster on loopback (tests and `harness.perf cluster`): `dask scheduler` and N `dask worker`
-processes, each its own OS process, every one bound to 127.0.0.1, no dashboards, one thread per worker."""
+processes, each its own OS process, every one bound to 127.0.0.1, no dashboards, one thread per worker. Its logs,
+worker folders and Dask's scratch space live in one folder, removed by `stop()` when `start` made it (a test passes
+its own tmp_path, which pytest keeps for a failure's post-mortem)."""
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -21,6 +24,8 @@ class LoopbackCluster:
     root: Path
     scheduler: subprocess.Popen
     workers: list[subprocess.Popen] = field(default_factory=list)
+    owns_root: bool = False
+    """`root` was made by `start` (a temporary folder), so `stop` removes it."""
 
     def kill_worker(self, index: int) -> None:
         """SIGKILL one worker process: no goodbye to the scheduler, as when a machine dies."""
@@ -37,17 +42,24 @@ class LoopbackCluster:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        if self.owns_root:
+            shutil.rmtree(self.root, ignore_errors=True)
 
 
 def _python_m(module: str, *args: str, log: Path) -> subprocess.Popen:
-    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False", "PYTHONUNBUFFERED": "1"}
+    # Dask's scratch space (the scheduler's too: /tmp/dask-scratch-space by default) inside the cluster's folder
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False", "PYTHONUNBUFFERED": "1",
+           "DASK_TEMPORARY_DIRECTORY": str(log.parent)}
     return subprocess.Popen([sys.executable, "-m", module, *args], cwd=PROJECT_ROOT, env=env,
                             stdout=open(log, "wb"), stderr=subprocess.STDOUT)
 
 
-def start(n_workers: int = 2, timeout: float = 60.0) -> LoopbackCluster:
-    """Start the scheduler, then `n_workers` workers, and wait until the scheduler has them all."""
-    root = Path(tempfile.mkdtemp(prefix="harness-dask-"))
+def start(n_workers: int = 2, timeout: float = 60.0, root: Path | None = None) -> LoopbackCluster:
+    """Start the scheduler, then `n_workers` workers, and wait until the scheduler has them all. `root`: the
+    cluster's folder (default a temporary one, removed by `stop`)."""
+    owns = root is None
+    root = Path(tempfile.mkdtemp(prefix="harness-dask-")) if root is None else root
+    root.mkdir(parents=True, exist_ok=True)
     info = root / "scheduler.json"
     scheduler = _python_m("distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                           "--scheduler-file", str(info), log=root / "scheduler.log")
@@ -58,7 +70,7 @@ def start(n_workers: int = 2, timeout: float = 60.0) -> LoopbackCluster:
         time.sleep(0.2)
     time.sleep(0.2)  # the file is written whole, but give it a moment
     address = json.loads(info.read_text())["address"]
-    cluster = LoopbackCluster(address=address, root=root, scheduler=scheduler)
+    cluster = LoopbackCluster(address=address, root=root, scheduler=scheduler, owns_root=owns)
     for i in range(n_workers):
         cluster.workers.append(_python_m(
             "distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
