@@ -3,6 +3,7 @@ opens results/leaderboard.html from disk, offline, and every table and every emb
 import io
 import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +16,9 @@ from harness.training.pool import run_many
 pytestmark = pytest.mark.slow  # starts a server or a browser
 
 
-def _browser():
+def _browser(profile: Path):
+    """Headless Chromium with its profile in `profile` (a tmp_path: without one it leaves
+    /tmp/org.chromium.Chromium.* behind on every run)."""
     webdriver = pytest.importorskip("selenium.webdriver")
     from selenium.webdriver.chrome.service import Service
 
@@ -32,6 +35,7 @@ def _browser():
                 "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync",
                 "--disable-quic"):
         opts.add_argument(arg)
+    opts.add_argument(f"--user-data-dir={profile}")
     return webdriver.Chrome(service=Service(driver), options=opts)
 
 
@@ -56,11 +60,11 @@ def page(tmp_path_factory):
     return write_leaderboard(load_board(results, warn=pytest.fail), results)["html"]
 
 
-def test_report_page_renders_every_table_and_picture_in_headless_chromium(page):
+def test_report_page_renders_every_table_and_picture_in_headless_chromium(page, tmp_path):
     html = page.read_text()
     embedded = html.count("src='data:image/png;base64,")
     assert embedded >= 6 and "http" not in html.replace("https://", "").split("<body>")[0]  # nothing fetched
-    browser = _browser()
+    browser = _browser(tmp_path / "chromium")
     try:
         browser.get(page.as_uri())
         assert browser.title == "Leaderboard"
