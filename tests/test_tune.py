@@ -235,6 +235,9 @@ def test_tiny_study_runs_resumes_and_exports_a_usable_best_toml(results, monkeyp
     back = run_here("harness.tune", "cartpole_dqn", "--trials", "5", *TINY, "--seeds-per-trial", "1",
                     results=results, monkeypatch=monkeypatch, capsys=capsys)
     assert back.returncode == 0 and json.loads((out / "validation.json").read_text())["validated"] == first_verdict
+    # and the table counts that verdict's runs, not the seed-2 runs the folder also holds
+    again_rows = power_section([0], ["current"], power, [].append, run=False, validation_seeds=[0, 1])
+    assert again_rows[0].env_steps == rows[0].env_steps and again_rows[0].cpu_seconds == rows[0].cpu_seconds
 
 
 def tmp_path_factory_dir(results):

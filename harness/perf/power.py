@@ -175,12 +175,22 @@ def minutes(seconds: float | None) -> str:
     return "not known (resumed)" if seconds is None else f"{seconds / 60:.1f} min"
 
 
-def run_cpu_seconds(study_dir: Path, stages: tuple[str, ...] = ("trials", "race", "validation")) -> float:
-    """CPU seconds of a study's runs in `stages`: each run folder's meta.json eval_clock at its last evaluation."""
+def stage_metas(study_dir: Path, stage: str, seeds: list[int] | None = None) -> list[dict[str, Any]]:
+    """The meta.json of each run folder of a study's stage, or only of those on `seeds` (a study validated again on
+    more seeds keeps its runs on all of them; a verdict on fewer counts its own)."""
+    names = None if seeds is None else {f"seed_{s}" for s in seeds}
+    return [json.loads(meta.read_text()) for meta in (study_dir / stage).rglob("meta.json")
+            if names is None or meta.parent.name in names]
+
+
+def run_cpu_seconds(study_dir: Path, stages: tuple[str, ...] = ("trials", "race", "validation"),
+                    validation_seeds: list[int] | None = None) -> float:
+    """CPU seconds of a study's runs in `stages`: each run folder's meta.json eval_clock at its last evaluation
+    (the validation's on `validation_seeds` only, when given)."""
     total = 0.0
     for stage in stages:
-        for meta in (study_dir / stage).rglob("meta.json"):
-            clock = json.loads(meta.read_text()).get("eval_clock") or []
+        for meta in stage_metas(study_dir, stage, validation_seeds if stage == "validation" else None):
+            clock = meta.get("eval_clock") or []
             total += float(clock[-1][2]) if clock else 0.0
     return total
 
@@ -247,9 +257,12 @@ def run_protocol(protocol: Protocol, seed: int, root: Path, say: Emit = print,
     wall = None if stages is None else float(cost["total_seconds"]) - stages.get("ablation", 0.0)
     with_ablation = stages == {} and bool(cost.get("env_steps", {}).get("ablation"))  # no stage times recorded
     steps = {k: n for k, n in cost.get("env_steps", {}).items() if k != "ablation"}
+    mine = stage_metas(out, "validation", list(tuned.seeds))
+    if len(mine) != len(stage_metas(out, "validation")):  # validated again on other seeds: this verdict's runs
+        steps["validation"] = sum(int(m.get("timesteps") or 0) for m in mine)
     return Outcome(protocol.name, seed, v.answer, v.sentence("the objective"), tuned.mean, tuned.ci, tuned.trial,
                    base.mean, base.ci, v.difference, tuned.seeds, wall, int(sum(steps.values())), reused,
-                   run_cpu_seconds(out), with_ablation)
+                   run_cpu_seconds(out, validation_seeds=list(tuned.seeds)), with_ablation)
 
 
 def run_stoppably(cmd: list[str], sink: Any) -> int:
