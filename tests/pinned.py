@@ -104,6 +104,7 @@ race_seeds = 2
 validation_seeds = "0-1"
 timesteps = 600
 pruner = "none"
+window = 2
 [ablation]
 claim = "a wider hidden layer"
 from = ["best"]
@@ -113,10 +114,10 @@ seeds = "100-104"
 """
 
 
-def run_tiny_study(results: Path) -> Path:
-    """The tiny study through the real command's main (one tuning worker, so its trials decide the same pick every
-    time; the race's, validation's and ablation's runs two at a time: processes of the forkserver's, as `python -m
-    harness.tune` makes them), in this process; returns its folder."""
+def run_tiny_study(results: Path, workers: int = 2) -> Path:
+    """The tiny study through the real command's main (two tuning workers, whose trials decide the same pick every
+    time: the in-order schedule, `window = 2`; the race's, validation's and ablation's runs two at a time:
+    processes of the forkserver's, as `python -m harness.tune` makes them), in this process; returns its folder."""
     import contextlib
     import io
 
@@ -126,7 +127,7 @@ def run_tiny_study(results: Path) -> Path:
     study_file.write_text(TINY_STUDY)
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = tune([str(study_file), "--workers", "1", "--stage-workers", "2", "--results", str(results)])
+        code = tune([str(study_file), "--workers", str(workers), "--stage-workers", "2", "--results", str(results)])
     if code != 0:
         raise RuntimeError(out.getvalue() + err.getvalue())
     return results / "studies" / "tiny_pinned"

@@ -94,7 +94,14 @@ class TuneSettings:
     timesteps: int | None = None
     """Env steps per run for trials and validation alike (default: the experiment's total_timesteps)."""
     sampler_seed: int = 0
-    """Seed of the sampler; each worker draws its own stream from it (harness.tuning.study.sampler_seed)."""
+    """Seed of the sampler: each trial draws its own stream from it and its number (with window 0, each worker
+    its own: harness.tuning.study.sampler_seed)."""
+    window: int = 4
+    """The in-order schedule (harness.tuning.schedule): trial n starts once every trial up to n - window has
+    finished, and its sampler and pruner see exactly those (the ones between as running), so the study draws the
+    same trials whatever the number of workers or which finishes first; keep it at least the workers in all (a
+    worker idles while a trial that many numbers back still runs). 0: the free schedule, each trial seeing
+    whatever has finished when it starts."""
     full_budget: bool = True
     """When `timesteps` is below the study file's own total_timesteps, also retrain the baseline and the best tuned
     configuration there on the validation seeds (what a user runs next)."""
@@ -174,13 +181,16 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
         if not isinstance(getattr(s, key), bool):
             raise UserError(f"{where(key)} must be true or false, got {getattr(s, key)!r}")
     for key, low in (("trials", 1), ("seeds_per_trial", 1), ("top_k", 0), ("race", 0), ("race_seeds", 2),
-                     ("startup_trials", 0), ("prune_startup", 0), ("sampler_seed", 0)):
+                     ("startup_trials", 0), ("prune_startup", 0), ("sampler_seed", 0), ("window", 0)):
         value = getattr(s, key)
         if not isinstance(value, int) or isinstance(value, bool) or value < low:
             raise UserError(f"{where(key)} must be an integer >= {low}, got {value!r}")
     s.sampler = choice(s.sampler, SAMPLERS, "sampler")
     s.pruner = choice(s.pruner, PRUNERS, "pruner")
     s.budget = choice(s.budget, BUDGETS, "budget")
+    if s.window and s.pruner == "hyperband":
+        raise UserError(f"{where('window')} = {s.window} cannot keep Hyperband's brackets in order; use pruner "
+                        "median, halving or none with a window, or window 0 with hyperband")
     if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
                                        or s.prune_warmup < 0):
         raise UserError(f"{where('prune_warmup')} must be an integer >= 0 (env steps), got {s.prune_warmup!r}")
@@ -268,7 +278,8 @@ class TuneConfig:
         base.pop("description")
         return {"search_space": json.dumps(self.spec.search_table, sort_keys=True),
                 "objective": json.dumps(self.spec.objective.__dict__, sort_keys=True),
-                "base_experiment": json.dumps(base, sort_keys=True)}
+                "base_experiment": json.dumps(base, sort_keys=True),
+                "window": str(self.settings.window)}
 
     def storage(self) -> optuna.storages.BaseStorage:
         return make_storage(self.study_dir, self.storage_url)

@@ -11,6 +11,7 @@ import json
 import os
 import socket
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
@@ -21,6 +22,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from harness.common.errors import UserError
 from harness.experiment.experiment import Experiment
+from harness.tuning import schedule
 from harness.tuning.baseline import is_baseline, optuna_params
 from harness.tuning.config import TuneConfig, warmup_steps
 from harness.tuning.space import Param, decode
@@ -80,34 +82,50 @@ def no_study(cfg: TuneConfig) -> NoReturn:
 
 
 def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optuna.Study:
-    """Create the study, or join it after checking it is the same study (direction, space, objective, base)."""
+    """Create the study, or join it after checking it is the same study (direction, space, objective, base).
+    Its sampler and pruner keep to the in-order schedule of the window it was made with (harness.tuning.schedule;
+    a study made before `[tune] window` existed keeps the free schedule it ran with)."""
     if not create and cfg.storage_url is None and not journal_path(cfg.study_dir).is_file():
         no_study(cfg)  # before opening the journal, which would leave an empty one (and its folder) behind
     storage, s, spec = cfg.storage(), cfg.settings, cfg.spec
-    pruner = make_pruner(s.pruner, cfg.base, cfg.prune_warmup, s.prune_startup)
     existing = optuna.get_all_study_names(storage)
     if spec.name in existing:
         probe = optuna.load_study(study_name=spec.name, storage=storage)
-        seed = sampler_seed(s.sampler_seed, worker, len(probe.get_trials(deepcopy=False)))
-        study = optuna.load_study(study_name=spec.name, storage=storage, pruner=pruner,
-                                  sampler=make_sampler(s.sampler, seed, s.startup_trials))
+        window = int(probe.user_attrs.get("window", 0))
+        sampler, pruner = sampler_and_pruner(cfg, window, worker, len(probe.get_trials(deepcopy=False)))
+        study = optuna.load_study(study_name=spec.name, storage=storage, pruner=pruner, sampler=sampler)
         check_same_study(study, cfg)
         return study
-    sampler = make_sampler(s.sampler, sampler_seed(s.sampler_seed, worker, 0), s.startup_trials)
     if not create:
         no_study(cfg)
+    sampler, pruner = sampler_and_pruner(cfg, s.window, worker, 0)
     study = optuna.create_study(study_name=spec.name, storage=storage, sampler=sampler, pruner=pruner,
                                 direction=spec.objective.direction,  # type: ignore[arg-type]  # checked by parse_objective
                                 load_if_exists=True)
     for k, v in cfg.attributes().items():
         study.set_user_attr(k, v)
-    study.set_user_attr("sampler", f"{s.sampler} (seed {s.sampler_seed}; worker streams by SeedSequence)")
+    streams = (f"each trial's stream by SeedSequence; in order, window {s.window}" if s.window
+               else "worker streams by SeedSequence")
+    study.set_user_attr("sampler", f"{s.sampler} (seed {s.sampler_seed}; {streams})")
     if not study.trials:  # trial 0: the study file's own configuration; then the priors ([tune] enqueue), once each
         if spec.baseline:
             study.enqueue_trial(optuna_params(spec.params, spec.baseline), user_attrs={"baseline": True})
         for label, values in spec.enqueued.items():
             study.enqueue_trial(optuna_params(spec.params, values), user_attrs={"enqueued": label})
     return study
+
+
+def sampler_and_pruner(cfg: TuneConfig, window: int, worker: int, trials_so_far: int
+                       ) -> tuple[optuna.samplers.BaseSampler, optuna.pruners.BasePruner]:
+    """The study's sampler and pruner: with a window, the in-order schedule's (each trial its own stream, its
+    history fixed); without one, worker `worker`'s own stream (`sampler_seed`) over whatever has finished."""
+    s = cfg.settings
+    pruner = make_pruner(s.pruner, cfg.base, cfg.prune_warmup, s.prune_startup)
+    if not window:
+        return make_sampler(s.sampler, sampler_seed(s.sampler_seed, worker, trials_so_far), s.startup_trials), pruner
+    return (schedule.InOrderSampler(lambda seed: make_sampler(s.sampler, seed, s.startup_trials), s.sampler_seed,
+                                    window),
+            schedule.InOrderPruner(pruner, window))
 
 
 def sampler_seed(seed: int, worker: int, trials_so_far: int) -> int:
@@ -282,3 +300,18 @@ def fail_reason(t: FrozenTrial, trials: list[FrozenTrial]) -> str:
         where = f"{t.user_attrs.get('host', '?')}:{t.user_attrs.get('pid', '?')}"
         return f"worker {where} died mid-trial (its configuration ran again as trial {retry})"
     return "interrupted (Ctrl-C or the command stopped while it ran); re-run the command to resume the study"
+
+
+def fail_dead(study: optuna.Study, cfg: TuneConfig, say: Callable[[str], None] = print) -> None:
+    """Fail (and queue again) the RUNNING trials whose worker is gone: Optuna's stale-heartbeat check on RDB
+    storages (its RetryHeartbeatStaleTrialCallback queues the retry), the PID check on the journal file."""
+    if cfg.storage_url is None:
+        for n in recover_zombies(study):
+            say(f"trial {n} was left running by a dead worker: failed, its parameters queued again")
+        return
+    before = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
+    optuna.storages.fail_stale_trials(study)
+    after = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
+    for n in sorted(before - after):
+        if study.get_trials(deepcopy=False)[n].state == TrialState.FAIL:
+            say(f"trial {n}: no heartbeat for the grace period, its worker is gone: failed, queued again")

@@ -20,9 +20,11 @@ import optuna
 from harness.experiment.evaluations import learning_starts
 from harness.experiment.experiment import Experiment
 from harness.experiment.seeds import trial_seeds
+from harness.tuning import schedule
 from harness.tuning.config import TuneConfig, warmup_steps
 from harness.tuning.objective import Objective
 from harness.tuning.space import apply_params, sample
+from harness.tuning.study import fail_dead
 
 
 class TrialFailed(Exception):
@@ -84,7 +86,13 @@ def run_trial(trial: optuna.Trial, exp: Experiment, seeds: list[int], trial_dir:
 
 def train_trial(trial: optuna.Trial, cfg: TuneConfig) -> float:
     """Sample a configuration of the space for `trial`, train its seeds and return its value (the mean of the
-    seeds' objectives); the seeds, config-id and per-seed values are recorded on the trial."""
+    seeds' objectives); the seeds, config-id and per-seed values are recorded on the trial. Under the in-order
+    schedule it first waits for its turn (harness.tuning.schedule.wait_turn)."""
+    sampler = trial.study.sampler
+    if isinstance(sampler, schedule.InOrderSampler):
+        waited = schedule.wait_turn(trial.study, trial.number, sampler.window, idle=lambda: fail_dead(trial.study, cfg))
+        if waited >= 0.5:
+            trial.set_user_attr("waited_s", round(waited, 1))
     values = sample(trial, cfg.spec.params)
     exp = apply_params(cfg.base, values)
     seeds = trial_seeds(cfg.spec.name, trial.number, cfg.settings.seeds_per_trial, cfg.settings.sampler_seed)

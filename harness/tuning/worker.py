@@ -25,9 +25,9 @@ from harness.tuning.study import (
     NOT_RUN,
     budget_spent,
     budget_taken,
+    fail_dead,
     is_not_run,
     open_study,
-    recover_zombies,
 )
 from harness.tuning.trial import TrialFailed, train_trial
 
@@ -138,7 +138,7 @@ def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) 
                     f"{t.number} (worker {t.user_attrs.get('host', '?')}:{t.user_attrs.get('pid', '?')}): "
                     f"{_stale_rule(cfg)}")
         time.sleep(2.0 if cfg.storage_url is None else float(heartbeat_settings()[0]))
-        _fail_dead(study, cfg, say)
+        fail_dead(study, cfg, say)
 
 
 def budget_text(study: optuna.Study, cfg: TuneConfig) -> str:
@@ -155,18 +155,3 @@ def _stale_rule(cfg: TuneConfig) -> str:
     if cfg.storage_url is None:
         return "if its worker process is gone, the trial is failed and run again"
     return f"if its heartbeat stops for {heartbeat_settings()[1]} s, the trial is failed and run again"
-
-
-def _fail_dead(study: optuna.Study, cfg: TuneConfig, say: Callable[[str], None]) -> None:
-    """Fail (and queue again) the RUNNING trials whose worker is gone: Optuna's stale-heartbeat check on RDB
-    storages (its RetryHeartbeatStaleTrialCallback queues the retry), the PID check on the journal file."""
-    if cfg.storage_url is None:
-        for n in recover_zombies(study):
-            say(f"trial {n} was left running by a dead worker: failed, its parameters queued again")
-        return
-    before = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
-    optuna.storages.fail_stale_trials(study)
-    after = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
-    for n in sorted(before - after):
-        if study.get_trials(deepcopy=False)[n].state == TrialState.FAIL:
-            say(f"trial {n}: no heartbeat for the grace period, its worker is gone: failed, queued again")

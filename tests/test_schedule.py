@@ -1,0 +1,88 @@
+"""The in-order schedule ([tune] window): a study drawn by TPE and pruned by the median pruner is the same study
+whatever the number of workers and whichever trial finishes first; without it, it is not."""
+import math
+import multiprocessing
+import random
+import time
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+from harness.tuning import config, schedule, trial, worker
+from harness.tuning.study import open_study
+
+
+def fake_run_trial(trial_, exp, seeds, trial_dir, objective, warmup, command=""):
+    """A trial's runs without training: a smooth score of the configuration and the seed, reported at each
+    evaluation as a learning curve, each evaluation after a random pause (so the workers finish in a random order)."""
+    h = exp.hyperparams
+    peak = 500 - 60 * (math.log10(h["learning_rate"]) + 3) ** 2 - 2000 * abs(h["gamma"] - 0.99) + 3 * (seeds[0] % 7)
+    for step in range(2000, 20_001, 2000):
+        time.sleep(random.random() * 0.03)
+        trial_.report(peak * step / 20_000, step)
+        if step >= warmup and trial_.should_prune():
+            raise optuna.TrialPruned()
+    return [peak]
+
+
+def run_study(results, workers, window, trials=14):
+    cfg = config.load("cartpole_dqn", results, {"trials": trials, "window": window, "startup_trials": 5,
+                                                "prune_startup": 3, "sampler_seed": 7})
+    procs = [multiprocessing.get_context("fork").Process(target=worker.worker, args=(cfg, i)) for i in range(workers)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+        assert p.exitcode == 0
+    study = open_study(cfg, create=False)
+    return [(t.number, t.state, t.params, t.value, sorted(t.intermediate_values)) for t in study.trials
+            if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+
+
+@pytest.fixture
+def fake_training(monkeypatch):
+    monkeypatch.setattr(trial, "run_trial", fake_run_trial)
+    random.seed()
+
+
+def test_a_windowed_study_is_the_same_with_one_worker_or_two_in_any_order(tmp_path, fake_training):
+    one = run_study(tmp_path / "one", workers=1, window=2)
+    two = run_study(tmp_path / "two", workers=2, window=2)
+    again = run_study(tmp_path / "again", workers=2, window=2)
+    assert len(one) == 14
+    assert any(state == TrialState.PRUNED for _, state, *_ in one)  # the pruner had its say
+    assert two == one and again == one
+
+
+def test_without_a_window_the_workers_draw_other_trials(tmp_path, fake_training):
+    one = run_study(tmp_path / "one", workers=1, window=0)
+    two = run_study(tmp_path / "two", workers=2, window=0)
+    assert [params for _, _, params, *_ in two] != [params for _, _, params, *_ in one]
+
+
+def test_a_trial_sees_the_finished_trials_a_window_back_and_those_between_as_running(tmp_path):
+    study = optuna.create_study()
+    for x in range(3):
+        study.enqueue_trial({"x": float(x)})
+        study.optimize(lambda t: t.suggest_float("x", 0, 9), n_trials=1)
+    running = study.ask({"x": optuna.distributions.FloatDistribution(0, 9)})
+    running.set_user_attr(schedule.DRAWN, "c")
+    fresh = study.ask()
+    trials = study.get_trials(deepcopy=False)
+    assert schedule.ready(trials, fresh.number, 2)  # trial 2 finished, trial 3 drawn
+    assert not schedule.ready(trials, fresh.number + 1, 3)  # for trial 5: trial 4 runs but has drawn nothing yet
+    seen = {t.number: t.state for t in schedule.history(trials, fresh.number, 3)}
+    assert seen == {0: TrialState.COMPLETE, 1: TrialState.COMPLETE, 2: TrialState.RUNNING, 3: TrialState.RUNNING,
+                    4: TrialState.RUNNING}
+    assert [t.number for t in schedule.view(study, fresh.number, 3, finished_only=True).get_trials()] == [0, 1]
+
+
+def test_a_window_is_refused_with_hyperband_and_must_be_a_whole_number():
+    from harness.common.errors import UserError
+
+    with pytest.raises(UserError, match="cannot keep Hyperband's brackets in order"):
+        config.resolve_settings({"pruner": "hyperband"}, {})
+    with pytest.raises(UserError, match=r"\[tune\] window must be an integer >= 0"):
+        config.resolve_settings({"window": -1}, {})
+    assert config.resolve_settings({"pruner": "hyperband", "window": 0}, {}).window == 0
