@@ -2,12 +2,12 @@
 
     python -m tests.pinned study DIR       # a finished study folder's numbers, as JSON
     python -m tests.pinned run DIR         # a run folder's numbers (final evaluation and the curve)
-    python -m tests.pinned write           # re-make tests/data/tiny_study.json from the tiny study (one worker)
+    python -m tests.pinned write           # re-make tests/data/tiny_study.json from the tiny study (two workers)
 
 A study's numbers: every trial (state, parameters, value, per-seed values, seeds), the race (seeds, each entrant's
 values), validation (each configuration's per-seed values and finals), the ablation's cells, best.toml's
-validated score, and report.md with its clock lines removed. Only what a one-worker study decides (a parallel
-study's pick depends on which trial finishes first) and nothing that is a time.
+validated score, and report.md with its clock lines removed. What the study decides (in order, `window`, it is the
+same with one worker or two) and nothing that is a time.
 """
 from __future__ import annotations
 

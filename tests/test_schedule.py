@@ -86,3 +86,19 @@ def test_a_window_is_refused_with_hyperband_and_must_be_a_whole_number():
     with pytest.raises(UserError, match=r"\[tune\] window must be an integer >= 0"):
         config.resolve_settings({"window": -1}, {})
     assert config.resolve_settings({"pruner": "hyperband", "window": 0}, {}).window == 0
+
+
+def test_the_report_says_how_the_trials_were_scheduled_and_what_waiting_cost():
+    from harness.tuning.report import schedule_words
+
+    study = optuna.create_study()
+    assert schedule_words(study).startswith("Free schedule")  # a study made before the window existed
+    study.set_user_attr("window", "4")
+    for waited in (1.5, None, 2.25):
+        t = study.ask()
+        if waited:
+            t.set_user_attr("waited_s", waited)
+        study.tell(t, 1.0)
+    assert schedule_words(study) == ("In order, window 4: each trial was drawn and judged on the trials up to 4 "
+                                     "numbers before it, finished (the same study with any number of workers); "
+                                     "workers waited 3.8 s for their turn in all.")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import optuna
 from optuna.trial import TrialState
 
 from harness.common import format as fmt
@@ -181,7 +182,20 @@ def header(r: StudyResult) -> list[str]:
             f" per trial (derived from study and trial number, >= {TUNING_SEED_BASE:,}). Storage: "
             f"`{'journal.log (in this folder)' if cfg.storage_url is None else cfg.describe_storage()}`.", "",
             f"Trials{budget_words(s)}: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
-            (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else "."), ""]
+            (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else ".") +
+            f" {schedule_words(r.study)}", ""]
+
+
+def schedule_words(study: optuna.Study) -> str:
+    """How the study's trials were scheduled (harness.tuning.schedule), and what waiting for their turn cost."""
+    window = int(study.user_attrs.get("window", 0))
+    if not window:
+        return ("Free schedule: each trial saw whatever had finished when it started, so a study with several "
+                "workers need not draw the same trials twice.")
+    waited = sum(float(t.user_attrs.get("waited_s", 0.0)) for t in study.trials)
+    return (f"In order, window {window}: each trial was drawn and judged on the trials up to {window} numbers "
+            f"before it, finished (the same study with any number of workers); workers waited {waited:.1f} s for "
+            "their turn in all.")
 
 
 def budget_words(s: TuneSettings) -> str:
