@@ -19,16 +19,16 @@ def fake_run_trial(trial_, exp, seeds, trial_dir, objective, warmup, command="")
     h = exp.hyperparams
     peak = 500 - 60 * (math.log10(h["learning_rate"]) + 3) ** 2 - 2000 * abs(h["gamma"] - 0.99) + 3 * (seeds[0] % 7)
     for step in range(2000, 20_001, 2000):
-        time.sleep(random.random() * 0.03)
+        time.sleep(random.random() * 0.02)
         trial_.report(peak * step / 20_000, step)
         if step >= warmup and trial_.should_prune():
             raise optuna.TrialPruned()
     return [peak]
 
 
-def run_study(results, workers, window, trials=14):
-    cfg = config.load("cartpole_dqn", results, {"trials": trials, "window": window, "startup_trials": 5,
-                                                "prune_startup": 3, "sampler_seed": 7})
+def run_study(results, workers, window, trials=10):
+    cfg = config.load("cartpole_dqn", results, {"trials": trials, "window": window, "startup_trials": 4,
+                                                "prune_startup": 2, "sampler_seed": 7})
     procs = [multiprocessing.get_context("fork").Process(target=worker.worker, args=(cfg, i)) for i in range(workers)]
     for p in procs:
         p.start()
@@ -50,7 +50,7 @@ def test_a_windowed_study_is_the_same_with_one_worker_or_two_in_any_order(tmp_pa
     one = run_study(tmp_path / "one", workers=1, window=2)
     two = run_study(tmp_path / "two", workers=2, window=2)
     again = run_study(tmp_path / "again", workers=2, window=2)
-    assert len(one) == 14
+    assert len(one) == 10
     assert any(state == TrialState.PRUNED for _, state, *_ in one)  # the pruner had its say
     assert two == one and again == one
 

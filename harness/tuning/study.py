@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -91,7 +92,8 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
     existing = optuna.get_all_study_names(storage)
     if spec.name in existing:
         probe = optuna.load_study(study_name=spec.name, storage=storage)
-        window = int(probe.user_attrs.get("window", 0))
+        attrs = made_attributes(probe)
+        window = int(attrs.get("window", 0))
         sampler, pruner = sampler_and_pruner(cfg, window, worker, len(probe.get_trials(deepcopy=False)))
         study = optuna.load_study(study_name=spec.name, storage=storage, pruner=pruner, sampler=sampler)
         check_same_study(study, cfg)
@@ -102,17 +104,32 @@ def open_study(cfg: TuneConfig, *, create: bool = True, worker: int = 0) -> optu
     study = optuna.create_study(study_name=spec.name, storage=storage, sampler=sampler, pruner=pruner,
                                 direction=spec.objective.direction,  # type: ignore[arg-type]  # checked by parse_objective
                                 load_if_exists=True)
-    for k, v in cfg.attributes().items():
-        study.set_user_attr(k, v)
-    streams = (f"each trial's stream by SeedSequence; in order, window {s.window}" if s.window
-               else "worker streams by SeedSequence")
-    study.set_user_attr("sampler", f"{s.sampler} (seed {s.sampler_seed}; {streams})")
     if not study.trials:  # trial 0: the study file's own configuration; then the priors ([tune] enqueue), once each
         if spec.baseline:
             study.enqueue_trial(optuna_params(spec.params, spec.baseline), user_attrs={"baseline": True})
         for label, values in spec.enqueued.items():
             study.enqueue_trial(optuna_params(spec.params, values), user_attrs={"enqueued": label})
+    # the attributes last, the window first and the search space after it: a worker that joins the study the moment
+    # it appears waits for its search space (made_attributes), and then finds its window and first trials there
+    attrs = cfg.attributes()
+    for k in sorted(attrs, key=lambda k: k != "window"):
+        study.set_user_attr(k, attrs[k])
+    streams = (f"each trial's stream by SeedSequence; in order, window {s.window}" if s.window
+               else "worker streams by SeedSequence")
+    study.set_user_attr("sampler", f"{s.sampler} (seed {s.sampler_seed}; {streams})")
     return study
+
+
+def made_attributes(study: optuna.Study, wait: float = 30.0) -> dict[str, Any]:
+    """The study's attributes, once the process that created it has written them: a worker joining a study
+    another machine created a moment ago waits for them (else it would take a new study for one made before
+    `[tune] window` and join it on the free schedule). A study that never gets them is taken as it is."""
+    deadline = time.monotonic() + wait
+    attrs = study.user_attrs
+    while "search_space" not in attrs and time.monotonic() < deadline:
+        time.sleep(0.1)
+        attrs = study.user_attrs
+    return attrs
 
 
 def sampler_and_pruner(cfg: TuneConfig, window: int, worker: int, trials_so_far: int
