@@ -101,4 +101,4 @@ def test_the_report_says_how_the_trials_were_scheduled_and_what_waiting_cost():
         study.tell(t, 1.0)
     assert schedule_words(study) == ("In order, window 4: each trial was drawn and judged on the trials up to 4 "
                                      "numbers before it, finished (the same study with any number of workers); "
-                                     "workers waited 3.8 s for their turn in all.")
+                                     "2 trials waited for their turn, 3.8 s in all.")

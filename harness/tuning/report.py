@@ -192,10 +192,11 @@ def schedule_words(study: optuna.Study) -> str:
     if not window:
         return ("Free schedule: each trial saw whatever had finished when it started, so a study with several "
                 "workers need not draw the same trials twice.")
-    waited = sum(float(t.user_attrs.get("waited_s", 0.0)) for t in study.trials)
+    waits = [float(t.user_attrs["waited_s"]) for t in study.trials if "waited_s" in t.user_attrs]
+    cost = (f"{len(waits)} trial{'s' if len(waits) != 1 else ''} waited for {'their' if len(waits) != 1 else 'its'} "
+            f"turn, {sum(waits):.1f} s in all" if waits else "no trial waited half a second for its turn")
     return (f"In order, window {window}: each trial was drawn and judged on the trials up to {window} numbers "
-            f"before it, finished (the same study with any number of workers); workers waited {waited:.1f} s for "
-            "their turn in all.")
+            f"before it, finished (the same study with any number of workers); {cost}.")
 
 
 def budget_words(s: TuneSettings) -> str:
