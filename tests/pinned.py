@@ -20,6 +20,8 @@ from typing import Any
 
 DATA = Path(__file__).resolve().parent / "data"
 CLOCK = re.compile(r"(\d+(\.\d+)? min|\d+(\.\d+)? s\b)")
+WAITS = re.compile(r"no trial waited half a second for its turn|\d+ trials? waited for (its|their) turn, <time> in all")
+"""How long trials waited for their turn (harness.tuning.report.schedule_words): a time, like the clock lines."""
 
 
 def trials(study_dir: Path, name: str) -> list[dict[str, Any]]:
@@ -67,7 +69,8 @@ def study_numbers(study_dir: Path, name: str | None = None) -> dict[str, Any]:
     report = study_dir / "report.md"
     if report.is_file():
         root = str(study_dir.parent.parent)
-        out["report"] = [CLOCK.sub("<time>", line).replace(root, "<results>") for line in report.read_text().splitlines()]
+        out["report"] = [WAITS.sub("<waits>", CLOCK.sub("<time>", line)).replace(root, "<results>")
+                         for line in report.read_text().splitlines()]
     return out
 
 
