@@ -81,8 +81,10 @@ def test_a_trial_sees_the_finished_trials_a_window_back_and_those_between_as_run
 def test_a_window_is_refused_with_hyperband_and_must_be_a_whole_number():
     from harness.common.errors import UserError
 
-    with pytest.raises(UserError, match="cannot keep Hyperband's brackets in order"):
+    with pytest.raises(UserError, match=r"\[tune\] pruner hyperband with \[tune\] window = 4: Hyperband's brackets"):
         config.resolve_settings({"pruner": "hyperband"}, {})
+    with pytest.raises(UserError, match=r"--pruner hyperband with \[tune\] window = 4: .* \(--window 0\)"):
+        config.resolve_settings({}, {"pruner": "hyperband"})
     with pytest.raises(UserError, match=r"\[tune\] window must be an integer >= 0"):
         config.resolve_settings({"window": -1}, {})
     assert config.resolve_settings({"pruner": "hyperband", "window": 0}, {}).window == 0

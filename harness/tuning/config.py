@@ -189,8 +189,8 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
     s.pruner = choice(s.pruner, PRUNERS, "pruner")
     s.budget = choice(s.budget, BUDGETS, "budget")
     if s.window and s.pruner == "hyperband":
-        raise UserError(f"{where('window')} = {s.window} cannot keep Hyperband's brackets in order; use pruner "
-                        "median, halving or none with a window, or window 0 with hyperband")
+        raise UserError(f"{where('pruner')} hyperband with {where('window')} = {s.window}: Hyperband's brackets cannot "
+                        "be kept in order; use window 0 with hyperband (--window 0), or pruner median, halving or none")
     if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
                                        or s.prune_warmup < 0):
         raise UserError(f"{where('prune_warmup')} must be an integer >= 0 (env steps), got {s.prune_warmup!r}")
