@@ -46,6 +46,7 @@ def fake_training(monkeypatch):
     random.seed()
 
 
+@pytest.mark.slow  # three small studies, about 15 s
 def test_a_windowed_study_is_the_same_with_one_worker_or_two_in_any_order(tmp_path, fake_training):
     one = run_study(tmp_path / "one", workers=1, window=2)
     two = run_study(tmp_path / "two", workers=2, window=2)
@@ -55,6 +56,7 @@ def test_a_windowed_study_is_the_same_with_one_worker_or_two_in_any_order(tmp_pa
     assert two == one and again == one
 
 
+@pytest.mark.slow  # two small studies
 def test_without_a_window_the_workers_draw_other_trials(tmp_path, fake_training):
     one = run_study(tmp_path / "one", workers=1, window=0)
     two = run_study(tmp_path / "two", workers=2, window=0)
