@@ -23,10 +23,9 @@ def make_parser() -> ArgumentParser:
     p.add_argument("name", help="experiment name with a [search] table in studies/NAME.toml (or a study file's path)")
     p.add_argument("--workers", type=int, default=None, help="tuning processes (default: 1 per core)")
     p.add_argument("--stage-workers", type=int, default=None, metavar="N",
-                   help="processes for the race's, validation's and ablation's runs (default: --workers). With "
-                        "--workers 1 the trials decide the same pick every time (parallel TPE depends on which "
-                        "trial finishes first) and the later runs still use every core: seeded, independent runs "
-                        "score the same however many run at once")
+                   help="processes for the race's, validation's and ablation's runs (default: --workers): "
+                        "seeded, independent runs score the same however many run at once, so this changes only "
+                        "the wall time (the trials' order is kept by --window, whatever --workers is)")
     study = p.add_argument_group("how the study runs", "each overrides the study file's [tune] table, whose key has "
                                  "the same name (seeds_per_trial for --seeds-per-trial)")
     add_flags(study)
