@@ -597,3 +597,51 @@ def test_an_interrupted_stage_counts_in_the_studys_wall(tmp_path):
     study = second.study_seconds()
     assert study["trials"] == pytest.approx(0.2, abs=0.1) and study["validation"] == pytest.approx(0.3, abs=0.1)
     assert second.commands() == 2
+
+
+@pytest.mark.slow
+def test_the_answer_is_on_disk_before_the_ablation_trains_and_a_stop_there_keeps_it(tmp_path, monkeypatch, capsys):
+    """make run's verdict comes with its report and best.toml once validation ends; the ablation (minutes more,
+    and it cannot change the verdict) follows. Stopped in the ablation, the study keeps the answer and the same
+    command finishes the ablation."""
+    import contextlib
+    import io
+
+    from pinned import TINY_STUDY
+
+    from harness.tune import main as tune
+    from harness.tuning import ablation
+
+    results = tmp_path / "results"
+    results.mkdir()
+    study_file = tmp_path / "tiny_pinned.toml"
+    study_file.write_text(TINY_STUDY.replace("trials = 4", "trials = 2").replace("race = 2", "race = 0"))
+    out = results / "studies" / "tiny_pinned"
+    seen: dict[str, str] = {}
+    real = ablation.run_ablation
+
+    def stopped(*args, **kwargs):
+        seen["report"] = (out / "report.md").read_text()
+        seen["best"] = (out / "best.toml").read_text()
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ablation, "run_ablation", stopped)
+    argv = [str(study_file), "--workers", "1", "--results", str(results)]
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(io.StringIO()):
+        code = tune(argv)
+    assert code == 130
+    answer = seen["report"].splitlines()[4]
+    assert seen["report"].splitlines()[2] == "## Did tuning help?" and "difference" in answer
+    assert "## The claim, tested by ablation\n\nRunning when this report was written" in seen["report"]
+    assert "[validation]" in seen["best"]
+    said = printed.getvalue()
+    assert "The answer, before the ablation" in said and "now the ablation of the claim" in said
+    assert (out / "report.md").read_text() == seen["report"]  # the stop left the answer as it was
+
+    monkeypatch.setattr(ablation, "run_ablation", real)
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        assert tune(argv) == 0
+    report = (out / "report.md").read_text()
+    assert report.splitlines()[4] == answer
+    assert "Running when this report was written" not in report and "| best tuned | the full claim |" in report

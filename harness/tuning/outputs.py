@@ -44,9 +44,12 @@ def write_cost(r: StudyResult) -> None:
     write_json(r.cfg.study_dir / "cost.json", r.cost)
 
 
-def tell(r: StudyResult, console: Console) -> None:
-    """The command's last lines: the verdict, what best.toml holds, where the report is."""
+def tell(r: StudyResult, console: Console, *, before_ablation: bool = False) -> None:
+    """The command's last lines: the verdict, what best.toml holds, where the report is. `before_ablation`: the
+    same once validation has answered, with what is still to come (the ablation, which does not change them)."""
     v, out = r.validation, r.cfg.study_dir
+    if before_ablation:
+        console.print("[bold]The answer, before the ablation of the claim (which does not change it):[/]")
     if v.verdict is not None:
         console.print(f"[bold]{v.verdict.sentence(metric_words(r.cfg))}[/]")
     b = v.winner
@@ -54,6 +57,9 @@ def tell(r: StudyResult, console: Console) -> None:
         console.print(f"best.toml: {'the study file' + chr(39) + 's own configuration' if b.baseline else f'trial {b.trial}'}, "
                       f"validated {b.mean:.2f} [{b.ci[0]:.2f}, {b.ci[1]:.2f}] on seeds {fmt.seeds(b.seeds)} -> {out / 'best.toml'}")
     console.print(f"report: {out / 'report.md'}")
+    if before_ablation:
+        console.print("now the ablation of the claim; it adds its section to report.md when it ends (Ctrl-C keeps "
+                      "the report as it is: the same command resumes the ablation from its finished runs)")
 
 
 def write_best(path: Path, cfg: TuneConfig, best: Validated, against: Validated | None = None,

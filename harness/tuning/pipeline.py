@@ -10,7 +10,7 @@ import contextlib
 import multiprocessing
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import optuna
@@ -38,11 +38,13 @@ from harness.tuning.worker import budget_text, worker_process
 
 
 def run(cfg: TuneConfig, workers: int, console: Console, *, stage_workers: int | None = None,
-        clock: Clock | None = None) -> StudyResult:
+        clock: Clock | None = None, answered: Callable[[StudyResult], None] | None = None) -> StudyResult:
     """The stages, each once, in order: trials on `workers` processes until the study's budget, the race,
     validation (the race's winner, or the top_k trials, beside the baseline), the ablation, the summary. The race,
     validation and ablation run their runs on `stage_workers` processes (default `workers`): seeded, independent
-    runs, whose numbers do not depend on how many run at once. `clock` times the stages (see `Clock`)."""
+    runs, whose numbers do not depend on how many run at once. `clock` times the stages (see `Clock`).
+    `answered` is given the result once validation has answered "did tuning help?" and before an ablation runs
+    (its `ablation_pending` set), so the answer is on disk while the ablation trains."""
     say = console.print
     runners = stage_workers or workers
     clock = clock or Clock(cfg.study_dir / LEDGER)
@@ -62,6 +64,11 @@ def run(cfg: TuneConfig, workers: int, console: Console, *, stage_workers: int |
             result.validation = validation.validate(cfg, baseline_trial(study), chosen, runners, report=say)
     tuned = result.validation.best_tuned
     if cfg.spec.ablation is not None and s.ablation and result.validation.validated:
+        if answered is not None:
+            summarise(result)
+            result.ablation_pending = True
+            answered(result)
+            result.ablation_pending = False
         starts = {"baseline": {}, **({"best": tuned.hyperparams} if tuned is not None else {})}
         with clock.stage("ablation"):
             result.ablation = ablation.run_ablation(cfg, cfg.spec.ablation, starts, runners, report=say)
@@ -78,7 +85,12 @@ def tune(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False
         delete_study(cfg)
         console.print(f"deleted study {cfg.spec.name} and {cfg.study_dir}")
     clock = Clock(cfg.study_dir / LEDGER)
-    result = run(cfg, workers, console, stage_workers=stage_workers, clock=clock)
+
+    def answered(r: StudyResult) -> None:
+        outputs.write(r)
+        outputs.tell(r, console, before_ablation=True)
+
+    result = run(cfg, workers, console, stage_workers=stage_workers, clock=clock, answered=answered)
     outputs.write(result)
     clock.add("reports", clock.total() - sum(clock.seconds.values()))
     study = clock.study_seconds()

@@ -309,6 +309,16 @@ def exploratory_lines(x: Exploratory | None) -> list[str]:
     return lines + [""]
 
 
+def pending_ablation_lines(cfg: TuneConfig) -> list[str]:
+    """The ablation's place in a report written once validation answered, while the ablation trains."""
+    assert cfg.spec.ablation is not None
+    return ["## The claim, tested by ablation", "",
+            f"Running when this report was written: the claim ({cfg.spec.ablation.claim}) tested on seeds "
+            f"{fmt.seeds(cfg.spec.ablation.seeds)}. `harness.tune` rewrites this report with its table when it "
+            "ends; if the command was stopped first, the same command resumes the ablation from its finished runs. "
+            "It does not change the answer above.", ""]
+
+
 def render(r: StudyResult, plots: list[str]) -> str:
     """report.md of a StudyResult; `plots` are the picture files written beside it."""
     cfg = r.cfg
@@ -318,6 +328,8 @@ def render(r: StudyResult, plots: list[str]) -> str:
     lines += validated_lines(cfg, r.validation)
     if r.ablation is not None:
         lines += ablation_lines(r.ablation, cfg, r.episode_length)
+    elif r.ablation_pending:
+        lines += pending_ablation_lines(cfg)
     lines += top_lines(r) + importance_lines(r.importances, cfg, r.ablation is not None) + failed_lines(r)
     lines += exploratory_lines(r.exploratory)
     if plots:

@@ -27,5 +27,7 @@ class StudyResult:
     exploratory: Exploratory | None = None
     episode_length: float | None = None
     """The random policy's mean episode length on the env (DQN's anneal lengths in episodes), measured once."""
+    ablation_pending: bool = False
+    """Validation has answered and the ablation is about to run: the files written now say it is to come."""
     cost: dict[str, Any] = field(default_factory=dict)
     """cost.json: workers, wall seconds by stage, env steps by stage."""
