@@ -600,12 +600,16 @@ def test_an_interrupted_stage_counts_in_the_studys_wall(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_answer_is_on_disk_before_the_ablation_trains_and_a_stop_there_keeps_it(tmp_path, monkeypatch, capsys):
+@pytest.mark.xdist_group("tiny_study")
+def test_the_answer_is_on_disk_before_the_ablation_trains_and_a_stop_there_keeps_it(tiny_study, tmp_path,
+                                                                                   monkeypatch):
     """make run's verdict comes with its report and best.toml once validation ends; the ablation (minutes more,
     and it cannot change the verdict) follows. Stopped in the ablation, the study keeps the answer and the same
-    command finishes the ablation."""
+    command finishes the ablation. On a copy of the tiny study without its ablation.json and report: the command
+    resumes it (every run is there), so only the order of the writes is under test."""
     import contextlib
     import io
+    import shutil
 
     from pinned import TINY_STUDY
 
@@ -613,10 +617,13 @@ def test_the_answer_is_on_disk_before_the_ablation_trains_and_a_stop_there_keeps
     from harness.tuning import ablation
 
     results = tmp_path / "results"
-    results.mkdir()
-    study_file = tmp_path / "tiny_pinned.toml"
-    study_file.write_text(TINY_STUDY.replace("trials = 4", "trials = 2").replace("race = 2", "race = 0"))
+    shutil.copytree(tiny_study.parent.parent, results)
     out = results / "studies" / "tiny_pinned"
+    finished = (out / "report.md").read_text()
+    (out / "report.md").unlink()
+    (out / "ablation.json").unlink()
+    study_file = tmp_path / "tiny_pinned.toml"
+    study_file.write_text(TINY_STUDY)
     seen: dict[str, str] = {}
     real = ablation.run_ablation
 
@@ -626,13 +633,13 @@ def test_the_answer_is_on_disk_before_the_ablation_trains_and_a_stop_there_keeps
         raise KeyboardInterrupt
 
     monkeypatch.setattr(ablation, "run_ablation", stopped)
-    argv = [str(study_file), "--workers", "1", "--results", str(results)]
+    argv = [str(study_file), "--workers", "2", "--stage-workers", "2", "--results", str(results)]
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(io.StringIO()):
         code = tune(argv)
     assert code == 130
-    answer = seen["report"].splitlines()[4]
-    assert seen["report"].splitlines()[2] == "## Did tuning help?" and "difference" in answer
+    lines = seen["report"].splitlines()
+    assert lines[2] == "## Did tuning help?" and lines[4] == finished.splitlines()[4]  # the answer, as it will stay
     assert "## The claim, tested by ablation\n\nRunning when this report was written" in seen["report"]
     assert "[validation]" in seen["best"]
     said = printed.getvalue()
@@ -643,5 +650,6 @@ def test_the_answer_is_on_disk_before_the_ablation_trains_and_a_stop_there_keeps
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         assert tune(argv) == 0
     report = (out / "report.md").read_text()
-    assert report.splitlines()[4] == answer
+    assert report.splitlines()[4] == lines[4]
     assert "Running when this report was written" not in report and "| best tuned | the full claim |" in report
+    assert json.loads((out / "ablation.json").read_text())["cells"]
