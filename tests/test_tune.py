@@ -645,6 +645,10 @@ def test_the_answer_is_on_disk_before_the_ablation_trains_and_a_stop_there_keeps
     said = printed.getvalue()
     assert "The answer, before the ablation" in said and "now the ablation of the claim" in said
     assert (out / "report.md").read_text() == seen["report"]  # the stop left the answer as it was
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        assert tune(argv + ["--report"]) == 0  # made again from the study's files: says what is missing
+    again = (out / "report.md").read_text()
+    assert again.splitlines()[4] == lines[4] and "Not run to its end (the claim (a wider hidden layer)" in again
 
     monkeypatch.setattr(ablation, "run_ablation", real)
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):

@@ -66,9 +66,9 @@ def run(cfg: TuneConfig, workers: int, console: Console, *, stage_workers: int |
     if cfg.spec.ablation is not None and s.ablation and result.validation.validated:
         if answered is not None:
             summarise(result)
-            result.ablation_pending = True
+            result.ablation_pending = "running"
             answered(result)
-            result.ablation_pending = False
+            result.ablation_pending = None
         starts = {"baseline": {}, **({"best": tuned.hyperparams} if tuned is not None else {})}
         with clock.stage("ablation"):
             result.ablation = ablation.run_ablation(cfg, cfg.spec.ablation, starts, runners, report=say)
@@ -122,6 +122,9 @@ def load(cfg: TuneConfig) -> StudyResult:
                          validation.decode(scoring.read(d / "validation.json")),
                          ablation.decode(scoring.read(d / "ablation.json"), cfg.spec.ablation),
                          cost=scoring.read(d / "cost.json") or {})
+    if (result.ablation is None and cfg.spec.ablation is not None and cfg.settings.ablation
+            and result.validation.validated):
+        result.ablation_pending = "not run"
     summarise(result)
     return result
 

@@ -309,14 +309,19 @@ def exploratory_lines(x: Exploratory | None) -> list[str]:
     return lines + [""]
 
 
-def pending_ablation_lines(cfg: TuneConfig) -> list[str]:
-    """The ablation's place in a report written once validation answered, while the ablation trains."""
-    assert cfg.spec.ablation is not None
-    return ["## The claim, tested by ablation", "",
-            f"Running when this report was written: the claim ({cfg.spec.ablation.claim}) tested on seeds "
-            f"{fmt.seeds(cfg.spec.ablation.seeds)}. `harness.tune` rewrites this report with its table when it "
-            "ends; if the command was stopped first, the same command resumes the ablation from its finished runs. "
-            "It does not change the answer above.", ""]
+def pending_ablation_lines(cfg: TuneConfig, why: str) -> list[str]:
+    """The ablation's place in a report without it: written once validation answered, while the ablation trains
+    (`why` "running"), or by --report of a study whose ablation has not finished ("not run")."""
+    plan = cfg.spec.ablation
+    assert plan is not None
+    what = f"the claim ({plan.claim}) tested on seeds {fmt.seeds(plan.seeds)}"
+    first = (f"Running when this report was written: {what}. `harness.tune` rewrites this report with its table "
+             "when it ends; if the command was stopped first, the same command resumes the ablation from its "
+             "finished runs." if why == "running" else
+             f"Not run to its end ({what}): the command that made this study was stopped before the ablation "
+             f"ended, or ran with --no-ablation. `python -m harness.tune {cfg.spec.name}` (without --no-ablation) "
+             "runs it from whatever runs it finished and rewrites this report.")
+    return ["## The claim, tested by ablation", "", f"{first} It does not change the answer above.", ""]
 
 
 def render(r: StudyResult, plots: list[str]) -> str:
@@ -329,7 +334,7 @@ def render(r: StudyResult, plots: list[str]) -> str:
     if r.ablation is not None:
         lines += ablation_lines(r.ablation, cfg, r.episode_length)
     elif r.ablation_pending:
-        lines += pending_ablation_lines(cfg)
+        lines += pending_ablation_lines(cfg, r.ablation_pending)
     lines += top_lines(r) + importance_lines(r.importances, cfg, r.ablation is not None) + failed_lines(r)
     lines += exploratory_lines(r.exploratory)
     if plots:

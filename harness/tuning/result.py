@@ -27,7 +27,9 @@ class StudyResult:
     exploratory: Exploratory | None = None
     episode_length: float | None = None
     """The random policy's mean episode length on the env (DQN's anneal lengths in episodes), measured once."""
-    ablation_pending: bool = False
-    """Validation has answered and the ablation is about to run: the files written now say it is to come."""
+    ablation_pending: str | None = None
+    """Why the study's ablation is not in `ablation` when it has one to run: "running" (validation has answered and
+    the ablation is about to train: the files written now say so) or "not run" (`--report` of a study stopped
+    before its ablation ended, or made with --no-ablation)."""
     cost: dict[str, Any] = field(default_factory=dict)
     """cost.json: workers, wall seconds by stage, env steps by stage."""
