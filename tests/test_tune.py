@@ -353,6 +353,7 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
     (["cartpole_dqn_book"], "no [search] table"),
     (["cartpole_dqn", "--validation-seeds", "10000000"], "validation seeds must be below"),
     (["cartpole_dqn", "--race-seeds", "1"], "--race-seeds must be an integer >= 2"),
+    (["cartpole_dqn", "--validation-seeds", "5"], "--validation-seeds must name at least 2 seeds"),  # ran 25 min, then could say nothing
     (["cartpole_dqn", "--race", "-1"], "--race must be an integer >= 0"),
     (["cartpole_dqn", "--prune-warmup", "-5"], "--prune-warmup must be an integer >= 0"),
     (["cartpole_dqn", "--sampler-seed", "-1"], "--sampler-seed must be an integer >= 0"),  # was numpy's traceback

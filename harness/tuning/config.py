@@ -208,7 +208,9 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
                                     or s.timesteps < 1):
         raise UserError(f"{where('timesteps')} must be an integer >= 1 (env steps), got {s.timesteps!r}")
     s.validation_seeds = str(s.validation_seeds)
-    s.validation_seed_list  # noqa: B018 - parsed now, so a bad spec fails before any trial runs
+    if len(s.validation_seed_list) < 2:  # parsed now, so a bad spec fails before any trial runs
+        raise UserError(f"{where('validation_seeds')} must name at least 2 seeds (the verdict's interval, Welch's "
+                        f"t, needs two scores a side; 0-5 is make run's), got {s.validation_seeds!r}")
     return s
 
 
