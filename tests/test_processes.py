@@ -121,3 +121,46 @@ def test_a_ctrl_c_as_the_forkserver_starts_stops_the_command_and_the_server_is_s
                          env={**os.environ, "PYTHONPATH": root})
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["interrupted", "True"]
+
+
+IDLE_POOL = textwrap.dedent("""
+    import os, signal, sys, time
+    from harness.common import processes
+    from harness.common.cli import interrupt_on_sigterm
+    from harness.training.pool import _worker_init
+
+    def task(seconds):
+        time.sleep(seconds)
+        return os.getpid()
+
+    if __name__ == "__main__":
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # as from a terminal, also where CI ignores it
+        interrupt_on_sigterm()  # as every command does
+        pool = processes.process_pool(processes.context(), 3, _worker_init)
+        pids = set(pool.map(task, [1.0, 1.0, 1.0]))  # three workers started, now all waiting for work
+        procs = list(pool._processes.values())
+        try:
+            os.killpg(0, signal.SIGINT if sys.argv[1] == "INT" else signal.SIGTERM)  # Ctrl-C: the whole group
+            time.sleep(30)
+        except KeyboardInterrupt:
+            pass
+        for p in procs:
+            p.join(timeout=30)
+        print(len(pids), sum(p.is_alive() for p in procs))  # exit codes: 255 where the signal also ended the server
+""")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["INT", "TERM"])
+def test_pool_workers_waiting_for_work_end_quietly_on_ctrl_c(tmp_path, sig):
+    """A Ctrl-C (or a SIGTERM to the group) while a stage's pool has a worker waiting for its next task, as at every
+    stage's end: each worker ends (status 130) and says nothing. multiprocessing printed a KeyboardInterrupt
+    traceback per idle worker (`harness.tune ... --workers 4`, Ctrl-C in its validation)."""
+    script = tmp_path / "idle.py"
+    script.write_text(IDLE_POOL)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, str(script), sig], cwd=root, capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "PYTHONPATH": root}, start_new_session=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["3", "0"], out.stdout + out.stderr[-2000:]  # three workers, none left
+    assert "Traceback" not in out.stderr, out.stderr[-2000:]

@@ -73,10 +73,49 @@ def process(ctx: ForkServerContext | SpawnContext, target: Callable[..., Any], a
 
 def process_pool(ctx: ForkServerContext | SpawnContext, workers: int, initializer: Callable[[], Any]) -> Any:
     """A ProcessPoolExecutor of `ctx` whose workers start with their parent's environment of now (`InParentEnv`)
-    and then run `initializer`: the one way the harness makes a pool of processes."""
+    and then run `initializer`, and end quietly when stopped between tasks (`_PoolContext`): the one way the
+    harness makes a pool of processes."""
     import concurrent.futures as cf
 
-    return cf.ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=ctx, initializer=InParentEnv(initializer))
+    pool_ctx: Any = _PoolContext(ctx)  # ctx itself to the executor, but for the processes it makes
+    return cf.ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=pool_ctx,
+                                  initializer=InParentEnv(initializer))
+
+
+def _quiet_between_tasks(self: multiprocessing.process.BaseProcess) -> None:
+    """A pool worker's run: concurrent.futures' worker loop, but a Ctrl-C or SIGTERM (KeyboardInterrupt, from
+    `child_ready`) or its parent's pipe closing (EOFError) while it waits for its next task ends it quietly with
+    status 130. Inside a task an interruption is the task's (its run writes `interrupted`; the executor sends it back
+    as the task's exception), so only a worker waiting for work gets here, and it has nothing to say: multiprocessing
+    would print its traceback (issue 32's session found one per idle worker on every Ctrl-C near a stage's end)."""
+    try:
+        multiprocessing.process.BaseProcess.run(self)
+    except (KeyboardInterrupt, EOFError):
+        os._exit(130)
+
+
+class _QuietSpawnProcess(multiprocessing.context.SpawnProcess):
+    run = _quiet_between_tasks
+
+
+if hasattr(multiprocessing.context, "ForkServerProcess"):  # not on Windows, whose processes are spawned
+    class _QuietForkServerProcess(multiprocessing.context.ForkServerProcess):
+        run = _quiet_between_tasks
+
+
+class _PoolContext:
+    """`ctx` as ProcessPoolExecutor uses it, but making its worker processes `_Quiet...Process`es (the executor
+    takes a context, not a process class)."""
+
+    def __init__(self, ctx: ForkServerContext | SpawnContext):
+        self._ctx = ctx
+        self._process: type = _QuietForkServerProcess if isinstance(ctx, ForkServerContext) else _QuietSpawnProcess
+
+    def Process(self, *args: Any, **kwargs: Any) -> multiprocessing.process.BaseProcess:  # noqa: N802 - its name
+        return self._process(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._ctx, name)
 
 
 class InParentEnv:
