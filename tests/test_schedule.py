@@ -106,3 +106,11 @@ def test_the_report_says_how_the_trials_were_scheduled_and_what_waiting_cost():
     assert schedule_words(study) == ("In order, window 4: each trial was drawn and judged on the trials up to 4 "
                                      "numbers before it, finished (the same study with any number of workers); "
                                      "2 trials waited for their turn, 3.8 s in all.")
+
+
+def test_more_workers_than_the_window_are_told_they_will_wait():
+    from harness.tuning.pipeline import idle_workers_words
+
+    assert idle_workers_words(4, 2) is None and idle_workers_words(2, 2) is None and idle_workers_words(0, 8) is None
+    said = idle_workers_words(2, 3)
+    assert said is not None and "up to 1 worker(s) at a time will wait their turn" in said and "--window 3" in said

@@ -211,6 +211,9 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
                   f"{s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''} per trial; "
                   f"{budget_text(study, cfg)}; {workers} worker(s); storage "
                   f"{cfg.describe_storage()}")
+    idle = idle_workers_words(int(study.user_attrs.get("window", 0)), workers)
+    if idle:
+        console.print(f"[yellow]{idle}[/]")
     ctx = processes.context()
     procs = [processes.process(ctx, worker_process, (cfg, i)) for i in range(workers)]
     try:
@@ -230,6 +233,16 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
     if any(proc.exitcode for proc in procs):
         console.print(f"[red]a tuning worker exited with status {[proc.exitcode for proc in procs]}[/]")
     return open_study(cfg)
+
+
+def idle_workers_words(window: int, workers: int) -> str | None:
+    """What to say when this command's workers outnumber the study's window (None when they do not, or on the free
+    schedule): the extra ones wait their turn (harness.tuning.schedule), which costs wall time, never numbers."""
+    if not 0 < window < workers:
+        return None
+    return (f"window {window} with {workers} workers: trial n waits for every trial up to n - {window}, so up to "
+            f"{workers - window} worker(s) at a time will wait their turn; --window {workers} or more keeps them busy "
+            "(in a new study: the window shapes its draws)")
 
 
 def watch(cfg: TuneConfig, procs: Sequence[multiprocessing.process.BaseProcess], console: Console) -> None:
