@@ -124,10 +124,15 @@ def test_a_ctrl_c_as_the_forkserver_starts_stops_the_command_and_the_server_is_s
 
 
 IDLE_POOL = textwrap.dedent("""
-    import os, signal, sys, time
+    import multiprocessing, os, signal, sys, time
     from harness.common import processes
     from harness.common.cli import interrupt_on_sigterm
-    from harness.training.pool import _worker_init
+
+    def _worker_init():  # harness.training.pool's, without importing torch here and in the server
+        try:
+            processes.child_ready()
+        except KeyboardInterrupt:
+            os._exit(130)
 
     def task(seconds):
         time.sleep(seconds)
@@ -136,8 +141,9 @@ IDLE_POOL = textwrap.dedent("""
     if __name__ == "__main__":
         signal.signal(signal.SIGINT, signal.default_int_handler)  # as from a terminal, also where CI ignores it
         interrupt_on_sigterm()  # as every command does
-        pool = processes.process_pool(processes.context(), 3, _worker_init)
-        pids = set(pool.map(task, [1.0, 1.0, 1.0]))  # three workers started, now all waiting for work
+        ctx = multiprocessing.get_context("forkserver")  # the harness's, without its preloads: seconds faster
+        pool = processes.process_pool(ctx, 3, _worker_init)
+        pids = set(pool.map(task, [0.5, 0.5, 0.5]))  # three workers started, now all waiting for work
         procs = list(pool._processes.values())
         try:
             os.killpg(0, signal.SIGINT if sys.argv[1] == "INT" else signal.SIGTERM)  # Ctrl-C: the whole group
@@ -150,7 +156,6 @@ IDLE_POOL = textwrap.dedent("""
 """)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("sig", ["INT", "TERM"])
 def test_pool_workers_waiting_for_work_end_quietly_on_ctrl_c(tmp_path, sig):
     """A Ctrl-C (or a SIGTERM to the group) while a stage's pool has a worker waiting for its next task, as at every
