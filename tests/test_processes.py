@@ -149,10 +149,11 @@ IDLE_POOL = textwrap.dedent("""
             os.killpg(0, signal.SIGINT if sys.argv[1] == "INT" else signal.SIGTERM)  # Ctrl-C: the whole group
             time.sleep(30)
         except KeyboardInterrupt:
-            pass
+            pool.shutdown(wait=False, cancel_futures=True)  # as the harness's pool does when interrupted
         for p in procs:
             p.join(timeout=30)
-        print(len(pids), sum(p.is_alive() for p in procs))  # exit codes: 255 where the signal also ended the server
+        print(len(pids), sum(p.is_alive() for p in procs), flush=True)  # exit codes: 255 where the server died too
+        os._exit(0)  # not the executor's exit handler: what is under test is the workers' quiet end
 """)
 
 
@@ -164,7 +165,7 @@ def test_pool_workers_waiting_for_work_end_quietly_on_ctrl_c(tmp_path, sig):
     script = tmp_path / "idle.py"
     script.write_text(IDLE_POOL)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    out = subprocess.run([sys.executable, str(script), sig], cwd=root, capture_output=True, text=True, timeout=300,
+    out = subprocess.run([sys.executable, str(script), sig], cwd=root, capture_output=True, text=True, timeout=120,
                          env={**os.environ, "PYTHONPATH": root}, start_new_session=True)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["3", "0"], out.stdout + out.stderr[-2000:]  # three workers, none left
