@@ -131,12 +131,16 @@ def load(cfg: TuneConfig) -> StudyResult:
 
 def summarise(result: StudyResult) -> None:
     """What the report shows that is measured, not decided: parameter importances, the exploratory look at lecture
-    notes 004's claim in the trials, the env's random episode length and the ablation's anneal lengths."""
+    notes 004's claim in the trials, the env's random episode length and the ablation's anneal lengths. Each is
+    worked out once: called again after the ablation (the answer is written before it), only what the ablation adds
+    is new."""
     cfg = result.cfg
-    result.importances = claims.importances(result.study)
+    if result.importances is None:  # the trials are finished before the first call: they do not change after it
+        result.importances = claims.importances(result.study)
     needs_episodes = cfg.base.algo == "dqn" and (claims.notes004_applies(cfg) or result.ablation is not None)
-    result.episode_length = claims.random_episode_length(cfg.base.env_id) if needs_episodes else None
-    if claims.notes004_applies(cfg) and result.episode_length:
+    if needs_episodes and result.episode_length is None:
+        result.episode_length = claims.random_episode_length(cfg.base.env_id)
+    if claims.notes004_applies(cfg) and result.episode_length and result.exploratory is None:
         result.exploratory = claims.notes004(result.study, cfg, result.episode_length)
     if result.ablation is not None:
         result.ablation.anneals = ablation.anneal_words(cfg.base, result.ablation.plan, result.ablation.factors,
