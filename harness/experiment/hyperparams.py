@@ -267,8 +267,10 @@ def resolve(spec: AlgoSpec, policy: str, hyperparams: dict[str, Any]) -> dict[st
     out: dict[str, Any] = {}
     for name, value in hyperparams.items():
         if name not in params:
+            hint = (f" (a keyword of its {policy}: write policy_kwargs.{name})" if name in _policy_keys(spec, policy)
+                    else suggest(name, [*params, *EXPERIMENT_FIELDS]))
             raise UserError(
-                f"unknown hyperparameter {name!r} for {spec.name}{suggest(name, [*params, *EXPERIMENT_FIELDS])}; "
+                f"unknown hyperparameter {name!r} for {spec.name}{hint}; "
                 f"valid: {', '.join(sorted(params))}; [experiment] fields: {', '.join(EXPERIMENT_FIELDS)}"
             )
         if name == "policy_kwargs":
@@ -277,6 +279,15 @@ def resolve(spec: AlgoSpec, policy: str, hyperparams: dict[str, Any]) -> dict[st
             out[name] = coerce(value, params[name].annotation, name)
             check_range(name, out[name], name)
     return out
+
+
+def _policy_keys(spec: AlgoSpec, policy: str) -> set[str]:
+    """The keys `policy_kwargs` may hold for `policy` (none for an algorithm without SB3's policies): `--set
+    net_arch=[64]` is a student's first guess at `policy_kwargs.net_arch`."""
+    try:
+        return set(spec.policy_parameters(policy))
+    except (KeyError, AttributeError, TypeError, ValueError):
+        return set()
 
 
 def resolve_policy_kwargs(spec: AlgoSpec, policy: str, value: Any) -> dict[str, Any]:
