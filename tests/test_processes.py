@@ -148,10 +148,9 @@ IDLE_POOL = textwrap.dedent("""
         try:
             os.killpg(0, signal.SIGINT if sys.argv[1] == "INT" else signal.SIGTERM)  # Ctrl-C: the whole group
             time.sleep(30)
-        except KeyboardInterrupt:
-            pool.shutdown(wait=False, cancel_futures=True)  # as the harness's pool does when interrupted
-        for p in procs:
-            p.join(timeout=30)
+        except KeyboardInterrupt:  # as the harness's pool does when interrupted: no more work, then a moment
+            pool.shutdown(wait=False, cancel_futures=True)  # to end, then SIGTERM: a worker the Ctrl-C left
+            processes.stop_processes(procs, grace=5.0)      # waiting on its queue's lock (1 in 3 here) ends then
         print(len(pids), sum(p.is_alive() for p in procs), flush=True)  # exit codes: 255 where the server died too
         os._exit(0)  # not the executor's exit handler: what is under test is the workers' quiet end
 """)
@@ -161,7 +160,10 @@ IDLE_POOL = textwrap.dedent("""
 def test_pool_workers_waiting_for_work_end_quietly_on_ctrl_c(tmp_path, sig):
     """A Ctrl-C (or a SIGTERM to the group) while a stage's pool has a worker waiting for its next task, as at every
     stage's end: each worker ends (status 130) and says nothing. multiprocessing printed a KeyboardInterrupt
-    traceback per idle worker (`harness.tune ... --workers 4`, Ctrl-C in its validation)."""
+    traceback per idle worker (`harness.tune ... --workers 4`, Ctrl-C in its validation). A Ctrl-C (never a SIGTERM)
+    leaves one idle worker waiting on its task queue's lock in about 1 in 3 tries (measured, 5 of 15), the lock most
+    likely left held by a worker the same Ctrl-C ended inside multiprocessing's acquire; the harness's pools stop
+    their workers with `stop_processes`, whose SIGTERM ends it, so the script does the same."""
     script = tmp_path / "idle.py"
     script.write_text(IDLE_POOL)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

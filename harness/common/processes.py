@@ -29,7 +29,8 @@ import multiprocessing.util
 import os
 import signal
 import threading
-from collections.abc import Callable, Iterator
+import time
+from collections.abc import Callable, Iterator, Sequence
 from multiprocessing.context import ForkServerContext, SpawnContext
 from typing import Any
 
@@ -204,3 +205,19 @@ def sigint_blocked() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a Ctrl-C that came meanwhile is raised here
+
+
+def stop_processes(procs: Sequence[Any], grace: float = 5.0) -> None:
+    """Stop runs the way Ctrl-C does: a moment (`grace` s) for them to write `interrupted`, then SIGTERM (a
+    KeyboardInterrupt in the run), then SIGKILL for any that still do not end."""
+    procs = [p for p in procs if p.pid is not None]  # a Ctrl-C may come while the last one was being started
+    until = time.monotonic() + grace
+    for p in procs:
+        p.join(timeout=max(0.0, until - time.monotonic()))
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=30)
+        if p.is_alive():
+            p.kill()

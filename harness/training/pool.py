@@ -284,7 +284,7 @@ def _in_batches(jobs: list[Job], results: Path, workers: int, force: bool, comma
         # no more batches: each worker exits once its current one has ended (else an interrupted worker waits
         # for work that never comes, and the joins below wait out their timeouts)
         executor.shutdown(wait=False, cancel_futures=True)
-        stop_processes(procs)
+        processes.stop_processes(procs)
         raise
     finally:
         executor.shutdown(wait=False, cancel_futures=True)
@@ -305,22 +305,6 @@ def _batch_outcomes(fut: Any, batch: list[Job]) -> list[Outcome]:
 def died(how: str) -> str:
     """The one-line error of a run whose process died under it (killed, out of memory, a crash in C)."""
     return f"the training process died ({how}); its run folder is not complete: re-run to train it again"
-
-
-def stop_processes(procs: Sequence[Any], grace: float = 5.0) -> None:
-    """Stop runs the way Ctrl-C does: a moment (`grace` s) for them to write `interrupted`, then SIGTERM (a
-    KeyboardInterrupt in the run), then SIGKILL for any that still do not end."""
-    procs = [p for p in procs if p.pid is not None]  # a Ctrl-C may come while the last one was being started
-    until = time.monotonic() + grace
-    for p in procs:
-        p.join(timeout=max(0.0, until - time.monotonic()))
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    for p in procs:
-        p.join(timeout=30)
-        if p.is_alive():
-            p.kill()
 
 
 def _in_process(job: Job, results: Path, force: bool, command: str | None, progress_bar: bool,
@@ -356,7 +340,7 @@ def _in_children(todo: list[Job], results: Path, workers: int, force: bool, comm
     except KeyboardInterrupt:
         # Ctrl-C reached the children too (one process group); `kill` of this process alone did not: after a
         # moment, stop them the same way (SIGTERM -> KeyboardInterrupt there), so every folder says interrupted
-        stop_processes([j.process for j in pool.running if j.process is not None])
+        processes.stop_processes([j.process for j in pool.running if j.process is not None])
         raise
     except BaseException:  # a lock-step callback gave up on the batch (a diverged trial): nothing else is wanted
         for j in pool.running:

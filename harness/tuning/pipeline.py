@@ -228,7 +228,7 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
     except KeyboardInterrupt:
         # Ctrl-C reached the workers too (one process group); `kill` of this process alone did not: stop them the
         # same way after a moment (SIGTERM -> KeyboardInterrupt there: their trials say interrupted)
-        from harness.training.pool import stop_processes
+        from harness.common.processes import stop_processes
 
         stop_processes(procs, grace=10.0)
         raise
