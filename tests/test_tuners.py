@@ -2,6 +2,7 @@
 the same fresh seeds, RL Zoo's conversion of its pick checked by its own training."""
 import json
 import os
+import re
 
 import pytest
 from conftest import run_here, run_main
@@ -71,6 +72,20 @@ def test_rl_zoos_tuner_runs_as_its_readme_says_with_pruning_as_a_variant():
         "--n-evaluations", "10", "--n-startup-trials", "5"]
 
 
+def test_the_table_says_when_each_search_began():
+    from harness.perf.tuners import Pick, started_line
+
+    def pick(tuner, started):
+        return Pick(tuner=tuner, sampler_seed=0, trials=1, pruned=0, env_steps=1, cpu_seconds=1.0, wall_seconds=1.0,
+                    reported=1.0, hyperparams={}, started=started)
+
+    line = started_line([pick("harness.tune", "2026-12-24 00:33"), pick("RL Zoo (defaults)", "2026-12-23 21:17"),
+                         pick("RL Zoo (pruning)", "")])
+    assert line.startswith("Each search began (UTC): harness.tune 0: 2026-12-24 00:33; RL Zoo (defaults) 0: "
+                           "2026-12-23 21:17; RL Zoo (pruning) 0: not known. "), line
+    assert "compare them between rows made in one sitting only" in line
+
+
 def test_rl_zoos_env_steps_count_a_pruned_trial_to_its_last_evaluation():
     import optuna
 
@@ -133,6 +148,9 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
     # its trials' SB3 logger folder inside the search's (without $SB3_LOGDIR: an empty /tmp/SB3-<date> per trial)
     assert (power / "tuners" / "zoo" / "defaults" / "sampler_3" / "logs" / "sb3_logger").is_dir()
     assert "| 3 | " in bench.split("Ours minus RL Zoo's")[1]  # the comparison row, with a verdict
+    # when each search began, so that costs made in different sessions are not read as comparable
+    began = next(line for line in bench.splitlines() if line.startswith("Each search began (UTC): "))
+    assert re.search(r"harness\.tune 3: 20\d\d-\d\d-\d\d \d\d:\d\d; RL Zoo \(defaults\) 3: 20\d\d-", began), began
     # the section holds the record, not the progress lines printed on the way (a round's command, validating ...)
     section = bench.split("<!-- section tuners -->")[1]
     assert "running to" not in section and "validating" not in section

@@ -83,6 +83,9 @@ class Pick:
     zoo_params: dict[str, Any] = field(default_factory=dict)
     """RL Zoo's pick as its converted hyperparameters (what `-params` gives rl_zoo3.train)."""
     note: str = ""
+    started: str = ""
+    """When the search began, UTC to the minute ("" if not known): its CPU and wall are that day's machine's, so
+    rows made in different sessions (a search read back from a commit) are not comparable in cost."""
 
 
 # ---- our side -----------------------------------------------------------------------------------------------------
@@ -106,13 +109,16 @@ def our_pick(study: str, seed: int, power_dir: Path, emit: Emit, protocol_name: 
 
     trials = pd.read_csv(out / "trials.csv")
     states = trials["state"].value_counts().to_dict()
+    # Optuna's datetime_start is the machine's local time; the harness's machines keep UTC
+    first = pd.to_datetime(trials["datetime_start"], errors="coerce").min()
     return Pick(tuner="harness.tune", sampler_seed=seed, trials=len(trials), pruned=int(states.get("PRUNED", 0)),
                 env_steps=int(steps.get("trials", 0)) + int(steps.get("race", 0)),
                 cpu_seconds=run_cpu_seconds(out, ("trials", "race")),
                 wall_seconds=None if stages is None else stages.get("trials", 0.0) + stages.get("race", 0.0),
                 reported=winner.mean, hyperparams={} if winner.baseline else dict(winner.hyperparams),
                 note=("its best.toml holds the study file's own configuration" if winner.baseline
-                      else f"trial {winner.trial}") + f"; its own verdict: {o.answer}")
+                      else f"trial {winner.trial}") + f"; its own verdict: {o.answer}",
+                started="" if pd.isna(first) else first.strftime("%Y-%m-%d %H:%M"))
 
 
 def _protocol(study: str, name: str = "current") -> Any:
@@ -273,7 +279,8 @@ def zoo_pick(base: Any, variant: Variant, seed: int, folder: Path) -> Pick:
                 pruned=sum(t.state == TrialState.PRUNED for t in study.trials),
                 env_steps=zoo_env_steps(study, base.total_timesteps, n_eval), cpu_seconds=float(meta["cpu_seconds"]),
                 wall_seconds=float(meta["wall_seconds"]), reported=float(best.value),
-                hyperparams=flatten(params), zoo_params=params, note=f"trial {best.number}")
+                hyperparams=flatten(params), zoo_params=params, note=f"trial {best.number}",
+                started=str(meta.get("started_at", ""))[:16].replace("T", " "))
 
 
 # ---- validation, the same for both --------------------------------------------------------------------------------
@@ -374,6 +381,14 @@ def searches(opts: TunersOptions, base: Any, variants: list[Variant], emit: Emit
     return picks
 
 
+def started_line(picks: list[Pick]) -> str:
+    """When each row's search began: runs' CPU and wall compare only between rows made on one machine in one
+    sitting (a search read back from a commit may have run on a faster or busier machine)."""
+    when = "; ".join(f"{p.tuner} {p.sampler_seed}: {p.started or 'not known'}" for p in picks)
+    return (f"Each search began (UTC): {when}. A row's runs' CPU and wall are its machine's at that time: compare "
+            "them between rows made in one sitting only.")
+
+
 # ---- the section --------------------------------------------------------------------------------------------------
 
 @dataclass
@@ -471,6 +486,8 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
              f"{p.cpu_seconds / 60:.1f} min | {minutes(p.wall_seconds)} | {p.reported:.1f} | {s.mean:.1f} "
              f"[{s.ci[0]:.1f}, {s.ci[1]:.1f}] | {sum(s.final) / len(s.final):.1f} | {p.reported - s.mean:+.1f} | "
              f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] |")
+    emit("")
+    emit(started_line(picks))
     emit("")
     if missing:
         emit("Not in the table: " + "; ".join(missing) + ".")
