@@ -86,6 +86,36 @@ def test_the_table_says_when_each_search_began():
     assert "compare them between rows made in one sitting only" in line
 
 
+def test_a_finished_rl_zoo_search_is_extended_when_our_side_spent_more(tmp_path, monkeypatch):
+    import harness.perf.power as power
+    import harness.perf.zoo as zoo
+    from harness.experiment import build_experiment
+    from harness.perf.tuners import COMPLETE, run_zoo_tuner, zoo_folder
+
+    base = build_experiment("cartpole_dqn")
+    defaults = VARIANTS[0]
+    folder = zoo_folder(tmp_path, defaults, 4)
+    folder.mkdir(parents=True)
+    (folder / "meta.json").write_text(json.dumps({"variant": "defaults", "sampler_seed": 4, "budget_env_steps": 40_000,
+                                                  "env_steps": 50_000, "rounds": [], "cpu_seconds": 1.0,
+                                                  "wall_seconds": 1.0, "started_at": "2026-12-23T21:17:00+00:00"}))
+    (folder / COMPLETE).write_text("done\n")
+    ran = []
+    monkeypatch.setattr(zoo, "require_zoo", lambda: None)
+
+    def run_process(cmd, log, **kw):
+        ran.append(cmd)
+        raise power.Interrupted(0.5)
+
+    monkeypatch.setattr(power, "run_process", run_process)
+    assert run_zoo_tuner(base, defaults, 4, 50_000, tmp_path, print) == folder and not ran  # enough: read back
+    with pytest.raises(power.Interrupted):
+        run_zoo_tuner(base, defaults, 4, 60_000, tmp_path, print)  # our side spent more: it resumes
+    assert len(ran) == 1 and "--max-total-trials" in ran[0] and not (folder / COMPLETE).exists()
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["budget_env_steps"] == 60_000 and meta["cpu_seconds"] == 1.5 and meta["started_at"].startswith("2026")
+
+
 def test_rl_zoos_env_steps_count_a_pruned_trial_to_its_last_evaluation():
     import optuna
 

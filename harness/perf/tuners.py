@@ -11,7 +11,8 @@ built on the same Optuna (TPE, a median pruner). For each sampler seed:
   CartPole-v1 -n 20000 -optimize --sampler tpe --pruner median --seed S --n-jobs 2`, its own search space
   (rl_zoo3/hyperparams_opt.py) and defaults, into a journal storage in its own folder. It runs until it has spent at
   least the training env steps of our search stages (trials and race) at the same sampler seed: `--max-total-trials`
-  raised round by round, resumable. Two variants: its defaults (one evaluation of 5 episodes at the end of each
+  raised round by round, resumable (a search finished for a smaller budget, say for another protocol of ours, is
+  extended from its journal). Two variants: its defaults (one evaluation of 5 episodes at the end of each
   trial, so nothing is pruned early), and with intermediate evaluations for its pruner (`--n-evaluations` at our
   evaluation grid, `--n-startup-trials 5`). Its pick is its best trial, converted to hyperparameters by RL Zoo's own
   `convert_offpolicy_params` (gamma from one_minus_gamma, the batch size from its power, its net_arch names,
@@ -190,14 +191,20 @@ def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir
     from harness.perf.zoo import require_zoo, zoo_environment
 
     folder = zoo_folder(power_dir, variant, seed)
+    meta_path = folder / "meta.json"
     if (folder / COMPLETE).is_file():
-        return folder
+        spent = int(json.loads(meta_path.read_text()).get("env_steps", 0)) if meta_path.is_file() else 0
+        if spent >= budget:
+            return folder
+        # finished for a smaller budget (our side spent more at this seed: another protocol, or a larger space):
+        # extended from its journal to this one, so that ours never has more env steps than RL Zoo's
+        (folder / COMPLETE).unlink()
     require_zoo()
     folder.mkdir(parents=True, exist_ok=True)
-    meta_path = folder / "meta.json"
     meta: dict[str, Any] = json.loads(meta_path.read_text()) if meta_path.is_file() else {
         "variant": variant.name, "sampler_seed": seed, "budget_env_steps": budget, "rounds": [],
         "cpu_seconds": 0.0, "wall_seconds": 0.0, "started_at": utc_now()}
+    meta["budget_env_steps"] = max(int(meta.get("budget_env_steps", 0)), budget)
     n_eval = max(1, base.total_timesteps // base.eval_freq) if variant.pruning else 1
     while True:
         have = trials = counted = 0
