@@ -36,6 +36,37 @@ def test_space_parses_every_kind_and_checks_names():
     assert nest({"policy_kwargs.net_arch": [64], "gamma": 0.9}) == {"policy_kwargs": {"net_arch": [64]}, "gamma": 0.9}
 
 
+def test_one_minus_log_uniform_draws_1_minus_gamma_on_a_log_scale_and_holds_the_baseline():
+    # RL Zoo's prior for gamma (one_minus_gamma log-uniform): half the draws of [0.97, 0.9999] above 0.9983, where a
+    # uniform draw puts 7%; stored as one_minus_gamma, decoded back to gamma everywhere, trial 0's 0.99 exactly
+    import optuna
+
+    from harness.tuning.baseline import baseline_values, optuna_params
+    from harness.tuning.space import decode, sample
+
+    space = parse_space({"gamma": {"one_minus_log_uniform": [0.97, 0.9999]}})
+    exp = build_experiment("cartpole_dqn")
+    check_space(exp, space)
+    own, problems = baseline_values(exp, space)
+    assert problems == [] and own == {"gamma": 0.99}
+    stored = optuna_params(space, own)
+    assert list(stored) == ["one_minus_gamma"] and stored["one_minus_gamma"] == pytest.approx(0.01)
+    assert decode(space, stored) == {"gamma": 0.99}
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    drawn = []
+    for _ in range(400):
+        trial = study.ask()
+        drawn.append(sample(trial, space)["gamma"])
+        assert decode(space, trial.params) == {"gamma": drawn[-1]}
+    assert all(0.97 <= g <= 0.9999 for g in drawn)
+    assert 0.4 < sum(g > 0.9983 for g in drawn) / len(drawn) < 0.6
+    uniform = parse_space({"gamma": {"uniform": [0.97, 0.9999]}})
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    assert sum(sample(study.ask(), uniform)["gamma"] > 0.9983 for _ in range(400)) / 400 < 0.15
+    with pytest.raises(UserError, match="needs high < 1"):
+        parse_space({"gamma": {"one_minus_log_uniform": [0.9, 1.0]}})
+
+
 def test_a_joint_choice_sets_its_parameters_together_and_holds_the_baseline():
     import optuna
 

@@ -165,6 +165,21 @@ def test_the_wide_protocol_changes_only_the_search_space(tmp_path):
     assert study_file(PROTOCOLS["current"], tmp_path) == "cartpole_dqn"  # the others run the study as it is
 
 
+def test_the_gammalog_protocol_changes_only_how_gamma_is_drawn(tmp_path):
+    # one factor: gamma's prior (RL Zoo's, 1 - gamma log-uniform) on the same interval, in the same place of the
+    # draw order; trial 0, the claim, the baseline's runs and every other table as make run has them
+    from harness.perf.power import PROTOCOLS, study_file
+
+    ours, current = plan(study_file(PROTOCOLS["gammalog"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    assert ours.spec.base.config_id() == current.spec.base.config_id()
+    assert ours.spec.baseline == current.spec.baseline and ours.spec.enqueued == current.spec.enqueued
+    assert ours.settings == current.settings and ours.spec.objective == current.spec.objective
+    assert [p.name for p in ours.spec.params] == [p.name for p in current.spec.params]
+    differ = [(p, q) for p, q in zip(ours.spec.params, current.spec.params, strict=True) if p != q]
+    assert [(p.name, p.kind, q.kind) for p, q in differ] == [("gamma", "one_minus_log_uniform", "uniform")]
+    assert (differ[0][0].low, differ[0][0].high) == (differ[0][1].low, differ[0][1].high)
+
+
 def test_round3_is_the_study_file_before_rl_zoos_dimensions_and_nothing_else(tmp_path):
     # the space as one factor: round 3's file is the study file with [search] as it was, every other table the same,
     # and the dimensions both have drawn in the same order

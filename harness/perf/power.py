@@ -86,6 +86,10 @@ PROTOCOLS = {
                         "at the lecture notes' claim, its place taken by one more trial the sampler draws "
                         "(everything else as the file has it)",
                         tune={"enqueue": []}),
+    "gammalog": Protocol("gammalog", "cartpole_dqn", "studies/cartpole_dqn.toml with gamma drawn as RL Zoo's tuner "
+                         "draws it, 1 - gamma log-uniform on the same interval (0.97-0.9999; the file: uniform), "
+                         "everything else as the file has it",
+                         search={"gamma": {"one_minus_log_uniform": [0.97, 0.9999]}}),
     "wide": Protocol("wide", "cartpole_dqn", "studies/cartpole_dqn.toml with all of RL Zoo's DQN dimensions in "
                      "[search]: batches of 256 and [400, 300] layers added to the file's (harness.perf.power."
                      "ZOO_DIMENSIONS), every other table as the file has it",

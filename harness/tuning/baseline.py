@@ -18,7 +18,7 @@ from typing import Any
 
 from harness.common.dotted import flatten
 from harness.experiment.experiment import EXPERIMENT_FIELDS, Experiment
-from harness.tuning.space import Param, _label
+from harness.tuning.space import Param, same_value as _same
 
 _UNKNOWN = object()
 IMPLICIT_DEFAULTS = {"policy_kwargs.net_arch": [64, 64]}
@@ -84,12 +84,6 @@ def contains(p: Param, value: Any) -> bool:
     return True
 
 
-def _same(a: Any, b: Any) -> bool:
-    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True) or (
-        isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool)
-        and not isinstance(b, bool) and float(a) == float(b))
-
-
 def baseline_values(base: Experiment, params: list[Param]) -> tuple[dict[str, Any], list[str]]:
     """(every searched parameter's own value, the reasons it cannot be a point of the space): a baseline trial
     exists only when the second is empty."""
@@ -116,18 +110,9 @@ def explain(problems: list[str]) -> str:
 
 
 def optuna_params(params: list[Param], values: dict[str, Any]) -> dict[str, Any]:
-    """`values` as Optuna stores them (choices by their label), for `study.enqueue_trial`."""
+    """`values` as Optuna stores them (choices by their label, `one_minus_` keys), for `study.enqueue_trial`."""
     by_name = {p.name: p for p in params}
-    out = {}
-    for name, v in values.items():
-        p = by_name[name]
-        if p.kind == "choice":
-            out[name] = next(_label(c) for c in p.choices if _same(c, v))
-        elif p.kind in ("int", "log_int"):
-            out[name] = int(v)
-        else:
-            out[name] = float(v)
-    return out
+    return {by_name[name].key: by_name[name].encode(v) for name, v in values.items()}
 
 
 def is_baseline(trial: Any) -> bool:
