@@ -689,3 +689,24 @@ def test_the_answer_is_on_disk_before_the_ablation_trains_and_a_stop_there_keeps
     assert report.splitlines()[4] == lines[4]
     assert "Running when this report was written" not in report and "| best tuned | the full claim |" in report
     assert json.loads((out / "ablation.json").read_text())["cells"]
+
+
+def test_the_top_trials_table_names_sb3s_hyperparameters_not_optunas_stored_keys():
+    import optuna
+    from rich.console import Console
+
+    from harness.common import format as fmt
+    from harness.tuning.pipeline import top_table
+    from harness.tuning.space import sample
+
+    space = parse_space({"gamma": {"one_minus_log_uniform": [0.97, 0.9999]},
+                         "train_freq,gradient_steps": {"choice": [[256, 128], [4, 1]]}})
+    study = optuna.create_study(direction="maximize", sampler=optuna.samplers.RandomSampler(seed=1))
+    trial = study.ask()
+    gamma = sample(trial, space)["gamma"]
+    study.tell(trial, 100.0)
+    console = Console(width=300, record=True)
+    console.print(top_table(study, space))
+    text = console.export_text()
+    assert fmt.params({"gamma": gamma}) in text and ("train_freq=256" in text or "train_freq=4" in text)
+    assert "one_minus_gamma" not in text and "train_freq,gradient_steps" not in text

@@ -23,6 +23,7 @@ from harness.common import processes
 from harness.tuning import ablation, claims, outputs, racing, scoring, validation
 from harness.tuning.config import TuneConfig
 from harness.tuning.result import StudyResult
+from harness.tuning.space import Param, decode
 from harness.tuning.study import (
     FINISHED,
     Candidate,
@@ -50,7 +51,7 @@ def run(cfg: TuneConfig, workers: int, console: Console, *, stage_workers: int |
     clock = clock or Clock(cfg.study_dir / LEDGER)
     with clock.stage("trials"):
         study = run_trials(cfg, workers, console)
-    console.print(top_table(study))
+    console.print(top_table(study, cfg.spec.params))
     result = StudyResult(cfg, study)
     s = cfg.settings
     if s.race:
@@ -109,7 +110,7 @@ def tune(cfg: TuneConfig, workers: int, console: Console, *, fresh: bool = False
 def report(cfg: TuneConfig, console: Console) -> StudyResult:
     """`harness.tune NAME --report`: a finished study's files made again from its storage and files; no trials."""
     result = load(cfg)
-    console.print(top_table(result.study))
+    console.print(top_table(result.study, cfg.spec.params))
     outputs.write(result)
     outputs.tell(result, console)
     return result
@@ -280,13 +281,14 @@ def watch(cfg: TuneConfig, procs: Sequence[multiprocessing.process.BaseProcess],
     bar.close()
 
 
-def top_table(study: optuna.Study, n: int = 10) -> Table:
+def top_table(study: optuna.Study, params: Sequence[Param], n: int = 10) -> Table:
+    """The best trials, their per-seed values and hyperparameters (decoded: SB3's names and values)."""
     table = Table(title=f"top trials of {study.study_name}", show_edge=False)
     for col in ("trial", "value", "per seed", "hyperparameters"):
         table.add_column(col)
     for t in complete_trials(study)[:n]:
         table.add_row(str(t.number), f"{t.value:.2f}", ", ".join(f"{v:.0f}" for v in t.user_attrs.get("seed_values", [])),
-                      fmt.params(t.params))
+                      fmt.params(decode(list(params), t.params)))
     return table
 
 
