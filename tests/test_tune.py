@@ -388,6 +388,7 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
     (["cartpole_dqn", "--race", "-1"], "--race must be an integer >= 0"),
     (["cartpole_dqn", "--prune-warmup", "-5"], "--prune-warmup must be an integer >= 0"),
     (["cartpole_dqn", "--sampler-seed", "-1"], "--sampler-seed must be an integer >= 0"),  # was numpy's traceback
+    (["cartpole_dqn", "--seeds-after-startup", "0"], "--seeds-after-startup must be an integer >= 1"),
 ])
 def test_bad_tune_input(args, message, results, monkeypatch, capsys):
     from harness.tune import main
@@ -710,3 +711,24 @@ def test_the_top_trials_table_names_sb3s_hyperparameters_not_optunas_stored_keys
     text = console.export_text()
     assert fmt.params({"gamma": gamma}) in text and ("train_freq=256" in text or "train_freq=4" in text)
     assert "one_minus_gamma" not in text and "train_freq,gradient_steps" not in text
+
+
+def test_seeds_after_startup_gives_the_sampled_trials_more_seeds(results, monkeypatch, capsys):
+    # trials 0-1 (trial 0 and the random start-up) on one seed, trial 2 on, where the sampler models the space, on
+    # two; the study says so
+    from harness.tuning.config import TuneSettings
+
+    s = TuneSettings(seeds_per_trial=1, seeds_after_startup=2, startup_trials=12)
+    assert [s.trial_seed_count(n) for n in (0, 11, 12, 31)] == [1, 1, 2, 2]
+    assert s.seeds_words() == "1 seed per trial (2 from trial 12 on)"
+    assert TuneSettings(seeds_per_trial=1).seeds_words() == "1 seed per trial"
+    proc = run_here("harness.tune", "cartpole_dqn", "--trials", "3", *TINY, "--seeds-per-trial", "1",
+                    "--seeds-after-startup", "2", "--startup-trials", "2", "--race", "0", "--top-k", "0",
+                    results=results, monkeypatch=monkeypatch, capsys=capsys)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "1 seed per trial (2 from trial 2 on)" in proc.stdout
+    out = results / "studies" / "cartpole_dqn"
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(out / "journal.log")))
+    study = optuna.load_study(study_name="cartpole_dqn", storage=storage)
+    assert {t.number: len(t.user_attrs["seeds"]) for t in finished(study)} == {0: 1, 1: 1, 2: 2}
+    assert "1 seed per trial (2 from trial 2 on)" in (out / "report.md").read_text()

@@ -237,6 +237,22 @@ def test_a_tune_protocol_changes_only_its_one_setting(tmp_path, protocol, settin
     assert other.spec.base.config_id() == now.spec.base.config_id() and other.spec.objective == now.spec.objective
 
 
+def test_late2_spends_the_same_trial_runs_on_fewer_two_seed_trials(tmp_path):
+    # one factor, the trials stage's allocation at the same 32 runs of 20,000 steps (before pruning): 32 one-seed
+    # trials, or 12 one-seed trials then 10 of two seeds; everything else as make run has it
+    from harness.perf.power import PROTOCOLS, study_file
+
+    other, now = plan(study_file(PROTOCOLS["late2"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    assert other.settings.__dict__ | {"seeds_after_startup": None, "trials": 32} == now.settings.__dict__
+
+    def runs(s):
+        return sum(s.trial_seed_count(n) for n in range(s.trials))
+
+    assert runs(other.settings) == runs(now.settings) == 32
+    assert other.spec.params == now.spec.params and other.spec.baseline == now.spec.baseline
+    assert other.spec.base.config_id() == now.spec.base.config_id() and other.spec.objective == now.spec.objective
+
+
 def test_a_protocol_with_no_finished_study_says_so_rather_than_0_of_0(tmp_path):
     from harness.perf.power import power_section
 

@@ -86,6 +86,11 @@ PROTOCOLS = {
                         "at the lecture notes' claim, its place taken by one more trial the sampler draws "
                         "(everything else as the file has it)",
                         tune={"enqueue": []}),
+    "late2": Protocol("late2", "cartpole_dqn", "studies/cartpole_dqn.toml with two seeds for each trial the "
+                      "sampler draws from trial 12 on (seeds_after_startup = 2) and 22 trials, so the trials stage "
+                      "trains the same 32 runs' worth (12 of one seed, 10 of two): less noisy values where TPE "
+                      "chooses, fewer configurations (everything else as the file has it)",
+                      tune={"seeds_after_startup": 2, "trials": 22}),
     "gammalog": Protocol("gammalog", "cartpole_dqn", "studies/cartpole_dqn.toml with gamma drawn as RL Zoo's tuner "
                          "draws it, 1 - gamma log-uniform on the same interval (0.97-0.9999; the file: uniform), "
                          "everything else as the file has it",

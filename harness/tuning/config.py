@@ -67,6 +67,10 @@ class TuneSettings:
     stage spends about `trials` x timesteps env steps."""
     seeds_per_trial: int = 3
     """Seeds each trial trains, in lock-step; the trial's value is the mean of their objectives."""
+    seeds_after_startup: int | None = None
+    """Seeds each trial numbered startup_trials or higher trains (default seeds_per_trial): cheap trials while the
+    sampler draws at random, less noisy values where it models the space (TPE models it once startup_trials
+    trials have finished: from trial startup_trials + window - 1 under the in-order schedule)."""
     top_k: int = 3
     """Without a race: distinct configurations (best trials first) retrained on the validation seeds; 0 = no
     validation. With a race, the race's winner alone is validated (beside the baseline)."""
@@ -114,6 +118,19 @@ class TuneSettings:
     """Experiment fields every run of the study uses on top of the study file's [experiment] (its evaluation
     schedule: eval_freq, eval_episodes, eval_envs, final_eval_episodes, n_envs); best.toml records them, so
     `harness.train NAME --params best.toml` runs what was validated. `--set` on the command line comes after."""
+
+    def trial_seed_count(self, number: int) -> int:
+        """How many seeds trial `number` trains (seeds_after_startup from trial startup_trials on)."""
+        late = self.seeds_after_startup
+        return late if late is not None and number >= self.startup_trials else self.seeds_per_trial
+
+    def seeds_words(self) -> str:
+        """'1 seed per trial', or '1 seed per trial (2 from trial 12 on)'."""
+        n, late = self.seeds_per_trial, self.seeds_after_startup
+        words = f"{n} seed{'s' if n != 1 else ''} per trial"
+        if late is not None and late != n:
+            words += f" ({late} from trial {self.startup_trials} on)"
+        return words
 
     @property
     def validation_seed_list(self) -> list[int]:
@@ -191,6 +208,9 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
     if s.window and s.pruner == "hyperband":
         raise UserError(f"{where('pruner')} hyperband with {where('window')} = {s.window}: Hyperband's brackets cannot "
                         "be kept in order; use window 0 with hyperband (--window 0), or pruner median, halving or none")
+    if s.seeds_after_startup is not None and (not isinstance(s.seeds_after_startup, int)
+                                              or isinstance(s.seeds_after_startup, bool) or s.seeds_after_startup < 1):
+        raise UserError(f"{where('seeds_after_startup')} must be an integer >= 1, got {s.seeds_after_startup!r}")
     if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
                                        or s.prune_warmup < 0):
         raise UserError(f"{where('prune_warmup')} must be an integer >= 0 (env steps), got {s.prune_warmup!r}")

@@ -213,7 +213,7 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
         console.print(f"trial {n} was left running by a dead worker: marked FAIL, its parameters queued again")
     base, s = cfg.base, cfg.settings
     console.print(f"[bold]{cfg.spec.name}[/]: {base.algo} on {base.env_id}, {base.budget()} per run, "
-                  f"{s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''} per trial; "
+                  f"{s.seeds_words()}; "
                   f"{budget_text(study, cfg)}; {workers} worker(s); storage "
                   f"{cfg.describe_storage()}")
     idle = idle_workers_words(int(study.user_attrs.get("window", 0)), workers)

@@ -178,8 +178,8 @@ def header(r: StudyResult) -> list[str]:
     by_state["NOT RUN (budget already taken)"] = len(skipped)
     return [f"Experiment `{cfg.base.name}` ({cfg.base.algo} on {cfg.base.env_id}, {cfg.base.total_timesteps:,} steps "
             f"per run). Objective: {cfg.spec.objective.describe()}. Sampler: {s.sampler} (seed {s.sampler_seed}); "
-            f"pruner: {s.pruner}{pruning(cfg)}; {s.seeds_per_trial} seed{'s' if s.seeds_per_trial != 1 else ''}"
-            f" per trial (derived from study and trial number, >= {TUNING_SEED_BASE:,}). Storage: "
+            f"pruner: {s.pruner}{pruning(cfg)}; {s.seeds_words()}"
+            f" (derived from study and trial number, >= {TUNING_SEED_BASE:,}). Storage: "
             f"`{'journal.log (in this folder)' if cfg.storage_url is None else cfg.describe_storage()}`.", "",
             f"Trials{budget_words(s)}: " + ", ".join(f"{n.lower()} {c}" for n, c in by_state.items() if c) +
             (f"; from the first trial's start to the last one's end: {span / 60:.1f} min." if span else ".") +

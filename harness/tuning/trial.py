@@ -95,7 +95,8 @@ def train_trial(trial: optuna.Trial, cfg: TuneConfig) -> float:
             trial.set_user_attr("waited_s", round(waited, 1))
     values = sample(trial, cfg.spec.params)
     exp = apply_params(cfg.base, values)
-    seeds = trial_seeds(cfg.spec.name, trial.number, cfg.settings.seeds_per_trial, cfg.settings.sampler_seed)
+    seeds = trial_seeds(cfg.spec.name, trial.number, cfg.settings.trial_seed_count(trial.number),
+                        cfg.settings.sampler_seed)
     trial.set_user_attr("seeds", seeds)
     trial.set_user_attr("config_id", exp.config_id())
     given = cfg.settings.prune_warmup  # else the trial's own learning_starts (a searched one counts)
