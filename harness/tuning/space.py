@@ -42,7 +42,7 @@ class Param:
     """One entry of [search]: one Optuna parameter."""
 
     name: str
-    """Dotted SB3 path, e.g. policy_kwargs.net_arch; also the Optuna parameter's name."""
+    """Dotted SB3 path, e.g. policy_kwargs.net_arch; also the Optuna parameter's name, but for one_minus_log_uniform (`key`)."""
     kind: str
     """choice, uniform, log_uniform, one_minus_log_uniform, int or log_int."""
     low: float | None = None
