@@ -18,7 +18,8 @@ from typing import Any
 
 from harness.common.dotted import flatten
 from harness.experiment.experiment import EXPERIMENT_FIELDS, Experiment
-from harness.tuning.space import Param, same_value as _same
+from harness.tuning.space import Param
+from harness.tuning.space import same_value as _same
 
 _UNKNOWN = object()
 IMPLICIT_DEFAULTS = {"policy_kwargs.net_arch": [64, 64]}
