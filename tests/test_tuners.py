@@ -72,6 +72,18 @@ def test_rl_zoos_tuner_runs_as_its_readme_says_with_pruning_as_a_variant():
         "--n-evaluations", "10", "--n-startup-trials", "5"]
 
 
+def test_the_verdict_table_says_when_no_pick_could_be_shown_better_than_rl_zoos():
+    from harness.experiment.envs import episode_cap
+    from harness.perf.tuners import ceiling_cell
+
+    assert episode_cap("CartPole-v1") == 500 and episode_cap("LunarLander-v3") is None
+    # RL Zoo's pruning pick at sampler seed 2, validated on seeds 200-205: even 500 at every evaluation of every
+    # seed is not shown better (Welch's interval holds 0); its defaults' pick, 407.3 on the same seeds, could be
+    assert ceiling_cell(500, [500.0, 372.9, 498.5, 466.1, 455.5, 500.0]) == "+34.5 [-17.2, +86.2]: out of reach"
+    assert ceiling_cell(500, [355.8, 443.6, 385.4, 500.0, 337.9, 421.1]) == "+92.7 [+29.6, +155.8]"
+    assert ceiling_cell(500, [500.0] * 6) == "+0.0 [+0.0, +0.0]: out of reach"
+
+
 def test_the_table_says_when_each_search_began():
     from harness.perf.tuners import Pick, started_line
 
@@ -177,7 +189,11 @@ def test_the_bench_runs_both_tuners_on_one_budget_and_validates_both_picks(tmp_p
         "-m rl_zoo3.train --algo dqn --env CartPole-v1 -n 1280 -optimize")
     # its trials' SB3 logger folder inside the search's (without $SB3_LOGDIR: an empty /tmp/SB3-<date> per trial)
     assert (power / "tuners" / "zoo" / "defaults" / "sampler_3" / "logs" / "sb3_logger").is_dir()
-    assert "| 3 | " in bench.split("Ours minus RL Zoo's")[1]  # the comparison row, with a verdict
+    verdicts = bench.split("Ours minus RL Zoo's")[1]
+    assert "| 3 | " in verdicts  # the comparison row, with a verdict, and the most any pick could show there
+    assert "| the most any pick could show [95% CI] |" in verdicts
+    assert re.search(r"\| 3 \| .* \| [+-]\d+\.\d \[[+-]\d+\.\d, [+-]\d+\.\d\](: out of reach)? \|$",
+                     next(line for line in verdicts.splitlines() if line.startswith("| 3 | ")))
     # when each search began, so that costs made in different sessions are not read as comparable
     began = next(line for line in bench.splitlines() if line.startswith("Each search began (UTC): "))
     assert re.search(r"harness\.tune 3: 20\d\d-\d\d-\d\d \d\d:\d\d; RL Zoo \(defaults\) 3: 20\d\d-", began), began

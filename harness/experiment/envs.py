@@ -23,6 +23,18 @@ def check_env_id(env_id: str) -> None:
                         "see gymnasium.pprint_registry() for the registered ones")
 
 
+EPISODE_CAPS = ("CartPole-v0", "CartPole-v1")
+"""Envs whose episode return is exactly its length (a reward of 1 a step), so their time limit caps it."""
+
+
+def episode_cap(env_id: str) -> float | None:
+    """The most one episode can return, where that is known exactly (CartPole-v1: 500), else None."""
+    if env_id not in EPISODE_CAPS:
+        return None
+    steps = gym.spec(env_id).max_episode_steps
+    return float(steps) if steps else None
+
+
 RUN_SEEDED = ("instance_seed",)
 """Env kwargs that may say "run": each run then draws its own instance (bandit arms, knapsack items) from its seed."""
 

@@ -413,6 +413,15 @@ class TunersOptions:
     """RL Zoo searches run at once: each is one process, its two jobs threads of it (about one core)."""
 
 
+def ceiling_cell(cap: float, theirs: list[float]) -> str:
+    """The most any pick could show against RL Zoo's validated scores: a pick at the episode's cap on every seed,
+    ours minus theirs [95% CI] (Welch's t, as the verdict), "out of reach" when even that CI holds 0."""
+    from harness.reports.stats import mean_difference_ci
+
+    d, lo, hi = mean_difference_ci([cap] * len(theirs), theirs)
+    return f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]" + ("" if lo > 0 else ": out of reach")
+
+
 def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     from harness.perf.zoo import require_zoo
     from harness.reports.stats import mean_difference_ci, side_of_zero, welch_p
@@ -499,12 +508,19 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     if missing:
         emit("Not in the table: " + "; ".join(missing) + ".")
         emit("")
+    from harness.experiment.envs import episode_cap
+
+    cap = episode_cap(base.env_id)
     emit("Ours minus RL Zoo's, validated on the same seeds (RL Zoo's better-validated variant at each sampler seed, "
          "of those in the table; difference of means with its 95% CI (Welch's t); *better* / *worse* when the CI "
-         "excludes 0):")
+         "excludes 0)" + ("" if cap is None else
+         f"; *the most any pick could show*: a pick scoring {cap:g}, the most an episode returns, at every "
+         "evaluation of every validation seed, against RL Zoo's same scores (where its CI holds 0, no tuner could "
+         "be shown better than RL Zoo's there on these seeds)") + ":")
     emit("")
-    emit("| sampler seed | ours | RL Zoo's (variant) | ours - RL Zoo [95% CI] | Welch p | verdict |")
-    emit("|---|---|---|---|---|---|")
+    emit("| sampler seed | ours | RL Zoo's (variant) | ours - RL Zoo [95% CI] | Welch p | verdict |"
+         + ("" if cap is None else " the most any pick could show [95% CI] |"))
+    emit("|---|---|---|---|---|---|" + ("" if cap is None else "---|"))
     for seed in opts.sampler_seeds:
         mine = got.get(("harness.tune", seed))
         theirs = [(p, got[(p.tuner, seed)]) for p in picks
@@ -518,8 +534,9 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
         absent = [v.name for v in variants if not any(q.tuner == f"RL Zoo ({v.name})" for q, _ in theirs)]
         if absent:  # the better-validated variant of fewer than were asked for: a verdict to be read as such
             words += f" (without RL Zoo's {', '.join(absent)}: not finished)"
+        ceiling = "" if cap is None else f" {ceiling_cell(cap, best.values)} |"
         emit(f"| {seed} | {mine.mean:.1f} | {best.mean:.1f} ({p.tuner.split('(')[1].rstrip(')')}) | {d:+.1f} "
-             f"[{lo:+.1f}, {hi:+.1f}] | {welch_p(mine.values, best.values):.3g} | {words} |")
+             f"[{lo:+.1f}, {hi:+.1f}] | {welch_p(mine.values, best.values):.3g} | {words} |{ceiling}")
     emit("")
     emit("The picks (hyperparameters on top of the study file's; RL Zoo's converted by its convert_offpolicy_params):")
     emit("")

@@ -27,13 +27,16 @@ def scale(cfg: TuneConfig) -> str:
     """What the numbers mean on this env: its maximum where gymnasium knows a reward threshold."""
     import gymnasium as gym
 
+    from harness.experiment.envs import episode_cap
+
     try:
         spec = gym.spec(cfg.base.env_id)
     except Exception:  # noqa: BLE001 - an env id gymnasium does not know has no scale to show
         return ""
     parts = []
-    if spec.max_episode_steps and cfg.base.env_id.startswith("CartPole"):
-        parts.append(f"the most a CartPole-v1 episode can score is {spec.max_episode_steps}")
+    cap = episode_cap(cfg.base.env_id)
+    if cap is not None:
+        parts.append(f"the most a {cfg.base.env_id} episode can score is {cap:g}")
     if spec.reward_threshold is not None:
         parts.append(f"gymnasium counts {spec.reward_threshold:g} as solved")
     return ("Scale: " + "; ".join(parts) + ".") if parts else ""
