@@ -386,7 +386,7 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
          "change the verdict) with that sampler seed; *tuned* and *baseline* are the validated scores (the "
          "objective: mean of the last evaluations at 20,000 steps) on the validation seeds (the study file's, or "
          "--validation-seeds), 95% bootstrap CIs. "
-         f"Goal: the verdict is \"tuning helped\" (CI of the difference above 0) and the tuned score >= {GOAL_SCORE:g}, "
+         f"Goal: the verdict is \"tuning helped\" (Welch's 95% CI of the difference above 0) and the tuned score >= {GOAL_SCORE:g}, "
          "for every sampler seed. Wall: the command's own on this machine (2 workers), trials to report, the "
          "ablation's share left out where a study ran one; env steps likewise (trials, race, validation). *Runs' "
          "CPU*: the CPU seconds of those runs (each run's own clock), which other work on the machine does not "
