@@ -210,8 +210,10 @@ def test_protocols_are_compared_paired_by_sampler_seed():
     rows = [outcome("round3", s, v) for s, v in before.items()] + [outcome("current", s, v) for s, v in after.items()]
     (line,) = paired_lines(rows, ["round3", "current"])
     ci = stats.ttest_rel([320.0, 370.0, 150.0], [200.0, 160.0, 220.0]).confidence_interval(0.95)
-    assert line == (f"- current minus round3, the tuned scores paired by sampler seed (10,11,12): +86.7 "
+    assert line == (f"- current minus round3, the tuned scores paired by sampler seed (10-12): +86.7 "
                     f"[{ci.low:+.1f}, {ci.high:+.1f}] (paired t, 95%); higher at 2 of 3.")
+    rows.append(outcome("round3", 13, 390.0))  # seed 13 paired now, the same pick: said, not hidden among "not higher"
+    assert paired_lines(rows, ["round3", "current"])[0].endswith("higher at 2 of 4, the same score at 1.")
     assert paired_lines(rows, ["current"]) == [] and paired_lines(rows[:1] + rows[3:4], ["round3", "current"]) == []
 
 

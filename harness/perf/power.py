@@ -456,8 +456,12 @@ def paired_lines(rows: list[Outcome], protocols: list[str]) -> list[str]:
         diffs = [o.tuned - ref.tuned for o, ref in pairs]
         mean = sum(diffs) / len(diffs)
         ci = stats.ttest_rel([o.tuned for o, _ in pairs], [r.tuned for _, r in pairs]).confidence_interval(0.95)
-        seeds = ",".join(str(o.sampler_seed) for o, _ in pairs)
+        from harness.common import format as fmt
+
+        seeds = fmt.seeds([o.sampler_seed for o, _ in pairs])
+        same = sum(d == 0 for d in diffs)
         lines.append(f"- {name} minus {protocols[0]}, the tuned scores paired by sampler seed ({seeds}): "
                      f"{mean:+.1f} [{ci.low:+.1f}, {ci.high:+.1f}] (paired t, 95%); higher at "
-                     f"{sum(d > 0 for d in diffs)} of {len(diffs)}.")
+                     f"{sum(d > 0 for d in diffs)} of {len(diffs)}" + (f", the same score at {same}" if same else "")
+                     + ".")
     return lines
