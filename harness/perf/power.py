@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from harness.common import format as fmt
 from harness.common.paths import PROJECT_ROOT
 
 Emit = Callable[[str], None]
@@ -456,8 +457,6 @@ def paired_lines(rows: list[Outcome], protocols: list[str]) -> list[str]:
         diffs = [o.tuned - ref.tuned for o, ref in pairs]
         mean = sum(diffs) / len(diffs)
         ci = stats.ttest_rel([o.tuned for o, _ in pairs], [r.tuned for _, r in pairs]).confidence_interval(0.95)
-        from harness.common import format as fmt
-
         seeds = fmt.seeds([o.sampler_seed for o, _ in pairs])
         same = sum(d == 0 for d in diffs)
         lines.append(f"- {name} minus {protocols[0]}, the tuned scores paired by sampler seed ({seeds}): "
