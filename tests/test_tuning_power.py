@@ -226,10 +226,12 @@ def test_a_protocol_leaving_out_an_entry_the_study_file_lacks_says_so(tmp_path):
 
 @pytest.mark.parametrize("protocol,setting,theirs,ours", [("steps", "budget", "steps", "trials"),
                                                           ("noprune", "pruner", "none", "median"),
-                                                          ("noclaim", "enqueue", [], ["claim"])])
+                                                          ("noclaim", "enqueue", [], ["claim"]),
+                                                          ("startup6", "startup_trials", 6, 12)])
 def test_a_tune_protocol_changes_only_its_one_setting(tmp_path, protocol, setting, theirs, ours):
     """`steps`: a pruned trial counts the share of a run it trained; `noprune`: no pruner; `noclaim`: no trial at
-    the lecture notes' claim before the sampler draws. Nothing else differs."""
+    the lecture notes' claim before the sampler draws; `startup6`: TPE models the space after 6 trials. Nothing else
+    differs."""
     from harness.perf.power import PROTOCOLS, study_file
 
     other, now = plan(study_file(PROTOCOLS[protocol], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})

@@ -126,7 +126,7 @@ def make_parser() -> ArgumentParser:
                    help="tuning-power: protocols to measure, comma-separated: current (make run's), round3 (its "
                         "space before RL Zoo's dimensions), round2, wide (current with RL Zoo's batches of 256 and "
                         "[400, 300] layers too), steps (a pruned trial counts the share of a run it trained), "
-                        "noprune (no pruner), noclaim (no trial at the lecture notes' claim before the sampler draws), "
+                        "noprune (no pruner), startup6 (TPE models the space after 6 trials, not 12), noclaim (no trial at the lecture notes' claim before the sampler draws), "
                         "gammalog (1 - gamma log-uniform, as RL Zoo draws it), late2 (two seeds a trial from "
                         "trial 12 on, 22 trials: the same runs) "
                         "(default current,round2); tuners and race-rules: one of them, the studies "

@@ -80,6 +80,11 @@ PROTOCOLS = {
                       "32 trials counted as full runs' worth of env steps, so the steps a pruned trial did not "
                       "spend buy more trials (everything else as the file has it)",
                       tune={"budget": "steps"}),
+    "startup6": Protocol("startup6", "cartpole_dqn", "studies/cartpole_dqn.toml with [tune] startup_trials = 6: "
+                         "TPE models the space once 6 trials have finished (the file: 12), so under the in-order "
+                         "schedule trials 2-8 are random draws and 9-31 TPE's (the file: 2-14 and 15-31), "
+                         "everything else as the file has it",
+                         tune={"startup_trials": 6}),
     "noprune": Protocol("noprune", "cartpole_dqn", "studies/cartpole_dqn.toml with [tune] pruner = \"none\": "
                         "every one of the 32 trials trains its 20,000 steps (everything else as the file has it)",
                         tune={"pruner": "none"}),
