@@ -281,3 +281,16 @@ def test_a_study_resumed_before_its_commands_were_summed_has_no_known_wall(tmp_p
     assert stage_walls(tmp_path) == {"trials": 1320.0}  # one command, start to end
     (tmp_path / "cost.json").write_text(json.dumps({**resumed, "commands": 2}))  # summed by the ledger
     assert stage_walls(tmp_path) == resumed["stage_seconds"]
+
+
+def test_seeds_not_run_are_said_once_under_the_table_with_where_the_studies_would_be(tmp_path):
+    from harness.perf.power import place, power_section
+
+    lines: list[str] = []
+    power_section([20, 21, 22, 23], ["current", "noclaim"], tmp_path, lines.append, run=False)
+    assert not any("not run" in line for line in lines if line.startswith("|")), lines  # no empty rows
+    assert f"- noclaim: not run at sampler seeds 20-23 (no finished study in {place(tmp_path)})" in lines
+    assert "outside the repository" in place(tmp_path)  # a scratch folder is named as one
+    from harness.common.paths import PROJECT_ROOT
+
+    assert place(PROJECT_ROOT / "results" / "tuning-power") == "`results/tuning-power`"

@@ -108,6 +108,15 @@ PROTOCOLS = {
 }
 
 
+def place(root: Path) -> str:
+    """The studies' folder as a section names it: relative to the project inside it; outside it (a scratch --power-dir),
+    its path and that its studies are not in the repository, for a reader of the published figures."""
+    try:
+        return f"`{root.resolve().relative_to(PROJECT_ROOT)}`"
+    except ValueError:
+        return f"`{root}` (a folder outside the repository: the studies are not committed)"
+
+
 def study_file(protocol: Protocol, root: Path) -> str:
     """What `harness.tune` is given for `protocol`: its study, or for a protocol with `search` or `tune` the study
     file with those [search] entries over its own (and its `without` left out) and those [tune] entries over its
@@ -411,10 +420,11 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
                 done[name, seed] = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True),
                                                 validation_seeds=validation_seeds, revalidate=run)
     rows = []
+    not_run: dict[str, list[int]] = {}
     for name in protocols:
         for seed in seeds:
             if (name, seed) not in done:
-                emit(f"| {name} | {seed} | not run (no finished study in {root}) | | | | | | | | |")
+                not_run.setdefault(name, []).append(seed)  # said once under the table, not as a row a seed
                 continue
             o = done[name, seed]
             rows.append(o)
@@ -427,6 +437,9 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
                  f"{' (reused)' if o.reused else ''}{', ablation included' if o.wall_has_ablation else ''} | {o.cpu_seconds / 60:.1f} min | {o.env_steps:,} | "
                  f"{'yes' if o.meets_goal else 'no'} |")
     emit("")
+    for name, missing in not_run.items():
+        emit(f"- {name}: not run at sampler seed{'s' if len(missing) > 1 else ''} {fmt.seeds(missing)} (no finished "
+             f"study in {place(root)})")
     for name in protocols:
         mine = [o for o in rows if o.protocol == name]
         if not mine:  # nothing to count or average (it said "0 of 0 ... a mean wall of 0.0 min")

@@ -147,10 +147,10 @@ def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
     then per rule over the studies how often tuning helped and the mean validated score of its picks."""
     emit("## The race's rule, compared on finished studies (harness.perf race-rules)")
     emit("")
-    from harness.perf.power import PROTOCOLS, study_file
+    from harness.perf.power import PROTOCOLS, place, study_file
 
     study = study_file(PROTOCOLS[protocol], root)
-    emit(f"Each finished `harness.perf tuning-power` study in `{root}` (protocol `{protocol}`), its race held as it "
+    emit(f"Each finished `harness.perf tuning-power` study in {place(root)} (protocol `{protocol}`), its race held as it "
          "ran (the same field, the same racing runs): every entrant retrained on the study's validation seeds, "
          "then each rule's pick scored against the study's validated baseline as validation scores it (the "
          "objective: mean of the last evaluations at 20,000 steps; the 95% CI of the difference, Welch's t, "

@@ -118,7 +118,7 @@ def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol
                       dimension: str = DEFAULT_DIMENSION) -> list[StudyMix]:
     """The section over the finished studies of each protocol in `protocol` (one name or several, as
     --protocols gives them) at `sampler_seeds`: one row per (protocol, sampler seed), pooled per protocol."""
-    from harness.perf.power import study_folder
+    from harness.perf.power import place, study_folder
 
     protocols = [protocol] if isinstance(protocol, str) else list(protocol)
     found: list[tuple[str, StudyMix]] = []
@@ -132,7 +132,7 @@ def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol
                 missing.append(f"- {name}, sampler seed {seed}: no finished study in {out.parent.parent}")
     emit(f"## What the sampler drew, by {dimension} (harness.perf trial-mix)")
     emit("")
-    emit(f"The finished `harness.perf tuning-power` studies in `{root}` (protocol{'s' if len(protocols) > 1 else ''} "
+    emit(f"The finished `harness.perf tuning-power` studies in {place(root)} (protocol{'s' if len(protocols) > 1 else ''} "
          f"{', '.join(f'`{n}`' for n in protocols)}), read from their journals: nothing trained. *Drawn*: the "
          "sampler's finished trials (trial 0, the study file's own configuration, and the enqueued priors apart). "
          "Descriptive only: TPE draws more where earlier trials did well, so a pattern here is a hypothesis for a "
