@@ -289,7 +289,7 @@ def test_seeds_not_run_are_said_once_under_the_table_with_where_the_studies_woul
     lines: list[str] = []
     power_section([20, 21, 22, 23], ["current", "noclaim"], tmp_path, lines.append, run=False)
     assert not any("not run" in line for line in lines if line.startswith("|")), lines  # no empty rows
-    assert f"- noclaim: not run at sampler seeds 20-23 (no finished study in {place(tmp_path)})" in lines
+    assert f"- noclaim: not run at sampler seeds 20-23: no finished study in {place(tmp_path)}" in lines
     assert "outside the repository" in place(tmp_path)  # a scratch folder is named as one
     from harness.common.paths import PROJECT_ROOT
 

@@ -114,7 +114,7 @@ def place(root: Path) -> str:
     try:
         return f"`{root.resolve().relative_to(PROJECT_ROOT)}`"
     except ValueError:
-        return f"`{root}` (a folder outside the repository: the studies are not committed)"
+        return f"`{root}` (outside the repository, not committed)"
 
 
 def study_file(protocol: Protocol, root: Path) -> str:
@@ -438,8 +438,8 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
                  f"{'yes' if o.meets_goal else 'no'} |")
     emit("")
     for name, missing in not_run.items():
-        emit(f"- {name}: not run at sampler seed{'s' if len(missing) > 1 else ''} {fmt.seeds(missing)} (no finished "
-             f"study in {place(root)})")
+        emit(f"- {name}: not run at sampler seed{'s' if len(missing) > 1 else ''} {fmt.seeds(missing)}: no finished "
+             f"study in {place(root)}")
     for name in protocols:
         mine = [o for o in rows if o.protocol == name]
         if not mine:  # nothing to count or average (it said "0 of 0 ... a mean wall of 0.0 min")
