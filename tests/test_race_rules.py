@@ -138,7 +138,9 @@ def test_the_command_reads_finished_studies_back_into_bench_md(tmp_path, monkeyp
                               "--no-run", "--results", str(tmp_path), monkeypatch=monkeypatch, capsys=capsys)
     assert code == 0, err
     bench = (tmp_path / "bench.md").read_text()
-    assert "<!-- section race-rules -->" in bench and "| oracle | 5: 267.5," in bench
+    assert "<!-- section race-rules -->" in bench and any(line.startswith("| 10 | 3: 160.8 no evidence |")
+                                                        and line.endswith("| 5: 267.5 helped |")  # mean ... oracle
+                                                        for line in bench.splitlines())
 
 
 def test_another_protocols_studies_are_read_from_its_own_folders(tmp_path, monkeypatch, capsys):
@@ -149,7 +151,8 @@ def test_another_protocols_studies_are_read_from_its_own_folders(tmp_path, monke
     _finished_study(tmp_path, 10, protocol="round3")
     lines = []
     race_rules_section([10], tmp_path, lines.append, run=False, protocol="round3")
-    assert "(protocol `round3`)" in lines[2] and any(line.startswith("| oracle | 5: 267.5,") for line in lines)
+    assert "of protocol `round3` in" in lines[2] and any(line.startswith("| 10 | ") and line.endswith("| 5: 267.5 helped |")
+                                                        for line in lines)
     lines = []
     race_rules_section([10], tmp_path, lines.append, run=False)
     assert any("sampler seed 10: no finished study" in line for line in lines)

@@ -23,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from harness.common import format as fmt
 from harness.perf.power import study_folder
 from harness.tuning import config, racing, scoring, validation
 from harness.tuning.config import TuneConfig
@@ -150,8 +151,8 @@ def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
     from harness.perf.power import PROTOCOLS, place, study_file
 
     study = study_file(PROTOCOLS[protocol], root)
-    emit(f"Each finished `harness.perf tuning-power` study in {place(root)} (protocol `{protocol}`), its race held as it "
-         "ran (the same field, the same racing runs): every entrant retrained on the study's validation seeds, "
+    emit(f"Each finished `harness.perf tuning-power` study of protocol `{protocol}` in {place(root)}, its race held as "
+         "it ran (the same field, the same racing runs): every entrant retrained on the study's validation seeds, "
          "then each rule's pick scored against the study's validated baseline as validation scores it (the "
          "objective: mean of the last evaluations at 20,000 steps; the 95% CI of the difference, Welch's t, "
          "decides *helped*). Rules see only the racing seeds and the trial's own seed. *Oracle*: the entrant that "
@@ -191,22 +192,29 @@ def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
              f"{s.baseline.ci[1]:.1f}] | |")
     emit("")
     names = [r.name for r in RULES] + ["oracle"]
-    emit("Each rule's pick per sampler seed: trial, validated score, difference against the baseline [95% CI], "
-         "verdict.")
+    emit("Each rule's pick per sampler seed: its trial and validated score, and *helped* where the 95% CI of its "
+         "difference against the baseline lies above 0 (each entrant's difference and interval are in the table "
+         "above). A row a sampler seed, so the table stays readable however many studies it pools.")
     emit("")
-    emit("| rule | " + " | ".join(f"sampler seed {s.sampler_seed}" for s in studies) + " | helped | mean validated |")
-    emit("|---|" + "---|" * len(studies) + "---|---|")
-    for name in names:
-        cells, helped, scores = [], 0, []
-        for s in studies:
+    emit("| sampler seed | " + " | ".join(names) + " |")
+    emit("|---|" + "---|" * len(names))
+    helped: dict[str, int] = dict.fromkeys(names, 0)
+    scores: dict[str, list[float]] = {name: [] for name in names}
+    for s in studies:
+        cells = []
+        for name in names:
             p = next(p for p in s.picks if p.rule == name)
-            d, lo, hi = p.verdict.difference
-            helped += p.verdict.answer == "better"
-            scores.append(p.verdict.tuned.mean)
-            cells.append(f"{p.trial}: {p.verdict.tuned.mean:.1f}, {d:+.1f} [{lo:+.1f}, {hi:+.1f}] "
-                         f"{WORDS[p.verdict.answer]}")
-        emit(f"| {name} | " + " | ".join(cells) + f" | {helped} of {len(studies)} | {statistics.fmean(scores):.1f} |")
+            helped[name] += p.verdict.answer == "better"
+            scores[name].append(p.verdict.tuned.mean)
+            cells.append(f"{p.trial}: {p.verdict.tuned.mean:.1f} {WORDS[p.verdict.answer]}")
+        emit(f"| {s.sampler_seed} | " + " | ".join(cells) + " |")
     emit("")
-    emit(f"Over {len(studies)} sampler seed(s) ({', '.join(str(s.sampler_seed) for s in studies)}). A rule chosen on "
-         "these studies is shaped on them: its power belongs to be measured on other sampler seeds.")
+    emit("| rule | helped | mean validated |")
+    emit("|---|---|---|")
+    for name in names:
+        emit(f"| {name} | {helped[name]} of {len(studies)} | {statistics.fmean(scores[name]):.1f} |")
+    emit("")
+    emit(f"Over {len(studies)} sampler seed{'s' if len(studies) > 1 else ''} "
+         f"({fmt.seeds([s.sampler_seed for s in studies])}). A rule chosen on these studies is shaped on them: its "
+         "power belongs to be measured on other sampler seeds.")
     return studies
