@@ -133,8 +133,8 @@ def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol
     emit(f"## What the sampler drew, by {dimension} (harness.perf trial-mix)")
     emit("")
     emit(f"The finished `harness.perf tuning-power` studies of protocol{'s' if len(protocols) > 1 else ''} "
-         f"{', '.join(f'`{n}`' for n in protocols)} in {place(root)}, read from their journals: nothing trained. *Drawn*: the "
-         "sampler's finished trials (trial 0, the study file's own configuration, and the enqueued priors apart). "
+         f"{', '.join(f'`{n}`' for n in protocols)} in {place(root)}, read from their journals: nothing trained. "
+         "*Drawn*: the sampler's finished trials (trial 0, the study file's own configuration, and the enqueued priors apart). "
          "Descriptive only: TPE draws more where earlier trials did well, so a pattern here is a hypothesis for a "
          "designed experiment, not evidence of a cause.")
     emit("")
