@@ -386,6 +386,8 @@ def test_one_of_two_workers_killed_on_the_journal_file_the_survivor_finishes(res
     (["cartpole_dqn", "--race-seeds", "1"], "--race-seeds must be an integer >= 2"),
     (["cartpole_dqn", "--validation-seeds", "5"], "--validation-seeds must name at least 2 seeds"),  # ran 25 min, then could say nothing
     (["cartpole_dqn", "--race", "-1"], "--race must be an integer >= 0"),
+    (["cartpole_dqn", "--race-keep", "4"], "--race-keep must be 0 (no cut: every candidate races every seed) or an "
+                                           "integer from 1 to race - 1 (3), got 4"),
     (["cartpole_dqn", "--prune-warmup", "-5"], "--prune-warmup must be an integer >= 0"),
     (["cartpole_dqn", "--sampler-seed", "-1"], "--sampler-seed must be an integer >= 0"),  # was numpy's traceback
     (["cartpole_dqn", "--seeds-after-startup", "0"], "--seeds-after-startup must be an integer >= 1"),

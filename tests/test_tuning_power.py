@@ -257,6 +257,62 @@ def test_late2_spends_the_same_trial_runs_on_fewer_two_seed_trials(tmp_path):
     assert other.spec.base.config_id() == now.spec.base.config_id() and other.spec.objective == now.spec.objective
 
 
+def test_halving6_races_a_wider_field_for_the_same_race_runs(tmp_path):
+    # one factor, the race's shape at the same 12 runs: 4 trials on 3 racing seeds, or 6 on the first and the best
+    # 3 by it on the other 2; everything else as make run has it
+    from harness.perf.power import PROTOCOLS, study_file
+
+    other, now = plan(study_file(PROTOCOLS["halving6"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    assert other.settings.__dict__ | {"race": 4, "race_keep": 0} == now.settings.__dict__
+
+    def runs(s):
+        keep = s.race_keep or s.race
+        return s.race + keep * (s.race_seeds - 1)
+
+    assert runs(other.settings) == runs(now.settings) == 12
+    assert other.spec.params == now.spec.params and other.spec.baseline == now.spec.baseline
+    assert other.spec.base.config_id() == now.spec.base.config_id() and other.spec.objective == now.spec.objective
+
+
+def test_successive_halving_races_everyone_on_one_seed_and_the_best_on_all(tmp_path, monkeypatch):
+    """race_keep 2 of 4 candidates on 3 racing seeds: all four race the first seed, the two best by it race the
+    other two, the winner is the finalist with the best mean over all three; the first seed's runs of the finalists
+    are asked for again (read back from the race's folder, not trained twice) and the cut ones never see seed 2."""
+    from harness.tuning import racing, scoring
+    from harness.tuning.study import Candidate
+
+    cfg = plan("cartpole_dqn", tmp_path, {"race": 4, "race_keep": 2, "race_seeds": 3})
+    seeds = racing_seeds("cartpole_dqn", 3, 0)
+    # trial: its score on each racing seed; trial 4 would win over all three seeds but is cut on the first
+    table = {1: [300, 100, 100], 2: [250, 300, 300], 3: [200, 100, 100], 4: [150, 500, 500]}
+    lr = {t: 1e-3 * t for t in table}
+    asked: list[tuple[str, int]] = []
+
+    def fake_score(cfg_, exps, seeds_, stage, workers, report=print):
+        out = {}
+        for exp in exps:
+            trial = next(t for t, v in lr.items() if exp.hyperparams["learning_rate"] == v)
+            values = [float(table[trial][seeds.index(s)]) for s in seeds_]
+            asked.extend((exp.config_id(), s) for s in seeds_)
+            out[exp.config_id()] = scoring.Scored(hyperparams={}, config_id=exp.config_id(), seeds=list(seeds_),
+                                                  values=values, mean=sum(values) / len(values), ci=(0.0, 0.0))
+        return out
+
+    monkeypatch.setattr(scoring, "score", fake_score)
+    field = [Candidate(t, 400.0 - t, {"learning_rate": lr[t]}) for t in table]
+    lines: list[str] = []
+    race = racing.run_race(cfg, field, workers=1, report=lines.append)
+    assert [e.trial for e in race.entrants] == [2, 1] and race.winner.trial == 2
+    assert [e.trial for e in race.cut] == [3, 4] and all(len(e.values) == 1 for e in race.cut)
+    assert all(e.seeds == seeds for e in race.entrants)
+    assert len(asked) == 4 + 2 * 3 and len(set(asked)) == 4 + 2 * 2  # the finalists' first seed asked twice
+    assert lines[0].startswith("race: trials 1, 2, 3, 4 (the 4 best by tuning value) on racing seed ")
+    assert racing.decode(racing.encode(race)) == race
+    # without a cut: every candidate on every seed, as before
+    cfg0 = plan("cartpole_dqn", tmp_path, {"race": 4, "race_seeds": 3})
+    assert [e.trial for e in racing.run_race(cfg0, field, workers=1, report=lines.append).entrants] == [4, 2, 1, 3]
+
+
 def test_a_protocol_with_no_finished_study_says_so_rather_than_0_of_0(tmp_path):
     from harness.perf.power import power_section
 

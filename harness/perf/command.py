@@ -129,7 +129,8 @@ def make_parser() -> ArgumentParser:
                         "noprune (no pruner), startup6 (TPE models the space after 6 trials, not 12), noclaim (no "
                         "trial at the lecture notes' claim before the sampler draws), "
                         "gammalog (1 - gamma log-uniform, as RL Zoo draws it), late2 (two seeds a trial from "
-                        "trial 12 on, 22 trials: the same runs) "
+                        "trial 12 on, 22 trials: the same runs), halving6 (6 trials race one seed, the best 3 "
+                        "the other 2: the same race runs) "
                         "(default current,round2); tuners and race-rules: one of them, the studies "
                         "they read (default current); trial-mix: one or several (default current)")
     p.add_argument("--validation-seeds", default=None,

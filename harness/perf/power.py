@@ -85,6 +85,11 @@ PROTOCOLS = {
                          "schedule trials 2-8 are random draws and 9-31 TPE's (the file: 2-14 and 15-31), "
                          "everything else as the file has it",
                          tune={"startup_trials": 6}),
+    "halving6": Protocol("halving6", "cartpole_dqn", "studies/cartpole_dqn.toml with a wider race at the same "
+                         "12 runs: the 6 best trials race the first racing seed and the 3 best by it the other 2 "
+                         "([tune] race = 6, race_keep = 3; the file: 4 trials on all 3 seeds), everything else as "
+                         "the file has it",
+                         tune={"race": 6, "race_keep": 3}),
     "noprune": Protocol("noprune", "cartpole_dqn", "studies/cartpole_dqn.toml with [tune] pruner = \"none\": "
                         "every one of the 32 trials trains its 20,000 steps (everything else as the file has it)",
                         tune={"pruner": "none"}),

@@ -81,6 +81,11 @@ class TuneSettings:
     race_seeds: int = 4
     """Racing seeds per candidate (>= 2; the same seeds for every candidate, derived from the study and its sampler
     seed)."""
+    race_keep: int = 0
+    """Successive halving within the race (0: off, every candidate races every racing seed): every candidate races
+    the first racing seed, the race_keep best by it race the others, and the winner is the finalist with the best
+    mean over all racing seeds. With race 6, race_keep 3 and 3 racing seeds the race trains 6 + 3 x 2 = 12 runs, as
+    many as race 4 on 3 seeds without a cut: a wider field for the same runs."""
     startup_trials: int = 10
     """Trials the TPE sampler draws at random before it models the space (Optuna's n_startup_trials)."""
     prune_warmup: int | None = None
@@ -211,6 +216,11 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
     if s.seeds_after_startup is not None and (not isinstance(s.seeds_after_startup, int)
                                               or isinstance(s.seeds_after_startup, bool) or s.seeds_after_startup < 1):
         raise UserError(f"{where('seeds_after_startup')} must be an integer >= 1, got {s.seeds_after_startup!r}")
+    if (not isinstance(s.race_keep, int) or isinstance(s.race_keep, bool) or s.race_keep < 0
+            or (s.race_keep and s.race_keep >= s.race)):
+        raise UserError(f"{where('race_keep')} must be 0 (no cut: every candidate races every seed) or an integer "
+                        f"from 1 to race - 1 ({s.race - 1 if s.race > 1 else 'there is no race to cut: race = ' + str(s.race)}"
+                        f"), got {s.race_keep!r}")
     if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
                                        or s.prune_warmup < 0):
         raise UserError(f"{where('prune_warmup')} must be an integer >= 0 (env steps), got {s.prune_warmup!r}")

@@ -103,18 +103,22 @@ def race_lines(race: Race, cfg: TuneConfig) -> list[str]:
     """## The race: the leading candidates re-scored on the same fresh racing seeds before one is chosen."""
     if not race.entrants:
         return ["## The race", "", "No candidate finished the race (see the command's output).", ""]
+    seeds = f"{len(race.seeds)} racing seeds ({race.seeds[0]:,} to {race.seeds[-1]:,}: no trial ran on them, nothing is reported on them)"
+    field = len(race.entrants) + len(race.cut)
+    how = (f"The {field} best distinct tuned trials by tuning value, each retrained on the same {seeds}"
+           if not race.cut else
+           f"The {field} best distinct tuned trials by tuning value, each retrained on the first of the same {seeds}; "
+           f"the {len(race.entrants)} best by it on the others too (successive halving, `race_keep`)")
     lines = ["## The race", "",
-             f"The {len(race.entrants)} best distinct tuned trials by tuning value, each retrained on the same "
-             f"{len(race.seeds)} racing seeds ({race.seeds[0]:,} to {race.seeds[-1]:,}: no trial ran on them, nothing "
-             f"is reported on them); the best racing mean (its tuning seeds do not count) is the one validated. A "
-             "trial's value on its own seeds is mostly seed noise: the race is what keeps the luckiest trial from "
-             "being chosen.", "",
+             f"{how}; the best racing mean (its tuning seeds do not count) is the one validated. A trial's value on its "
+             "own seeds is mostly seed noise: the race is what keeps the luckiest trial from being chosen.", "",
              "| trial | tuning value | racing mean [95% CI] | per racing seed | hyperparameters |", "|---|---|---|---|---|"]
-    for i, e in enumerate(race.entrants):
+    for i, e in enumerate(race.entrants + race.cut):
         hp = fmt.params(e.hyperparams)
-        mark = " (chosen)" if i == 0 else ""
-        lines.append(f"| {e.trial}{mark} | {e.tuning_value:.1f} | {e.mean:.1f} [{e.ci[0]:.1f}, {e.ci[1]:.1f}] | "
-                     f"{', '.join(f'{x:.1f}' for x in e.values)} | {hp} |")
+        mark = " (chosen)" if i == 0 else " (cut after one seed)" if i >= len(race.entrants) else ""
+        mean = f"{e.mean:.1f} [{e.ci[0]:.1f}, {e.ci[1]:.1f}]" if len(e.values) > 1 else f"{e.mean:.1f} (one seed)"
+        lines.append(f"| {e.trial}{mark} | {e.tuning_value:.1f} | {mean} | {', '.join(f'{x:.1f}' for x in e.values)} "
+                     f"| {hp} |")
     return lines + [""]
 
 
