@@ -3,6 +3,7 @@ import statistics
 
 import pytest
 
+from harness.perf.power import place
 from harness.perf.race_rules import RULES, race_rules_section, validate_field
 from harness.reports.stats import bootstrap_ci
 from harness.tuning import racing, scoring, validation
@@ -70,7 +71,7 @@ def test_a_field_not_yet_validated_is_not_read_back_without_running(tmp_path):
     lines = []
     race_rules_section([10, 11], tmp_path, lines.append, run=False)
     assert any("sampler seed 10: not every entrant validated" in line for line in lines)
-    assert any("sampler seed 11: no finished study" in line for line in lines)
+    assert f"- current: not run at sampler seed 11: no finished study in {place(tmp_path)}" in lines
 
 
 def test_entrants_retrained_into_race_rules_are_read_back_without_running(tmp_path, monkeypatch):
@@ -155,7 +156,7 @@ def test_another_protocols_studies_are_read_from_its_own_folders(tmp_path, monke
                                                         for line in lines)
     lines = []
     race_rules_section([10], tmp_path, lines.append, run=False)
-    assert any("sampler seed 10: no finished study" in line for line in lines)
+    assert f"- current: not run at sampler seed 10: no finished study in {place(tmp_path)}" in lines
     code, _, err = run_main(perf_main, "race-rules", "--protocols", "current,round3", "--power-dir", str(tmp_path),
                             "--no-run", "--results", str(tmp_path), monkeypatch=monkeypatch, capsys=capsys)
     assert code == 2 and "race-rules reads one protocol of ours, got --protocols 'current,round3'" in err

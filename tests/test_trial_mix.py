@@ -5,6 +5,7 @@ from optuna.distributions import CategoricalDistribution, FloatDistribution
 from optuna.trial import TrialState, create_trial
 
 from harness.common.errors import UserError
+from harness.perf.power import place
 from harness.perf.trial_mix import pooled, study_mix, trial_mix_section
 from harness.tuning import scoring, validation
 from harness.tuning.validation import Validated
@@ -60,7 +61,7 @@ def test_the_section_pools_the_studies_and_says_which_seeds_have_none(tmp_path):
     lines = []
     trial_mix_section([10, 11, 12], tmp_path, lines.append)
     text = "\n".join(lines)
-    assert "sampler seed 12: no finished study" in text
+    assert f"- current: not run at sampler seed 12: no finished study in {place(tmp_path)}" in text
     assert "| current | 10 | 6 (2) | 120.0 | 2 of 4 (1) | [1, 1] (3) | 400.0 |" in text
     assert "| [256, 128] | 4 | 50% | 2 (50%) | 250.0 | 250.0 | 0 |  |" in text  # pooled over 10 and 11
     assert "| [1, 1] | 4 | 50% | 2 (50%) | 300.0 | 300.0 | 2 | 400.0 |" in text
@@ -96,7 +97,8 @@ def test_several_protocols_get_a_row_per_study_and_a_pooled_table_each(tmp_path)
     mixes = trial_mix_section([15, 16], tmp_path, lines.append, protocol=["current", "noprune"])
     text = "\n".join(lines)
     assert len(mixes) == 2 and "protocols `current`, `noprune`" in text
-    assert "- current, sampler seed 16: no finished study" in text and "- noprune, sampler seed 16:" in text
+    assert f"- current: not run at sampler seed 16: no finished study in {place(tmp_path)}" in text
+    assert "- noprune: not run at sampler seed 16:" in text
     assert "| current | 15 | 6 (2) |" in text and "| noprune | 15 | 4 (1) |" in text
     current, noprune = text.split("`current` pooled over sampler seeds 15")[1].split("`noprune` pooled over sampler seeds 15")
     assert "| [256, 128] | 2 | 50% | 1 (50%) | 250.0 |" in current  # trials 2 and 5

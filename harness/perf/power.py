@@ -122,6 +122,13 @@ def place(root: Path) -> str:
         return f"`{root}` (outside the repository, not committed)"
 
 
+def not_run_line(name: str, seeds: list[int], root: Path) -> str:
+    """The one line a section says for a protocol's sampler seeds that have no finished study in `root` (not a row
+    or a line a seed): tuning-power, trial-mix and race-rules alike."""
+    return (f"- {name}: not run at sampler seed{'s' if len(seeds) > 1 else ''} {fmt.seeds(seeds)}: no finished study "
+            f"in {place(root)}")
+
+
 def study_file(protocol: Protocol, root: Path) -> str:
     """What `harness.tune` is given for `protocol`: its study, or for a protocol with `search` or `tune` the study
     file with those [search] entries over its own (and its `without` left out) and those [tune] entries over its
@@ -443,8 +450,7 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
                  f"{'yes' if o.meets_goal else 'no'} |")
     emit("")
     for name, missing in not_run.items():
-        emit(f"- {name}: not run at sampler seed{'s' if len(missing) > 1 else ''} {fmt.seeds(missing)}: no finished "
-             f"study in {place(root)}")
+        emit(not_run_line(name, missing, root))
     for name in protocols:
         mine = [o for o in rows if o.protocol == name]
         if not mine:  # nothing to count or average (it said "0 of 0 ... a mean wall of 0.0 min")

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from harness.common import format as fmt
-from harness.perf.power import study_folder
+from harness.perf.power import not_run_line, study_folder
 from harness.tuning import config, racing, scoring, validation
 from harness.tuning.config import TuneConfig
 from harness.tuning.validation import Validated, Verdict
@@ -161,17 +161,19 @@ def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
     for rule in RULES:
         emit(f"- *{rule.name}*: {rule.about}")
     emit("")
-    studies = []
+    studies, absent = [], []
     for seed in sampler_seeds:
         out = study_folder(root, protocol, seed)
         if not (out / "race.json").is_file() or not (out / "validation.json").is_file():
-            emit(f"- sampler seed {seed}: no finished study in {out.parent.parent}")
+            absent.append(seed)
             continue
         got = validate_field(out, workers, run, say=lambda line: print(line, flush=True), study=study)
         if got is None:
             emit(f"- sampler seed {seed}: not every entrant validated yet (run without --no-run)")
             continue
         studies.append(got)
+    if absent:
+        emit(not_run_line(protocol, absent, root))
     if not studies:
         return studies
     emit("")

@@ -118,18 +118,21 @@ def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol
                       dimension: str = DEFAULT_DIMENSION) -> list[StudyMix]:
     """The section over the finished studies of each protocol in `protocol` (one name or several, as
     --protocols gives them) at `sampler_seeds`: one row per (protocol, sampler seed), pooled per protocol."""
-    from harness.perf.power import place, study_folder
+    from harness.perf.power import not_run_line, place, study_folder
 
     protocols = [protocol] if isinstance(protocol, str) else list(protocol)
     found: list[tuple[str, StudyMix]] = []
     missing: list[str] = []  # read first: a dimension no study searches is refused before anything is printed
     for name in protocols:
+        absent = []
         for seed in sampler_seeds:
             out = study_folder(root, name, seed)
             if (out / "validation.json").is_file():
                 found.append((name, study_mix(out, seed, dimension)))
             else:
-                missing.append(f"- {name}, sampler seed {seed}: no finished study in {out.parent.parent}")
+                absent.append(seed)
+        if absent:
+            missing.append(not_run_line(name, absent, root))
     emit(f"## What the sampler drew, by {dimension} (harness.perf trial-mix)")
     emit("")
     emit(f"The finished `harness.perf tuning-power` studies of protocol{'s' if len(protocols) > 1 else ''} "
