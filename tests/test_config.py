@@ -202,3 +202,16 @@ def test_too_few_evaluations_suggests_the_largest_round_eval_freq_that_works(tim
     fixed = build_experiment("cartpole_dqn", timesteps=timesteps,
                              sets=[f"learning_starts={learning_starts}", f"eval_freq={fix}"])
     assert too_few_evaluations(fixed) is None and len(trained_evaluations(fixed)) == 2  # two: no more than it needs
+
+
+@pytest.mark.parametrize("values,text", [([0, 1, 2, 3, 4], "0-4"), ([0, 2, 7], "0,2,7"), ([0, 1, 5], "0,1,5"),
+                                         ([*range(10, 26), *range(34, 42)], "10-25,34-41"), ([5], "5"),
+                                         ([], "none"), ([3, 2, 1], "3,2,1")])
+def test_seeds_are_shown_as_the_commands_take_them(values, text):
+    """A table's seeds, shown so that a reader can paste them back into --seeds: runs of three or more as ranges
+    (a list of 24 scattered sampler seeds was unreadable), the order kept."""
+    from harness.common.format import seeds
+    from harness.experiment.seeds import parse_seeds
+
+    assert seeds(values) == text
+    assert not values or parse_seeds(text) == sorted(values)

@@ -40,10 +40,18 @@ def params(values: dict[str, object]) -> str:
 
 
 def seeds(values: list[int] | tuple[int, ...]) -> str:
-    """`0-4` for a range, `0,2,7` otherwise, `none` for none: how the commands take seeds, and how tables show them."""
+    """`0-4` for a range, `0,2,7` for scattered seeds, `10-25,34-41` for runs of three or more, `none` for none: how
+    the commands take seeds (harness.experiment.seeds.parse_seeds reads each back), and how tables show them. The
+    order given is kept."""
     values = list(values)
     if not values:
         return "none"
     if values == list(range(values[0], values[-1] + 1)):
         return f"{values[0]}-{values[-1]}" if len(values) > 1 else str(values[0])
-    return ",".join(map(str, values))
+    runs: list[list[int]] = []
+    for v in values:
+        if runs and v == runs[-1][-1] + 1:
+            runs[-1].append(v)
+        else:
+            runs.append([v])
+    return ",".join(f"{r[0]}-{r[-1]}" if len(r) >= 3 else ",".join(map(str, r)) for r in runs)
