@@ -218,9 +218,9 @@ def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettin
         raise UserError(f"{where('seeds_after_startup')} must be an integer >= 1, got {s.seeds_after_startup!r}")
     if (not isinstance(s.race_keep, int) or isinstance(s.race_keep, bool) or s.race_keep < 0
             or (s.race_keep and s.race_keep >= s.race)):
+        upto = f"{s.race - 1}" if s.race > 1 else f"none: {where('race')} is {s.race}, no race to cut"
         raise UserError(f"{where('race_keep')} must be 0 (no cut: every candidate races every seed) or an integer "
-                        f"from 1 to race - 1 ({s.race - 1 if s.race > 1 else 'there is no race to cut: race = ' + str(s.race)}"
-                        f"), got {s.race_keep!r}")
+                        f"from 1 to race - 1 ({upto}), got {s.race_keep!r}")
     if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
                                        or s.prune_warmup < 0):
         raise UserError(f"{where('prune_warmup')} must be an integer >= 0 (env steps), got {s.prune_warmup!r}")
