@@ -25,9 +25,9 @@ def _record(cls, exp, values, **extra):
                **extra)
 
 
-def _finished_study(root, sampler_seed=10, validated=(3, 5, 7), protocol="current"):
+def _finished_study(root, sampler_seed=10, validated=(3, 5, 7), protocol="current", cut=()):
     """A tuning-power study folder as harness.tune leaves it: race.json and validation.json (the trials in
-    `validated` among its validated configurations)."""
+    `validated` among its validated configurations; the trials in `cut` cut after one racing seed)."""
     from harness.perf.power import PROTOCOLS, study_file
     from harness.perf.race_rules import load_config
 
@@ -47,7 +47,9 @@ def _finished_study(root, sampler_seed=10, validated=(3, 5, 7), protocol="curren
     checked.append(_record(Validated, cfg.base, BASELINE, trial=0, tuning_value=150.0, hyperparams={},
                            seeds=SEEDS, baseline=True))
     entrants.sort(key=lambda e: e.mean, reverse=True)
-    scoring.write(study / "race.json", racing.encode(racing.Race([1, 2, 3], entrants)))
+    cut_ones = [_record(racing.Entrant, apply_params(cfg.base, {"learning_rate": 1e-4 * t}), [90.0], trial=t,
+                        tuning_value=200.0, hyperparams={"learning_rate": 1e-4 * t}, seeds=[1]) for t in cut]
+    scoring.write(study / "race.json", racing.encode(racing.Race([1, 2, 3], entrants, cut=cut_ones)))
     scoring.write(study / "validation.json", validation.encode(validation.Validation(checked)))
     return study
 
@@ -64,6 +66,23 @@ def test_each_rule_picks_from_what_the_race_knew_and_is_scored_against_the_basel
         assert picks[rule].trial == 5 and picks[rule].verdict.answer == "better", rule
     assert picks["oracle"].verdict.tuned.mean == pytest.approx(267.5)
     assert picks["mean"].verdict.baseline.mean == pytest.approx(statistics.fmean(BASELINE))
+
+
+def test_a_halving_race_says_its_cut_entrants_are_not_in_the_rules_field(tmp_path):
+    """A race with [tune] race_keep cut some entrants after one racing seed: the rules choose among the finalists,
+    and the section says so (which trials were cut) rather than calling the finalists' best the field's ceiling."""
+    _finished_study(tmp_path, cut=(11, 12))
+    got = validate_field(tmp_path / "current" / "sampler_10" / "studies" / "cartpole_dqn", run=False)
+    assert [e.trial for e in got.cut] == [11, 12]
+    assert {p.trial for p in got.picks} <= {3, 5, 7}
+    lines = []
+    race_rules_section([10], tmp_path, lines.append, run=False)
+    said = [line for line in lines if "cut trials 11, 12 after one racing seed" in line]
+    assert len(said) == 1 and "among its 3 finalists only" in said[0] and "not the field's" in said[0]
+    lines = []
+    _finished_study(tmp_path / "plain")
+    race_rules_section([10], tmp_path / "plain", lines.append, run=False)
+    assert not any("after one racing seed" in line for line in lines)
 
 
 def test_a_field_not_yet_validated_is_not_read_back_without_running(tmp_path):

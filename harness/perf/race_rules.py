@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import statistics
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from harness.common import format as fmt
@@ -75,6 +75,8 @@ class StudyPicks:
     baseline: Validated
     picks: list[Pick]
     """One per rule, then the oracle."""
+    cut: list[racing.Entrant] = field(default_factory=list)
+    """Entrants a halving race ([tune] race_keep) cut after one racing seed: not in the rules' field."""
 
 
 def load_config(study_dir: Path, seeds: list[int], study: str = "cartpole_dqn") -> TuneConfig:
@@ -136,7 +138,7 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
     best = max(race.entrants, key=lambda e: sign * known[e.trial].mean)
     picks.append(Pick("oracle", best.trial, validation.verdict(known[best.trial], base)))
     return StudyPicks(int(study_dir.parent.parent.name.removeprefix("sampler_")), study_dir, race.entrants, known,
-                      base, picks)
+                      base, picks, cut=list(race.cut))
 
 
 WORDS = {"better": "helped", "worse": "worse", "no evidence of a difference": "no evidence"}
@@ -176,6 +178,12 @@ def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
         emit(not_run_line(protocol, absent, root))
     if not studies:
         return studies
+    for s in studies:
+        if s.cut:
+            emit(f"- sampler seed {s.sampler_seed}: its race cut trial{'s' if len(s.cut) > 1 else ''} "
+                 f"{', '.join(str(e.trial) for e in s.cut)} after one racing seed ([tune] race_keep); the rules "
+                 f"and the oracle choose among its {len(s.entrants)} finalists only (a cut entrant has no mean "
+                 "over the racing seeds to compare), so the oracle is the finalists' ceiling, not the field's")
     emit("")
     emit("The fields: each entrant's one-seed tuning value, its racing seeds, and its validated score [95% CI]; "
          "the baseline validated as shown.")
