@@ -50,6 +50,11 @@ race-rules: which rule should choose the race's winner (harness.perf.race_rules)
           study in --power-dir (--sampler-seeds), every race entrant retrained on the study's validation seeds,
           then each rule's pick (the racing mean, no race, median, mean less one SE, ...) and the oracle scored
           against the study's baseline; per rule how often tuning helped. --workers. Resumable.
+race-shape: how many trials should race, on how many racing seeds (harness.perf.race_shape): for each finished
+          tuning-power study of protocol current in --power-dir (--sampler-seeds), every race entrant validated (as
+          race-rules) and raced on the study's first --racing-seeds racing seeds (default 6; the race's own runs for
+          the first 3); per shape (m racers x k seeds) the trial `[tune] race = m, race_seeds = k` would crown, how
+          often it helped, and its picks against make run's 4 x 3 paired by sampler seed. --workers. Resumable.
 trial-mix: what the sampler drew in each finished tuning-power study in --power-dir (--sampler-seeds, --protocols:
           default current, one row per protocol and seed), by the values of one searched dimension (--dimension, default train_freq,gradient_steps): per study
           trial 0's value and the trials on its value of the dimension (pruned), the pick's value; pooled, per value
@@ -99,8 +104,9 @@ from harness.common.fileio import write_text
 from harness.common.paths import PROJECT_ROOT, results_dir
 
 SECTIONS = ("overhead", "startup", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study", "tuning-power", "race-rules", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci")
-LONG = ("tuning-power", "race-rules", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci")
+            "study", "tuning-power", "race-rules", "race-shape", "trial-mix", "zoo", "tuners", "interrupts",
+            "verdict-ci")
+LONG = ("tuning-power", "race-rules", "race-shape", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci")
 """Sections only run when named: they train for hours (interrupts: minutes, but it measures a bug, not speed;
 verdict-ci: a minute of simulation, a property of the statistics, not of this machine)."""
 VERDICT_CI_STUDIES = 2000
@@ -152,7 +158,9 @@ def make_parser() -> ArgumentParser:
                    help="zoo: train both sides at this budget instead of the study files' (a quick check)")
     p.add_argument("--dimension", default="train_freq,gradient_steps",
                    help="trial-mix: the searched dimension to count the trials by (default train_freq,gradient_steps)")
-    p.add_argument("--workers", type=int, default=2, help="zoo, race-rules: runs at once; tuners: RL Zoo searches at once (default 2)")
+    p.add_argument("--racing-seeds", type=int, default=6,
+                   help="race-shape: race every entrant on the study's first N racing seeds (default 6)")
+    p.add_argument("--workers", type=int, default=2, help="zoo, race-rules, race-shape: runs at once; tuners: RL Zoo searches at once (default 2)")
     p.add_argument("--testbed-seeds", default="0-1999",
                    help="seeds of the smallruns section (default 0-1999: the whole testbed, 6000 runs)")
     add_results_flags(p, "where bench.md goes")
@@ -203,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.workers < 1:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
+    if args.racing_seeds < 1:
+        raise UserError(f"--racing-seeds must be >= 1, got {args.racing_seeds}")
     if args.timesteps is not None and args.timesteps < 1:
         raise UserError(f"--timesteps must be >= 1, got {args.timesteps}")
     zoo = ZooOptions(results=results_dir(args.results, args.published), rows=parse_rows(args.rows),
@@ -242,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
                 sampler_seeds=sampler_seeds, protocols=protocols if args.protocols is not None else None,
                 power_dir=power_dir, power_run=not args.no_run, zoo=zoo, tuners=tuners, workers=args.workers,
-                dimension=args.dimension,
+                dimension=args.dimension, racing_seeds=args.racing_seeds,
                 validation_seeds=parse_reporting_seeds(args.validation_seeds, "--validation-seeds")
                 if args.validation_seeds else None)
         emit("")

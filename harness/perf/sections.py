@@ -454,7 +454,7 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
             sampler_seeds: list[int] | None = None, protocols: list[str] | None = None,
             power_dir: Path | None = None, power_run: bool = True, zoo: Any = None,
             validation_seeds: list[int] | None = None, tuners: Any = None, workers: int = 2,
-            dimension: str = "train_freq,gradient_steps") -> None:
+            dimension: str = "train_freq,gradient_steps", racing_seeds: int = 6) -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
     if name == "overhead":
         for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
@@ -502,6 +502,15 @@ def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_tri
 
         race_rules_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
                            workers=workers, run=power_run, protocol=(protocols or ["current"])[0])
+    elif name == "race-shape":
+        from harness.perf.race_shape import race_shape_section
+
+        if protocols and protocols != ["current"]:
+            from harness.common.errors import UserError
+
+            raise UserError(f"race-shape reads protocol current's studies only, got --protocols {','.join(protocols)}")
+        race_shape_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
+                           workers=workers, run=power_run, n=racing_seeds)
     elif name == "trial-mix":
         from harness.perf.trial_mix import trial_mix_section
 
