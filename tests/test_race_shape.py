@@ -38,6 +38,8 @@ def test_a_shape_crowns_the_best_mean_over_its_seeds_among_its_racers_by_tuning_
     assert crown(Shape(3, 4), entrants, values) == 5  # four seeds: the steady one
     assert crown(Shape(3, 6), entrants, values) == 5  # trial 9 is fourth by tuning value: never in a field of 3
     assert crown(Shape(4, 4), entrants, values) == 5 and crown(Shape(4, 5), entrants, values) == 9
+    # a field short of the shape's racers is raced whole, as harness.tune races the candidates there are
+    assert crown(Shape(4, 4), entrants[:3], values) == 5
     # for an objective to minimise, the lowest mean and the lowest tuning value
     assert crown(Shape(1, 0), entrants, values, maximize=False) == 9
     assert crown(Shape(2, 3), entrants, values, maximize=False) == 9

@@ -122,7 +122,9 @@ def study_shapes(study_dir: Path, n: int, workers: int = 2, run: bool = True, sa
         return None
     maximize = picks.baseline.maximize
     chosen = {}
-    for shape in shapes(len(picks.entrants), n):
+    # every study gets make run's shapes: a field short of 4 (fewer distinct finished trials) is raced whole, as
+    # `harness.tune` races the candidates there are
+    for shape in shapes(max(len(picks.entrants), MAKE_RUN[0]), n):
         trial = crown(shape, picks.entrants, values, maximize)
         chosen[shape] = (trial, validation.verdict(picks.validated[trial], picks.baseline))
     return StudyShapes(picks, values, chosen)
