@@ -274,19 +274,18 @@ def test_halving6_races_a_wider_field_for_the_same_race_runs(tmp_path):
     assert other.spec.base.config_id() == now.spec.base.config_id() and other.spec.objective == now.spec.objective
 
 
-@pytest.mark.parametrize("name,race,seeds", [("race3x4", 3, 4), ("race2x6", 2, 6)])
-def test_fewer_racers_on_more_seeds_cost_the_same_race_runs(tmp_path, name, race, seeds):
+def test_fewer_racers_on_more_seeds_cost_the_same_race_runs(tmp_path):
     # one factor, the race's shape at the same 12 runs: 4 trials on 3 racing seeds, or fewer on more; everything
     # else as make run has it (so the trials stage, and the field's order, are make run's)
     from harness.perf.power import PROTOCOLS, study_file
 
-    other, now = plan(study_file(PROTOCOLS[name], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
+    other, now = plan(study_file(PROTOCOLS["race3x4"], tmp_path), tmp_path, {}), plan("cartpole_dqn", tmp_path, {})
     assert other.settings.__dict__ | {"race": 4, "race_seeds": 3} == now.settings.__dict__
-    assert (other.settings.race, other.settings.race_seeds) == (race, seeds) and race * seeds == 4 * 3
+    assert (other.settings.race, other.settings.race_seeds) == (3, 4)
     assert other.spec.params == now.spec.params and other.spec.baseline == now.spec.baseline
     assert other.spec.base.config_id() == now.spec.base.config_id() and other.spec.objective == now.spec.objective
     # its racing seeds begin with make run's: the first 3 are the same runs
-    assert racing_seeds("cartpole_dqn", seeds, 11)[:3] == racing_seeds("cartpole_dqn", 3, 11)
+    assert racing_seeds("cartpole_dqn", 4, 11)[:3] == racing_seeds("cartpole_dqn", 3, 11)
 
 
 def test_successive_halving_races_everyone_on_one_seed_and_the_best_on_all(tmp_path, monkeypatch):

@@ -136,8 +136,8 @@ def make_parser() -> ArgumentParser:
                         "trial at the lecture notes' claim before the sampler draws), "
                         "gammalog (1 - gamma log-uniform, as RL Zoo draws it), late2 (two seeds a trial from "
                         "trial 12 on, 22 trials: the same runs), halving6 (6 trials race one seed, the best 3 "
-                        "the other 2: the same race runs), race3x4 and race2x6 (3 trials on 4 racing seeds, 2 on 6: "
-                        "the same race runs) "
+                        "the other 2: the same race runs), race3x4 (3 trials on 4 racing seeds: the same race "
+                        "runs) "
                         "(default current,round2); tuners and race-rules: one of them, the studies "
                         "they read (default current); trial-mix: one or several (default current)")
     p.add_argument("--validation-seeds", default=None,

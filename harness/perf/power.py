@@ -94,10 +94,6 @@ PROTOCOLS = {
                         "the same 12 runs: the 3 best trials race 4 racing seeds ([tune] race = 3, race_seeds = 4; "
                         "the file: 4 trials on 3 seeds), everything else as the file has it",
                         tune={"race": 3, "race_seeds": 4}),
-    "race2x6": Protocol("race2x6", "cartpole_dqn", "studies/cartpole_dqn.toml with the 2 best trials racing 6 racing "
-                        "seeds, the same 12 runs ([tune] race = 2, race_seeds = 6; the file: 4 trials on 3 seeds), "
-                        "everything else as the file has it",
-                        tune={"race": 2, "race_seeds": 6}),
     "noprune": Protocol("noprune", "cartpole_dqn", "studies/cartpole_dqn.toml with [tune] pruner = \"none\": "
                         "every one of the 32 trials trains its 20,000 steps (everything else as the file has it)",
                         tune={"pruner": "none"}),
