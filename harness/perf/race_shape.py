@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from harness.common import format as fmt
-from harness.perf.power import not_run_line, study_folder
+from harness.perf.power import not_run_line, place, study_folder
 from harness.perf.race_rules import STAGE, WORDS, StudyPicks, load_config, validate_field
 from harness.tuning import racing, scoring, validation
 from harness.tuning.validation import Verdict
@@ -138,7 +138,7 @@ def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
 
     emit("## How many trials race, on how many seeds (harness.perf race-shape)")
     emit("")
-    emit(f"Each finished `harness.perf tuning-power` study of protocol `current` in {place_of(root)}: every entrant "
+    emit(f"Each finished `harness.perf tuning-power` study of protocol `current` in {place(root)}: every entrant "
          f"of its race (the 4 best trials by tuning value) on the study's first {n} racing seeds (the first 3 are "
          "the race's own runs; the rest trained for this) and on the study's validation seeds. A shape *m x k* "
          "crowns the best mean over the first k racing seeds among the m best by tuning value: what `harness.tune` "
@@ -215,8 +215,3 @@ def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
          "(`harness.perf tuning-power` with a protocol of that shape).")
     return got
 
-
-def place_of(root: Path) -> str:
-    from harness.perf.power import place
-
-    return place(root)
