@@ -107,6 +107,28 @@ def test_evaluation_hook_sees_every_evaluation_and_can_stop(results):
     assert json.loads((res.path / "final.json").read_text())["timesteps"] < 5000
 
 
+def test_an_interrupt_that_surfaces_as_a_cleanups_error_marks_the_run_interrupted(results):
+    """A SIGTERM inside np.savez (SB3's EvalCallback writing evaluations.npz) came out of the run as the zip's
+    "ValueError: Can't close the ZIP file ...", the KeyboardInterrupt only its context: the run said "failed" and a
+    killed suite's test flaked. The run is interrupted, and says so to its caller too."""
+    exp = tiny("cartpole_dqn", timesteps=5000)
+
+    def hook(t, mean):
+        if t < 1000:
+            return True
+        try:
+            raise KeyboardInterrupt("signal 15")  # what cli's SIGTERM handler raises, landing mid-write
+        finally:
+            raise ValueError("Can't close the ZIP file while there is an open writing handle on it.")
+
+    with pytest.raises(KeyboardInterrupt, match="signal 15"):
+        run(exp, seed=0, results=results, on_evaluation=hook)
+    path = results / "runs" / "cartpole_dqn" / exp.config_id() / "seed_0"
+    meta = json.loads((path / "meta.json").read_text())
+    assert meta["status"] == "interrupted" and "surfacing as ValueError" in meta["error"], meta["error"]
+    assert not runfolder.is_complete(path)
+
+
 def test_sb3_writes_nothing_outside_the_run_folder(tmp_path, monkeypatch):
     import tempfile
 

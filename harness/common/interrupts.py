@@ -1,4 +1,6 @@
-"""Ctrl-C while torch imports: held until the import has finished, then raised.
+"""Interruptions that land where Python cannot raise them cleanly: while torch imports, or inside a cleanup.
+
+Ctrl-C while torch imports is held until the import has finished, then raised.
 
 torch's C++ extension calls back into Python while it initialises (pybind11). A KeyboardInterrupt raised in one
 of those callbacks crosses into C++, where nothing catches it: `terminate called after throwing an instance of
@@ -7,6 +9,10 @@ the harness package, as a command loads it (and `cli`, for a command called from
 first on sys.meta_path: the top-level `import torch` in the main thread runs with SIGINT and SIGTERM noted instead
 of raised, and a noted one is raised as KeyboardInterrupt once torch is in. As the package loads, not only in
 `cli`: a command module may import torch before its `cli` wrapper runs (harness.tune does, through SB3).
+
+A KeyboardInterrupt raised inside a block whose cleanup then fails comes out as the cleanup's error, the interrupt
+only its `__context__`: SIGTERM inside `np.savez` (SB3's EvalCallback writing evaluations.npz) surfaced as
+"ValueError: Can't close the ZIP file while there is an open writing handle on it". `interruption_in` finds it.
 """
 from __future__ import annotations
 
@@ -67,3 +73,16 @@ def shield_torch_import() -> None:
 
     if "torch" not in sys.modules and not any(isinstance(f, TorchImportShield) for f in sys.meta_path):
         sys.meta_path.insert(0, TorchImportShield())
+
+
+def interruption_in(exc: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt that `exc` is, or that it was raised while handling (its `__cause__` or `__context__`,
+    followed back), or None: an error a cleanup raised because an interrupt cut it short is that interrupt."""
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None

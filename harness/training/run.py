@@ -20,6 +20,7 @@ from stable_baselines3.common.logger import Logger
 
 from harness.common.fileio import sync_filesystem, write_json, write_text, write_toml
 from harness.common.format import utc_now
+from harness.common.interrupts import interruption_in
 from harness.course.agent import Agent
 from harness.experiment.algorithms import build_model
 from harness.experiment.envs import STEP_FLAGS, make_envs, resolve_env_kwargs
@@ -139,9 +140,13 @@ def _train(exp: Experiment, seed: int, path: Path, *, force: bool, progress_bar:
         sync_filesystem(path)  # the run's files on disk before the marker that vouches for them (see fileio)
         write_text(path / runfolder.COMPLETE, utc_now() + "\n", durable=False)
     except BaseException as exc:
-        meta.update(status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
-                    ended_at=utc_now(), error=f"{type(exc).__name__}: {exc}")
+        stopped = interruption_in(exc)  # a Ctrl-C or SIGTERM, perhaps surfacing as the error of a cut-short cleanup
+        meta.update(status="failed" if stopped is None else "interrupted", ended_at=utc_now(),
+                    error=f"{type(exc).__name__}: {exc}" if stopped in (None, exc)
+                    else f"KeyboardInterrupt: {stopped} (surfacing as {type(exc).__name__}: {exc})")
         write_json(path / runfolder.META, meta, durable=False)
+        if stopped is not None and stopped is not exc:
+            raise KeyboardInterrupt(*stopped.args) from exc  # an interruption to every caller, not a failure
         raise
     finally:
         for env in envs:
