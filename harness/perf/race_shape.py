@@ -26,11 +26,13 @@ from harness.common import format as fmt
 from harness.perf.power import not_run_line, place, study_folder
 from harness.perf.race_rules import STAGE, WORDS, StudyPicks, load_config, validate_field
 from harness.tuning import racing, scoring, validation
+from harness.tuning.config import TuneConfig
 from harness.tuning.validation import Verdict
 
 Emit = Callable[[str], None]
 MAKE_RUN = (4, 3)
-"""make run's shape: [tune] race = 4, race_seeds = 3 (studies/cartpole_dqn.toml)."""
+"""make run's shape as studies/cartpole_dqn.toml has it ([tune] race = 4, race_seeds = 3): what a study that ran
+with it crowns. The tables compare against each study's own shape (`StudyShapes.raced`, from its config)."""
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,8 @@ class StudyShapes:
     """Each entrant's objective on the first n racing seeds, by trial."""
     chosen: dict[Shape, tuple[int, Verdict]]
     """Each shape's crowned trial and its verdict against the baseline."""
+    raced: Shape
+    """The shape the study itself raced with: its [tune] race and race_seeds."""
 
 
 def shapes(field: int, n: int) -> list[Shape]:
@@ -77,22 +81,22 @@ def crown(shape: Shape, entrants: list[racing.Entrant], racing_values: dict[int,
                                      sign * e.tuning_value, -e.trial)).trial
 
 
-def extend_race(study_dir: Path, picks: StudyPicks, n: int, workers: int = 2, run: bool = True,
-                say: Emit = print, study: str = "cartpole_dqn") -> dict[int, list[float]] | None:
+def extend_race(study_dir: Path, picks: StudyPicks, cfg: TuneConfig, n: int, workers: int = 2, run: bool = True,
+                say: Emit = print) -> dict[int, list[float]] | None:
     """Each entrant's objective on the study's first `n` racing seeds: the race's own runs for the seeds it raced,
     the others trained into `<study>/race-rules/` (read back where complete). None with run=False while some are
-    not complete."""
+    not complete. `cfg`: the study's TuneConfig (race_rules.load_config)."""
     from harness.experiment.seeds import racing_seeds
     from harness.training import runfolder
     from harness.tuning.space import apply_params
 
     race = racing.decode(scoring.read(study_dir / "race.json"))
     assert race is not None
-    cfg = load_config(study_dir, list(picks.baseline.seeds), study)
     seeds = racing_seeds(cfg.spec.name, max(n, len(race.seeds)), picks.sampler_seed)
-    if seeds[:len(race.seeds)] != list(race.seeds):
-        raise RuntimeError(f"{study_dir}: race.json raced seeds {race.seeds}, not the study's racing seeds "
-                           f"{seeds[:len(race.seeds)]}")
+    if len(race.seeds) != cfg.settings.race_seeds or seeds[:len(race.seeds)] != list(race.seeds):
+        raise RuntimeError(f"{study_dir}: race.json raced seeds {race.seeds}, not the study file's first "
+                           f"{cfg.settings.race_seeds} racing seeds {seeds[:cfg.settings.race_seeds]} (made with "
+                           "another study file?)")
     values = {e.trial: list(e.values) for e in race.entrants}
     extra = seeds[len(race.seeds):n]
     if not extra:
@@ -117,17 +121,19 @@ def study_shapes(study_dir: Path, n: int, workers: int = 2, run: bool = True, sa
     picks = validate_field(study_dir, workers, run, say, study)
     if picks is None or picks.cut:
         return None
-    values = extend_race(study_dir, picks, n, workers, run, say, study)
+    cfg = load_config(study_dir, list(picks.baseline.seeds), study)
+    values = extend_race(study_dir, picks, cfg, n, workers, run, say)
     if values is None:
         return None
+    raced = Shape(cfg.settings.race, cfg.settings.race_seeds)
     maximize = picks.baseline.maximize
     chosen = {}
-    # every study gets make run's shapes: a field short of 4 (fewer distinct finished trials) is raced whole, as
-    # `harness.tune` races the candidates there are
-    for shape in shapes(max(len(picks.entrants), MAKE_RUN[0]), n):
+    # every study gets its own race's shapes: a field short of its racers (fewer distinct finished trials) is raced
+    # whole, as `harness.tune` races the candidates there are
+    for shape in shapes(max(len(picks.entrants), raced.racers), n):
         trial = crown(shape, picks.entrants, values, maximize)
         chosen[shape] = (trial, validation.verdict(picks.validated[trial], picks.baseline))
-    return StudyShapes(picks, values, chosen)
+    return StudyShapes(picks, values, chosen, raced)
 
 
 def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers: int = 2, run: bool = True,
@@ -137,14 +143,6 @@ def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
     from scipy import stats
 
     emit("## How many trials race, on how many seeds (harness.perf race-shape)")
-    emit("")
-    emit(f"Each finished `harness.perf tuning-power` study of protocol `current` in {place(root)}: every entrant "
-         f"of its race (the 4 best trials by tuning value) on the study's first {n} racing seeds (the first 3 are "
-         "the race's own runs; the rest trained for this) and on the study's validation seeds. A shape *m x k* "
-         "crowns the best mean over the first k racing seeds among the m best by tuning value: what `harness.tune` "
-         "with `[tune] race = m, race_seeds = k` crowns in that study (its trials do not depend on the race). Its "
-         "pick is scored against the study's validated baseline as validation scores it (Welch's t 95% CI above "
-         f"0: *helped*). make run's shape: {MAKE_RUN[0]} x {MAKE_RUN[1]}.")
     emit("")
     got, absent, waiting = [], [], []
     for seed in sampler_seeds:
@@ -157,6 +155,19 @@ def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
             waiting.append(seed)
             continue
         got.append(s)
+    raced = {s.raced for s in got} or {Shape(*MAKE_RUN)}
+    if len(raced) > 1:
+        raise RuntimeError(f"the studies in {place(root)} raced with different shapes: "
+                           f"{', '.join(sorted(r.name for r in raced))}")
+    ref = raced.pop()
+    emit(f"Each finished `harness.perf tuning-power` study of protocol `current` in {place(root)}: every entrant "
+         f"of its race (the {ref.racers} best trials by tuning value) on the study's first {n} racing seeds (the "
+         f"first {ref.seeds} are the race's own runs; the rest trained for this) and on the study's validation "
+         "seeds. A shape *m x k* crowns the best mean over the first k racing seeds among the m best by tuning "
+         "value: what `harness.tune` with `[tune] race = m, race_seeds = k` crowns in that study (its trials do not "
+         "depend on the race). Its pick is scored against the study's validated baseline as validation scores it "
+         f"(Welch's t 95% CI above 0: *helped*). make run's shape: {ref.name}.")
+    emit("")
     if absent:
         emit(not_run_line("current", absent, root))
     if waiting:
@@ -176,7 +187,6 @@ def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
         emit(f"| {s.picks.sampler_seed} | baseline | | | {b.mean:.1f} [{b.ci[0]:.1f}, {b.ci[1]:.1f}] |")
     emit("")
     all_shapes = list(got[0].chosen)
-    ref = Shape(*MAKE_RUN)
     emit(f"Per shape over the {len(got)} studies: how often its pick helped, its picks' mean validated score, and its "
          f"picks minus make run's ({ref.name}) paired by sampler seed (paired t 95% CI; where the two crown the same "
          "trial the difference is 0).")
