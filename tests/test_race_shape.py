@@ -117,6 +117,20 @@ def test_the_entrants_racing_seeds_beyond_the_race_are_read_back_and_each_shape_
     assert chosen[Shape(4, 6)] == (9, "better")
 
 
+def test_make_runs_shape_is_the_studys_own_and_a_race_of_another_shape_is_refused(tmp_path, monkeypatch):
+    """The shape compared against is the study file's [tune] race x race_seeds (what a study of protocol `current`
+    raced with), not a number written into race-shape; a race.json raced on other seeds than that says so."""
+    study, exps, seeds = _finished_study(tmp_path)
+    monkeypatch.setattr(scoring, "score", _read_back(exps, []))
+    assert study_shapes(study, 6, run=False).raced == Shape(*MAKE_RUN)
+    race = racing.decode(scoring.read(study / "race.json"))
+    four = racing.Race(seeds[:4], [racing.Entrant(**{**vars(e), "seeds": seeds[:4], "values": [*e.values, 1.0]})
+                                   for e in race.entrants])
+    scoring.write(study / "race.json", racing.encode(four))
+    with pytest.raises(RuntimeError, match=r"race.json raced seeds .* not the study file's first 3 racing seeds"):
+        study_shapes(study, 6, run=False)
+
+
 def test_a_field_not_raced_on_every_seed_yet_is_not_read_back_without_running(tmp_path, monkeypatch):
     study, exps, _ = _finished_study(tmp_path, extra_complete=False)
     asked = []
