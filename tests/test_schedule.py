@@ -56,6 +56,23 @@ def test_a_windowed_study_is_the_same_with_one_worker_or_two_in_any_order(tmp_pa
     assert two == one and again == one
 
 
+def test_a_workers_trials_collect_garbage_without_walking_what_was_there_before_them(tmp_path, monkeypatch):
+    import gc
+
+    seen = []
+
+    def run_trial(trial_, exp, seeds, trial_dir, objective, warmup, command=""):
+        seen.append(gc.get_freeze_count())  # the objects from before the trials: frozen, not walked by gc_after_trial
+        return [100.0]
+
+    monkeypatch.setattr(trial, "run_trial", run_trial)
+    cfg = config.load("cartpole_dqn", tmp_path, {"trials": 2, "window": 0, "pruner": "none"})
+    before = gc.get_freeze_count()
+    worker.worker(cfg, 0, say=lambda line: None)
+    assert len(seen) == 2 and all(n > before + 10_000 for n in seen), seen  # torch and SB3 alone are far more
+    assert gc.get_freeze_count() == before  # unfrozen again for the command that ran the worker
+
+
 @pytest.mark.slow  # two small studies
 def test_without_a_window_the_workers_draw_other_trials(tmp_path, fake_training):
     one = run_study(tmp_path / "one", workers=1, window=0)

@@ -8,6 +8,7 @@ count as finished; the worker then stops. Optuna's log lines for such a trial ar
 """
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import socket
@@ -115,6 +116,20 @@ def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     logging.getLogger("optuna.study._optimize").addFilter(_NotRunFilter())  # where Optuna logs failed trials
     study = open_study(cfg, worker=index)
+    # Optuna's gc_after_trial (_trials) frees what a trial left in reference cycles, but a full collection walks
+    # every object: with torch and SB3 imported, ~340,000 of them, 0.26 s a trial (and more in a process forked
+    # from a bigger one). What exists now (modules, the config, the study) lives as long as the worker, so it is
+    # moved out of the collector's sight while the trials run (gc.freeze: not walked, not collected); each trial's
+    # collection then walks only what came after. Unfrozen at the end, for a worker run inside another command.
+    gc.collect()
+    gc.freeze()
+    try:
+        _trials(study, cfg, index, say)
+    finally:
+        gc.unfreeze()
+
+
+def _trials(study: optuna.Study, cfg: TuneConfig, index: int, say: Callable[[str], None]) -> None:
     budget = cfg.settings.trials
     deadline = None if cfg.settings.timeout is None else time.monotonic() + cfg.settings.timeout
     waited_for: set[int] = set()
