@@ -75,6 +75,8 @@ class StudyPicks:
     baseline: Validated
     picks: list[Pick]
     """One per rule, then the oracle."""
+    cfg: TuneConfig
+    """The study's TuneConfig as `load_config` built it (for the runs a caller adds: race-shape's)."""
     cut: list[racing.Entrant] = field(default_factory=list)
     """Entrants a halving race ([tune] race_keep) cut after one racing seed: not in the rules' field."""
 
@@ -138,7 +140,7 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
     best = max(race.entrants, key=lambda e: sign * known[e.trial].mean)
     picks.append(Pick("oracle", best.trial, validation.verdict(known[best.trial], base)))
     return StudyPicks(int(study_dir.parent.parent.name.removeprefix("sampler_")), study_dir, race.entrants, known,
-                      base, picks, cut=list(race.cut))
+                      base, picks, cfg, cut=list(race.cut))
 
 
 WORDS = {"better": "helped", "worse": "worse", "no evidence of a difference": "no evidence"}

@@ -24,9 +24,8 @@ from pathlib import Path
 
 from harness.common import format as fmt
 from harness.perf.power import not_run_line, place, study_folder
-from harness.perf.race_rules import STAGE, WORDS, StudyPicks, load_config, validate_field
+from harness.perf.race_rules import STAGE, WORDS, StudyPicks, validate_field
 from harness.tuning import racing, scoring, validation
-from harness.tuning.config import TuneConfig
 from harness.tuning.validation import Verdict
 
 Emit = Callable[[str], None]
@@ -81,15 +80,16 @@ def crown(shape: Shape, entrants: list[racing.Entrant], racing_values: dict[int,
                                      sign * e.tuning_value, -e.trial)).trial
 
 
-def extend_race(study_dir: Path, picks: StudyPicks, cfg: TuneConfig, n: int, workers: int = 2, run: bool = True,
+def extend_race(study_dir: Path, picks: StudyPicks, n: int, workers: int = 2, run: bool = True,
                 say: Emit = print) -> dict[int, list[float]] | None:
     """Each entrant's objective on the study's first `n` racing seeds: the race's own runs for the seeds it raced,
     the others trained into `<study>/race-rules/` (read back where complete). None with run=False while some are
-    not complete. `cfg`: the study's TuneConfig (race_rules.load_config)."""
+    not complete."""
     from harness.experiment.seeds import racing_seeds
     from harness.training import runfolder
     from harness.tuning.space import apply_params
 
+    cfg = picks.cfg
     race = racing.decode(scoring.read(study_dir / "race.json"))
     assert race is not None
     seeds = racing_seeds(cfg.spec.name, max(n, len(race.seeds)), picks.sampler_seed)
@@ -121,8 +121,8 @@ def study_shapes(study_dir: Path, n: int, workers: int = 2, run: bool = True, sa
     picks = validate_field(study_dir, workers, run, say, study)
     if picks is None or picks.cut:
         return None
-    cfg = load_config(study_dir, list(picks.baseline.seeds), study)
-    values = extend_race(study_dir, picks, cfg, n, workers, run, say)
+    cfg = picks.cfg
+    values = extend_race(study_dir, picks, n, workers, run, say)
     if values is None:
         return None
     raced = Shape(cfg.settings.race, cfg.settings.race_seeds)
