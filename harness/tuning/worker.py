@@ -108,7 +108,8 @@ def worker_process(cfg: TuneConfig, index: int = 0) -> None:
 
 def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) -> None:
     """One tuning process: trials until the study has `trials` finished (all workers together) or the timeout.
-    Each trial's seeds train in their own processes (harness.training.pool), so this one does not train.
+    A trial of one seed (make run's) trains in this process; a trial of several trains them in lock-step, each in a
+    process of harness.training.pool (harness.tuning.trial).
 
     When the budget looks taken only because other workers' trials are RUNNING, this worker waits for them: a
     trial whose worker died (a stale heartbeat on an RDB storage, a dead PID on this host for the journal file) is
