@@ -40,6 +40,10 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    if args.suite and not args.list and not args.cluster:  # its runs go through this machine's pool
+        from harness.common.processes import start_early
+
+        start_early()
     from harness.benchmarks.runner import afterwards, list_table, open_pool, run_suite
     from harness.experiment import suites
     from harness.experiment.seeds import parse_seeds

@@ -36,6 +36,9 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    from harness.common.processes import start_early
+
+    start_early()
     from harness.experiment.overrides import build_experiment
     from harness.experiment.seeds import parse_seeds
     from harness.training.batch import train_seeds

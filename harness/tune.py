@@ -44,6 +44,10 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    if not args.report:
+        from harness.common.processes import start_early
+
+        start_early()
     from harness.tuning import config, pipeline
     from harness.tuning.storage import redact
 

@@ -172,3 +172,26 @@ def test_pool_workers_waiting_for_work_end_quietly_on_ctrl_c(tmp_path, sig):
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["3", "0"], out.stdout + out.stderr[-2000:]  # three workers, none left
     assert "Traceback" not in out.stderr, out.stderr[-2000:]
+
+
+@pytest.mark.parametrize("command,args", [("harness.train", ["rooms_qlearning"]),
+                                          ("harness.tune", ["rooms_qlearning", "--trials", "1"]),
+                                          ("harness.benchmark", ["smoke"])])
+def test_a_command_that_trains_starts_its_forkserver_before_reading_the_study_file(command, args):
+    """So the server imports torch and SB3 on the other core while the command checks the study file (which imports
+    them too), not after it. The study file is never read here: the spy stops the command where it would be."""
+    code = textwrap.dedent(f"""
+        import importlib
+        from multiprocessing import forkserver
+        import harness.experiment.files as files
+
+        def spy(*args, **kwargs):
+            print("server running:", forkserver._forkserver._forkserver_pid is not None, flush=True)
+            raise SystemExit(0)
+
+        files.load_experiment_file = spy
+        files.read_toml = spy
+        importlib.import_module({command!r}).main({args!r})
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and "server running: True" in done.stdout, done.stdout + done.stderr

@@ -65,6 +65,14 @@ def context() -> ForkServerContext | SpawnContext:
 _STOPPED_AT_EXIT: set[int] = set()
 
 
+def start_early() -> None:
+    """For a command that is about to train: start its forkserver now, before the command's own imports (torch and
+    SB3, to check the study file: seconds of CPU), so the server imports PRELOAD on the other core meanwhile rather
+    than after them (about 3 s of wall less for a command that trains briefly, on two cores). A command that ends
+    without training (bad input, every seed complete, Ctrl-C) stops the server as it exits (`_stop_server`)."""
+    context()
+
+
 def process(ctx: ForkServerContext | SpawnContext, target: Callable[..., Any], args: tuple = (),
             **kwargs: Any) -> multiprocessing.process.BaseProcess:
     """A child process of `ctx` (not started) running `target(*args)` with its parent's environment of now
