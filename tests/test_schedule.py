@@ -67,10 +67,18 @@ def test_a_workers_trials_collect_garbage_without_walking_what_was_there_before_
 
     monkeypatch.setattr(trial, "run_trial", run_trial)
     cfg = config.load("cartpole_dqn", tmp_path, {"trials": 2, "window": 0, "pruner": "none"})
-    before = gc.get_freeze_count()
+    assert gc.get_freeze_count() == 0
     worker.worker(cfg, 0, say=lambda line: None)
-    assert len(seen) == 2 and all(n > before + 10_000 for n in seen), seen  # torch and SB3 alone are far more
-    assert gc.get_freeze_count() == before  # unfrozen again for the command that ran the worker
+    assert len(seen) == 2 and all(n > 10_000 for n in seen), seen  # torch and SB3 alone are far more
+    assert gc.get_freeze_count() == 0  # unfrozen again for the command that ran the worker
+    # a command that froze objects of its own keeps them frozen (gc.unfreeze would thaw everything)
+    gc.freeze()
+    try:
+        mine = gc.get_freeze_count()
+        worker.worker(cfg, 0, say=lambda line: None)
+        assert gc.get_freeze_count() >= mine
+    finally:
+        gc.unfreeze()
 
 
 @pytest.mark.slow  # two small studies

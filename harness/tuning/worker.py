@@ -121,13 +121,16 @@ def worker(cfg: TuneConfig, index: int = 0, say: Callable[[str], None] = print) 
     # every object: with torch and SB3 imported, ~340,000 of them, 0.26 s a trial (and more in a process forked
     # from a bigger one). What exists now (modules, the config, the study) lives as long as the worker, so it is
     # moved out of the collector's sight while the trials run (gc.freeze: not walked, not collected); each trial's
-    # collection then walks only what came after. Unfrozen at the end, for a worker run inside another command.
+    # collection then walks only what came after. Unfrozen at the end, for a worker run inside another command,
+    # unless that command had frozen objects itself (gc.unfreeze cannot tell ours from its).
+    frozen_before = gc.get_freeze_count()
     gc.collect()
     gc.freeze()
     try:
         _trials(study, cfg, index, say)
     finally:
-        gc.unfreeze()
+        if not frozen_before:
+            gc.unfreeze()
 
 
 def _trials(study: optuna.Study, cfg: TuneConfig, index: int, say: Callable[[str], None]) -> None:
