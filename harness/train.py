@@ -36,17 +36,17 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    from harness.experiment.seeds import parse_seeds
+
+    seeds = parse_seeds(args.seeds)  # the flags first: a mistake there is refused before torch is imported
+    workers = default_workers() if args.workers is None else args.workers
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
     from harness.common.processes import start_early
 
     start_early()
     from harness.experiment.overrides import build_experiment
-    from harness.experiment.seeds import parse_seeds
-    from harness.training.batch import train_seeds
 
-    seeds = parse_seeds(args.seeds)
-    workers = default_workers() if args.workers is None else args.workers
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
     notes: list[str] = []
     exp = build_experiment(args.name, params_file=args.params, timesteps=args.timesteps,
                            sets=[*args.sets, *(["tensorboard=true"] if args.tensorboard else [])],
@@ -67,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     budget = exp.budget() if trains(exp.algo) else "no training steps (evaluations only)"
     console.print(f"[bold]{exp.name}[/]: {exp.algo} on {exp.env_id}, {budget}, "
                   f"config {exp.config_id()}, seeds {args.seeds}, {min(workers, len(seeds))} worker(s)")
+    from harness.training.batch import train_seeds
+
     outcomes = train_seeds(exp, seeds, results, workers=workers, force=args.force,
                            command=command_line("harness.train", argv), console=console)
     skipped = [o.seed for o in outcomes if o.ok and o.result is not None and o.result.skipped]

@@ -65,6 +65,25 @@ def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monke
     assert files_under(results) == []
 
 
+@pytest.mark.parametrize("args", [["nosuch"], ["rooms_qlearning", "--seeds", "x"], ["rooms_qlearning", "--workers", "0"]])
+def test_a_bad_name_or_flag_is_refused_before_torch_is_imported(args, tmp_path):
+    """A student's typo is answered at once (0.1 s), not after torch's few seconds of start-up."""
+    code = textwrap.dedent(f"""
+        import sys
+        from harness.train import main
+        try:
+            code = main({args!r})
+        except SystemExit as exc:
+            code = exc.code
+        print("exit", code, "torch imported:", "torch" in sys.modules)
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT,
+                          env={**os.environ, "HARNESS_RESULTS": str(tmp_path)})
+    assert "exit 2 torch imported: False" in done.stdout, done.stdout + done.stderr
+    assert done.stderr.startswith("error: ") and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
 @pytest.mark.parametrize("text,steps", [("20000", 20_000), ("20_000", 20_000), ("2e4", 20_000), ("2.5e3", 2_500)])
 def test_timesteps_as_people_write_them(text, steps):
     """--timesteps takes what --set total_timesteps=2e4 and SB3's learn(2e4) take (it said "invalid int value")."""
