@@ -44,6 +44,15 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    from harness.experiment.files import experiment_path
+
+    # the flags and the name first: a mistake there is refused before torch is imported
+    workers = default_workers() if args.workers is None else args.workers
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    if args.stage_workers is not None and args.stage_workers < 1:
+        raise UserError(f"--stage-workers must be >= 1, got {args.stage_workers}")
+    experiment_path(args.name)
     if not args.report:
         from harness.common.processes import start_early
 
@@ -51,11 +60,6 @@ def main(argv: list[str] | None = None) -> int:
     from harness.tuning import config, pipeline
     from harness.tuning.storage import redact
 
-    workers = default_workers() if args.workers is None else args.workers
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
-    if args.stage_workers is not None and args.stage_workers < 1:
-        raise UserError(f"--stage-workers must be >= 1, got {args.stage_workers}")
     shown = [redact(a) if a == args.storage else a for a in (sys.argv[1:] if argv is None else argv)]
     cfg = config.load(args.name, results_dir(args.results, args.published), vars(args),
                       sets=[*args.sets, *(["tensorboard=true"] if args.tensorboard else [])], storage_url=args.storage,

@@ -35,13 +35,15 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
 from harness.common.errors import UserError
 from harness.training import runfolder
-from harness.training.callbacks import StopWhen
+
+if TYPE_CHECKING:  # SB3 and torch, imported only when a run is to stop early
+    from harness.training.callbacks import StopWhen
 
 METRICS = ("last_evals", "final", "mean_evals", "seconds_to", "steps_to")
 TIME_METRICS = ("seconds_to", "steps_to")
@@ -86,6 +88,8 @@ class Objective:
 
     def stop_when(self) -> StopWhen | None:
         """How a tuning trial's run may stop early: solved, or past the limit (time metrics only)."""
+        from harness.training.callbacks import StopWhen
+
         if not self.for_time:
             return None
         assert self.threshold is not None and self.limit is not None
