@@ -40,24 +40,29 @@ def make_parser() -> ArgumentParser:
 @cli
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
-    if args.suite and not args.list and not args.cluster:  # its runs go through this machine's pool
-        from harness.common.processes import start_early
-
-        start_early()
-    from harness.benchmarks.runner import afterwards, list_table, open_pool, run_suite
     from harness.experiment import suites
     from harness.experiment.seeds import parse_seeds
 
     console = make_console()
     if args.list:
+        from harness.benchmarks.runner import list_table
+
         console.print(list_table())
         return 0
+    # the suite's name and the flags first: a mistake there is refused before torch is imported
     if not args.suite:
         raise UserError(f"name a suite ({', '.join(suites.suite_names())}) or use --list")
-    suite = suites.load_suite(args.suite)
+    suites.suite_file(args.suite)
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None  # None: the suite's own (and its entries')
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
+    if not args.cluster:  # its runs go through this machine's pool
+        from harness.common.processes import start_early
+
+        start_early()
+    from harness.benchmarks.runner import afterwards, open_pool, run_suite
+
+    suite = suites.load_suite(args.suite)
     results = results_dir(args.results, args.published)
     if suite.results:
         results = results / suite.results

@@ -71,19 +71,26 @@ def suite_names(suites_dir: Path = SUITES_DIR) -> list[str]:
     return sorted(p.stem for p in Path(suites_dir).glob("*.toml"))
 
 
-def load_suite(name: str, suites_dir: Path = SUITES_DIR, _stack: tuple[str, ...] = ()) -> Suite:
-    """A suite by name, or by path to a .toml file (whose includes are then looked up beside it)."""
+def suite_file(name: str, suites_dir: Path = SUITES_DIR) -> Path:
+    """The file of suite `name` (a name in `suites_dir`, or a path to a .toml file), or a UserError that names the
+    suites there are. Cheap: a command checks its suite with it before anything heavy is imported."""
     if name.endswith(".toml"):
         path = Path(name)
         if not path.is_file():
             raise UserError(f"suite file not found: {path}")
-        name, suites_dir = path.stem, path.parent
+        return path
     names = suite_names(suites_dir)
     if name not in names:
         raise UserError(f"unknown suite {name!r}{suggest(name, names)}; available: {', '.join(names) or 'none'}")
+    return Path(suites_dir) / f"{name}.toml"
+
+
+def load_suite(name: str, suites_dir: Path = SUITES_DIR, _stack: tuple[str, ...] = ()) -> Suite:
+    """A suite by name, or by path to a .toml file (whose includes are then looked up beside it)."""
+    path = suite_file(name, suites_dir)
+    name, suites_dir = path.stem, path.parent
     if name in _stack:
         raise UserError(f"suite {name!r} includes itself: {' -> '.join((*_stack, name))}")
-    path = Path(suites_dir) / f"{name}.toml"
     data = read_toml(path, "suite")
     where = f"suite {name} ({path})"
     unknown = set(data) - SUITE_KEYS
