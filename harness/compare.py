@@ -13,6 +13,7 @@ from harness.common.cli import ArgumentParser, add_results_flags, cli
 from harness.common.errors import UserError
 from harness.common.format import count
 from harness.common.paths import describe, results_dir
+from harness.experiment.files import check_known
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -34,11 +35,12 @@ def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     if len(args.names) < 2:
         raise UserError("give at least two experiment names to compare")
+    results = results_dir(args.results, args.published)
+    check_known(args.names, results)  # a typo is refused before pandas and the training stack are imported
     from harness.reports.compare import compare
     from harness.reports.plots import learning_curves
     from harness.reports.rows import curves, untrained
 
-    results = results_dir(args.results, args.published)
     print(f"comparing runs of {describe(results)}")
     c = compare(results, args.names, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
     if args.wide:

@@ -32,6 +32,19 @@ def experiment_names(studies_dir: Path = STUDIES_DIR) -> list[str]:
     return sorted(p.stem for p in Path(studies_dir).glob("*.toml"))
 
 
+def check_known(specs: list[str], results: Path, studies_dir: Path = STUDIES_DIR) -> None:
+    """Every NAME (of NAME or NAME@CONFIG) is a study file or has run folders (`results/runs/NAME/`): a misspelt
+    name is said before any name's missing runs are, and before a report imports pandas and the training stack."""
+    runs = Path(results) / "runs"
+    known = set(experiment_names(studies_dir)) | ({p.name for p in runs.iterdir() if p.is_dir()} if runs.is_dir()
+                                                  else set())
+    for spec in specs:
+        name = spec.partition("@")[0]
+        if name not in known:
+            raise UserError(f"no experiment {name!r}{suggest(name, sorted(known))}: neither a study file in "
+                            f"studies/ nor runs under {results}/runs (python -m harness.list shows them)")
+
+
 def experiment_path(name: str, studies_dir: Path = STUDIES_DIR) -> Path:
     """`name` is an experiment name in studies/ or a path to a .toml file."""
     if name.endswith(".toml"):

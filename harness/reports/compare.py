@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from harness.common.errors import UserError, suggest
+from harness.common.errors import UserError
 from harness.common.format import count
-from harness.experiment.files import own_config_id
+from harness.experiment.files import check_known, own_config_id
 from harness.reports.rows import Group, Warn, collect, compute_rows, score
 from harness.reports.stats import probability_of_improvement, probability_of_improvement_ci, welch_p
 
@@ -27,7 +27,7 @@ def select(groups: list[Group], spec: str, results: Path, notes: list[str] | Non
     name, _, config = spec.partition("@")
     mine = [g for g in groups if g.name == name and g.runs]
     if not mine:
-        check_known(groups, [spec], results)
+        check_known([spec], results)
         raise UserError(f"no complete runs of {name} under {results}/runs "
                         f"(train with python -m harness.train {name} --seeds 0-4)")
     ids = ", ".join(f"{name}@{g.config_id}" for g in mine)
@@ -50,19 +50,6 @@ def select(groups: list[Group], spec: str, results: Path, notes: list[str] | Non
     return chosen[0]
 
 
-def check_known(groups: list[Group], specs: list[str], results: Path) -> None:
-    """Every NAME (of NAME or NAME@CONFIG) is a study file or has runs: a misspelt name is said before any
-    name's missing runs are."""
-    from harness.experiment.files import experiment_names
-
-    known = set(experiment_names()) | {g.name for g in groups}
-    for spec in specs:
-        name = spec.partition("@")[0]
-        if name not in known:
-            raise UserError(f"no experiment {name!r}{suggest(name, sorted(known))}: neither a study file in "
-                            f"studies/ nor runs under {results}/runs (python -m harness.list shows them)")
-
-
 @dataclass
 class Comparison:
     """What `harness.compare` prints and draws."""
@@ -79,7 +66,7 @@ def compare(results: Path, names: list[str], warn: Warn = print) -> Comparison:
     """Experiments (NAME or NAME@CONFIG) with runs on one env, pairwise, on their per-seed final scores."""
     collected = collect(results, warn=warn)
     notes: list[str] = []
-    check_known(list(collected.values()), names, results)
+    check_known(names, results)
     groups = [select(list(collected.values()), spec, results, notes) for spec in names]
     if len({(g.name, g.config_id) for g in groups}) < len(groups):
         raise UserError("the same configuration is named twice")
