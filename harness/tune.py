@@ -15,7 +15,7 @@ from harness.common.cli import ArgumentParser, add_results_flags, cli, default_w
 from harness.common.cli import console as make_console
 from harness.common.errors import UserError
 from harness.common.paths import results_dir
-from harness.tuning.config import add_flags
+from harness.tuning.config import add_flags, check_flags
 
 
 def make_parser() -> ArgumentParser:
@@ -52,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--workers must be >= 1, got {workers}")
     if args.stage_workers is not None and args.stage_workers < 1:
         raise UserError(f"--stage-workers must be >= 1, got {args.stage_workers}")
+    check_flags(vars(args))
     experiment_path(args.name)
     if not args.report:
         from harness.common.processes import start_early

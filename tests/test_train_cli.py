@@ -69,6 +69,8 @@ def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monke
     ("harness.train", ["nosuch"]), ("harness.train", ["rooms_qlearning", "--seeds", "x"]),
     ("harness.train", ["rooms_qlearning", "--workers", "0"]), ("harness.tune", ["nosuch"]),
     ("harness.tune", ["cartpole_dqn", "--workers", "0"]), ("harness.tune", ["cartpole_dqn", "--stage-workers", "0"]),
+    ("harness.tune", ["cartpole_dqn", "--trials", "0"]), ("harness.tune", ["cartpole_dqn", "--race-seeds", "1"]),
+    ("harness.tune", ["cartpole_dqn", "--sampler-seed", "-1"]), ("harness.tune", ["cartpole_dqn", "--validation-seeds", "5"]),
     ("harness.benchmark", ["nosuch"]), ("harness.benchmark", ["smoke", "--seeds", "x"]),
     ("harness.compare", ["cartpole_dqnn", "cartpole_ppo"]), ("harness.compare", ["cartpole_dqn"])])
 def test_a_bad_name_or_flag_is_refused_before_torch_is_imported(command, args, tmp_path):

@@ -24,7 +24,7 @@ import functools
 import inspect
 import json
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -188,60 +188,81 @@ def choice(value: Any, allowed: tuple[str, ...], what: str) -> str:
     return str(value)
 
 
+def given_flags(flags: dict[str, Any]) -> dict[str, Any]:
+    """The flags of `harness.tune` that were given (argparse leaves the others None)."""
+    return {k: v for k, v in flags.items() if k in FIELDS and v is not None}
+
+
+def check_flags(flags: dict[str, Any]) -> None:
+    """Each flag given, checked on its own, before the study file is read (and torch imported to read it): a
+    mistake on the command line is refused at once. What depends on the file too (race_keep below race) waits for
+    `resolve_settings`."""
+    given = given_flags(flags)
+    _check_each(TuneSettings(**given), lambda key: f"--{key.replace('_', '-')}")
+
+
 def resolve_settings(table: dict[str, Any], flags: dict[str, Any]) -> TuneSettings:
     """The study file's [tune] table, then every flag that was given (not None), checked."""
     unknown = set(table) - set(FIELDS)
     if unknown:
         raise UserError(f"[tune]: unknown key(s) {', '.join(sorted(unknown))}; allowed: {', '.join(FIELDS)}")
-    given = {k: v for k, v in flags.items() if k in FIELDS and v is not None}
+    given = given_flags(flags)
 
     def where(key: str) -> str:  # a bad value is blamed on where it came from
         return f"--{key.replace('_', '-')}" if key in given else f"[tune] {key}"
 
     s = TuneSettings(**{**table, **given})
+    _check_each(s, where)
+    if s.window and s.pruner == "hyperband":
+        raise UserError(f"{where('pruner')} hyperband with {where('window')} = {s.window}: Hyperband's brackets cannot "
+                        "be kept in order; use window 0 with hyperband (--window 0), or pruner median, halving or none")
+    if s.race_keep and s.race_keep >= s.race:
+        upto = f"{s.race - 1}" if s.race > 1 else f"none: {where('race')} is {s.race}, no race to cut"
+        raise UserError(f"{where('race_keep')} must be 0 (no cut: every candidate races every seed) or an integer "
+                        f"from 1 to race - 1 ({upto}), got {s.race_keep!r}")
+    allowed = [f for f in PARAMS_EXPERIMENT_FIELDS if f != "total_timesteps"]
+    if not isinstance(s.experiment, dict) or set(s.experiment) - set(allowed):
+        bad = sorted(set(s.experiment) - set(allowed)) if isinstance(s.experiment, dict) else [repr(s.experiment)]
+        raise UserError(f"[tune] experiment: cannot set {', '.join(bad)}; allowed: {', '.join(allowed)} "
+                        "(the budget is [tune] timesteps)")
+    s.validation_seeds = str(s.validation_seeds)
+    return s
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_each(s: TuneSettings, where: Callable[[str], str]) -> None:
+    """Every field's own rule, each field alone (`where` names where a value came from: its flag or [tune])."""
     for key in ("full_budget", "ablation"):
         if not isinstance(getattr(s, key), bool):
             raise UserError(f"{where(key)} must be true or false, got {getattr(s, key)!r}")
     for key, low in (("trials", 1), ("seeds_per_trial", 1), ("top_k", 0), ("race", 0), ("race_seeds", 2),
                      ("startup_trials", 0), ("prune_startup", 0), ("sampler_seed", 0), ("window", 0)):
         value = getattr(s, key)
-        if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        if not _integer(value) or value < low:
             raise UserError(f"{where(key)} must be an integer >= {low}, got {value!r}")
     s.sampler = choice(s.sampler, SAMPLERS, "sampler")
     s.pruner = choice(s.pruner, PRUNERS, "pruner")
     s.budget = choice(s.budget, BUDGETS, "budget")
-    if s.window and s.pruner == "hyperband":
-        raise UserError(f"{where('pruner')} hyperband with {where('window')} = {s.window}: Hyperband's brackets cannot "
-                        "be kept in order; use window 0 with hyperband (--window 0), or pruner median, halving or none")
-    if s.seeds_after_startup is not None and (not isinstance(s.seeds_after_startup, int)
-                                              or isinstance(s.seeds_after_startup, bool) or s.seeds_after_startup < 1):
+    if s.seeds_after_startup is not None and (not _integer(s.seeds_after_startup) or s.seeds_after_startup < 1):
         raise UserError(f"{where('seeds_after_startup')} must be an integer >= 1, got {s.seeds_after_startup!r}")
-    if (not isinstance(s.race_keep, int) or isinstance(s.race_keep, bool) or s.race_keep < 0
-            or (s.race_keep and s.race_keep >= s.race)):
-        upto = f"{s.race - 1}" if s.race > 1 else f"none: {where('race')} is {s.race}, no race to cut"
+    if not _integer(s.race_keep) or s.race_keep < 0:
         raise UserError(f"{where('race_keep')} must be 0 (no cut: every candidate races every seed) or an integer "
-                        f"from 1 to race - 1 ({upto}), got {s.race_keep!r}")
-    if s.prune_warmup is not None and (not isinstance(s.prune_warmup, int) or isinstance(s.prune_warmup, bool)
-                                       or s.prune_warmup < 0):
+                        f"from 1 to race - 1, got {s.race_keep!r}")
+    if s.prune_warmup is not None and (not _integer(s.prune_warmup) or s.prune_warmup < 0):
         raise UserError(f"{where('prune_warmup')} must be an integer >= 0 (env steps), got {s.prune_warmup!r}")
     if not isinstance(s.enqueue, list) or any(e not in ENQUEUE for e in s.enqueue):
         raise UserError(f"{where('enqueue')} must be a list of {', '.join(ENQUEUE)}, got {s.enqueue!r}")
-    allowed = [f for f in PARAMS_EXPERIMENT_FIELDS if f != "total_timesteps"]
-    if not isinstance(s.experiment, dict) or set(s.experiment) - set(allowed):
-        bad = sorted(set(s.experiment) - set(allowed)) if isinstance(s.experiment, dict) else [repr(s.experiment)]
-        raise UserError(f"[tune] experiment: cannot set {', '.join(bad)}; allowed: {', '.join(allowed)} "
-                        "(the budget is [tune] timesteps)")
     if s.timeout is not None and (isinstance(s.timeout, bool) or not isinstance(s.timeout, int | float)
                                   or s.timeout <= 0):
         raise UserError(f"{where('timeout')} must be a number of seconds > 0, got {s.timeout!r}")
-    if s.timesteps is not None and (isinstance(s.timesteps, bool) or not isinstance(s.timesteps, int)
-                                    or s.timesteps < 1):
+    if s.timesteps is not None and (not _integer(s.timesteps) or s.timesteps < 1):
         raise UserError(f"{where('timesteps')} must be an integer >= 1 (env steps), got {s.timesteps!r}")
-    s.validation_seeds = str(s.validation_seeds)
-    if len(s.validation_seed_list) < 2:  # parsed now, so a bad spec fails before any trial runs
+    if len(parse_reporting_seeds(str(s.validation_seeds), "validation seeds")) < 2:  # a bad spec fails here too
         raise UserError(f"{where('validation_seeds')} must name at least 2 seeds (the verdict's interval, Welch's "
                         f"t, needs two scores a side; 0-5 is make run's), got {s.validation_seeds!r}")
-    return s
 
 
 @dataclass(frozen=True)
