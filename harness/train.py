@@ -42,6 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
+    from harness.experiment.ranges import check_sets
+
+    check_sets(args.sets)
     from harness.common.processes import start_early
 
     start_early()

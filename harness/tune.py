@@ -52,8 +52,11 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--workers must be >= 1, got {workers}")
     if args.stage_workers is not None and args.stage_workers < 1:
         raise UserError(f"--stage-workers must be >= 1, got {args.stage_workers}")
-    check_flags(vars(args))
     experiment_path(args.name)
+    check_flags(vars(args))
+    from harness.experiment.ranges import check_sets
+
+    check_sets(args.sets)
     if not args.report:
         from harness.common.processes import start_early
 

@@ -32,16 +32,16 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
     # cannot work on), a best.toml of another experiment, a best.toml a tuning run has not made yet
     (["cartpole_ppo", "--set", "batch_size=1", "--seeds", "0"], "ppo refuses this configuration on CartPole-v1: "
      "`batch_size` must be greater than 1"),
-    # values SB3 takes without a word and trains nonsense with: refused by their range (hyperparams.RANGES)
+    # values SB3 takes without a word and trains nonsense with: refused by their range (harness.experiment.ranges.RANGES)
     (["rooms_qlearning", "--set", "gamma=1.5", "--seeds", "0"],
      "gamma = 1.5 is outside the values it can take (a discount factor): from 0 to 1"),
-    (["cartpole_dqn", "--set", "learning_rate=-1"], "learning_rate = -1.0 is outside the values it can take"),
+    (["cartpole_dqn", "--set", "learning_rate=-1"], "learning_rate = -1 is outside the values it can take"),
     (["cartpole_dqn", "--set", "batch_size=0"], "batch_size = 0 is outside the values it can take (a number of "
      "transitions): >= 1"),
-    (["cartpole_dqn", "--set", "exploration_fraction=2"], "exploration_fraction = 2.0 is outside"),
+    (["cartpole_dqn", "--set", "exploration_fraction=2"], "exploration_fraction = 2 is outside"),
     (["cartpole_dqn", "--set", "learning_rate=lin_0.001"], "expected a number or a schedule ({linear = [start, "
      "end]} or {linear_to_zero = start}), got str 'lin_0.001'; RL Zoo's 'lin_0.001' is {linear_to_zero = 0.001} here"),
-    (["cartpole_dqn", "--set", "tau=0"], "tau = 0.0 is outside the values it can take"),
+    (["cartpole_dqn", "--set", "tau=0"], "tau = 0 is outside the values it can take"),
     (["cartpole_dqn", "--set", "gradient_steps=0"], "gradient_steps = 0 is outside the values it can take "
      "(gradient steps per update): >= 1, or -1"),
     (["cartpole_dqn", "--set", "policy_kwargs.net_arch=[-5]"], "has a layer of -5 units: each layer needs >= 1"),
@@ -71,6 +71,8 @@ def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monke
     ("harness.tune", ["cartpole_dqn", "--workers", "0"]), ("harness.tune", ["cartpole_dqn", "--stage-workers", "0"]),
     ("harness.tune", ["cartpole_dqn", "--trials", "0"]), ("harness.tune", ["cartpole_dqn", "--race-seeds", "1"]),
     ("harness.tune", ["cartpole_dqn", "--sampler-seed", "-1"]), ("harness.tune", ["cartpole_dqn", "--validation-seeds", "5"]),
+    ("harness.train", ["rooms_qlearning", "--set", "gamma=1.5"]), ("harness.tune", ["cartpole_dqn", "--set", "batch_size=0"]),
+    ("harness.train", ["cartpole_dqn", "--set", "policy_kwargs.net_arch=[64, 0]"]),
     ("harness.benchmark", ["nosuch"]), ("harness.benchmark", ["smoke", "--seeds", "x"]),
     ("harness.compare", ["cartpole_dqnn", "cartpole_ppo"]), ("harness.compare", ["cartpole_dqn"])])
 def test_a_bad_name_or_flag_is_refused_before_torch_is_imported(command, args, tmp_path):

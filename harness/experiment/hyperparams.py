@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import collections.abc
 import inspect
-import math
 import types
 import typing
 from typing import TYPE_CHECKING, Any
@@ -25,6 +24,8 @@ from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 from harness.common.dotted import SCHEDULE_KINDS
 from harness.common.errors import UserError, suggest
 from harness.experiment.experiment import EXPERIMENT_FIELDS, Experiment
+from harness.experiment.ranges import check_range
+from harness.experiment.ranges import is_number as _is_number
 
 if TYPE_CHECKING:
     from harness.experiment.algorithms import AlgoSpec
@@ -107,10 +108,6 @@ def _schedule(value: dict[str, Any], where: str) -> ConstantSchedule | LinearSch
     if not 0 < end_fraction <= 1:
         raise UserError(f"{where}: the linear schedule's end_fraction must be in (0, 1], got {end_fraction}")
     return LinearSchedule(start, end, end_fraction)
-
-
-def _is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def _describe(annotation: Any) -> str:
@@ -196,64 +193,6 @@ def coerce(value: Any, annotation: Any, where: str) -> Any:
             return value
         raise UserError(f"{where}: expected {_describe(annotation)}, got {value!r}")
     return value
-
-
-# The values a hyperparameter can take, by its name in any algorithm that has it: (lowest, highest, what it is).
-# SB3 takes gamma = 1.5, batch_size = 0 or exploration_fraction = 2 without a word and trains nonsense (a batch of
-# none learns nothing); here they are refused before anything runs. A bound is inclusive unless the name is in
-# OPEN_BELOW (greater than, not equal to, the lowest). Schedules and None are not numbers and are not checked.
-RANGES: dict[str, tuple[float | None, float | None, str]] = {
-    "gamma": (0.0, 1.0, "a discount factor"),
-    "gae_lambda": (0.0, 1.0, "GAE's lambda"),
-    "tau": (0.0, 1.0, "the soft-update coefficient (1: copy the weights)"),
-    "exploration_fraction": (0.0, 1.0, "a fraction of the run"),
-    "exploration_initial_eps": (0.0, 1.0, "a probability"),
-    "exploration_final_eps": (0.0, 1.0, "a probability"),
-    "epsilon": (0.0, 1.0, "a probability"),
-    "learning_rate": (0.0, None, "a step size"),
-    "max_grad_norm": (0.0, None, "a gradient norm"),
-    "clip_range": (0.0, None, "PPO's clipping range"),
-    "theta": (0.0, None, "value iteration's stopping threshold"),
-    "ent_coef": (0.0, None, "a loss coefficient"),
-    "vf_coef": (0.0, None, "a loss coefficient"),
-    "batch_size": (1, None, "a number of transitions"),
-    "buffer_size": (1, None, "a number of transitions"),
-    "n_steps": (1, None, "steps per env per update"),
-    "n_epochs": (1, None, "passes over each rollout"),
-    "target_update_interval": (1, None, "env steps between target updates"),
-    "train_freq": (1, None, "env steps between updates"),
-    "learning_starts": (0, None, "env steps before learning"),
-}
-OPEN_BELOW = {"learning_rate", "max_grad_norm", "clip_range", "theta", "tau"}  # tau = 0 never updates the target
-
-
-def _layer_sizes(value: Any) -> list[Any]:
-    """Every layer width in a net_arch: a list of ints, or a dict of such lists (pi/vf, qf)."""
-    if isinstance(value, dict):
-        return [w for v in value.values() for w in _layer_sizes(v)]
-    return list(value) if isinstance(value, (list, tuple)) else []
-
-
-def check_range(name: str, value: Any, where: str) -> None:
-    """Raise UserError if `value`, a number for hyperparameter `name`, is outside the values it can take."""
-    if name == "net_arch":  # a layer of no units (or fewer) is a traceback inside torch, or a net that is no net
-        bad = [w for w in _layer_sizes(value) if _is_number(w) and w < 1]
-        if bad:
-            raise UserError(f"{where} = {value!r} has a layer of {bad[0]!r} units: each layer needs >= 1")
-        return
-    if name == "gradient_steps" and _is_number(value) and not (value == -1 or value >= 1):
-        raise UserError(f"{where} = {value!r} is outside the values it can take (gradient steps per update): "
-                        ">= 1, or -1 (as many as env steps collected)")
-    if name not in RANGES or not _is_number(value):
-        return
-    low, high, what = RANGES[name]
-    below = low is not None and (value <= low if name in OPEN_BELOW else value < low)
-    if below or (high is not None and value > high):
-        if high is not None:
-            allowed = f"from {low:g} to {high:g}"
-        else:
-            allowed = f"> {low:g}" if name in OPEN_BELOW else f">= {low:g}"
-        raise UserError(f"{where} = {value!r} is outside the values it can take ({what}): {allowed}")
 
 
 def sb3_hyperparams(exp: Experiment) -> dict[str, Any]:
