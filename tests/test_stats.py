@@ -151,3 +151,23 @@ def test_the_rate_of_a_repeated_procedure_has_its_exact_interval():
     lo, hi = rate_ci(12, 15)  # Clopper-Pearson, as tables of the binomial give it
     assert (round(lo, 2), round(hi, 2)) == (0.52, 0.96)
     assert rate_ci(5, 5)[1] == 1.0 and rate_ci(0, 5)[0] == 0.0 and 0.47 < rate_ci(7, 8)[0] < 0.48
+
+
+def test_a_tie_on_every_seed_is_said_as_such_not_as_an_interval_of_nothing():
+    """A small world both configurations solve on every validation seed (rooms_qlearning's study, README's first
+    tuning command): the verdict says they scored the same, not "cannot be told apart" beside [+0.0, +0.0]."""
+    from harness.tuning.validation import Validated, verdict
+
+    def arm(values, baseline):
+        return Validated(hyperparams={}, config_id="c", seeds=[0, 1, 2], values=values, mean=float(np.mean(values)),
+                         ci=(min(values), max(values)), budget=5000, trial=0 if baseline else 3, tuning_value=None,
+                         baseline=baseline)
+
+    tie = verdict(arm([100.0] * 3, False), arm([100.0] * 3, True))
+    said = tie.sentence("the mean of the last 3 evaluations")
+    assert tie.answer == "no evidence of a difference"
+    assert said.startswith("No evidence that tuning helped: the tuned configuration and the study file's own scored "
+                           "the same, 100.0 on every seed: nothing to tell apart at 5,000 steps on seeds 0-2")
+    assert "Welch p = n/a (no spread)." in said
+    spread = verdict(arm([100.0, 90.0, 100.0], False), arm([100.0] * 3, True)).sentence("m")
+    assert "cannot be told apart" in spread and "scored the same" not in spread

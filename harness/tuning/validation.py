@@ -67,11 +67,14 @@ class Verdict:
     def sentence(self, metric: str) -> str:
         d, lo, hi = self.difference
         p, plo, phi = self.p_improvement
-        welch = "n/a" if self.welch != self.welch else f"{self.welch:.3g}"
+        welch = "n/a (no spread)" if self.welch != self.welch else f"{self.welch:.3g}"
         what = {"better": "Tuning helped: the tuned configuration is better than the study file's own",
                 "worse": "Tuning did not help: the tuned configuration is worse than the study file's own",
                 "no evidence of a difference": "No evidence that tuning helped: the tuned configuration and the "
                                                "study file's own cannot be told apart"}[self.answer]
+        if len({*self.tuned.values, *self.baseline.values}) == 1:  # a world both solve on every seed, say
+            what = ("No evidence that tuning helped: the tuned configuration and the study file's own scored the "
+                    f"same, {self.tuned.mean:.1f} on every seed: nothing to tell apart")
         return (f"{what} at {self.budget:,} steps on seeds {fmt.seeds(self.tuned.seeds)} ({metric}): "
                 f"{self.tuned.mean:.1f} vs {self.baseline.mean:.1f}, difference {d:+.1f} [{lo:+.1f}, {hi:+.1f}], "
                 f"P(improvement) {p:.2f} [{plo:.2f}, {phi:.2f}], Welch p = {welch}.")
