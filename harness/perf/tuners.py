@@ -422,27 +422,24 @@ def ceiling_cell(cap: float, theirs: list[float]) -> str:
     return f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]" + ("" if lo > 0 else ": out of reach")
 
 
-def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
-    from harness.perf.zoo import require_zoo
-    from harness.reports.stats import mean_difference_ci, side_of_zero, welch_p
-    from harness.tuning import scoring
-
-    require_zoo()
-    _protocol(opts.study, opts.protocol)  # refused before anything is read or run
-    cfg = validation_config(opts.study, opts.power_dir)
-    base = cfg.base
-    if base.algo != "dqn":
-        raise UserError(f"tuners: {opts.study} trains {base.algo}; only DQN studies are compared so far (RL Zoo's "
+def _check_inputs(opts: TunersOptions, cfg: Any) -> None:
+    """What the bench can compare, and validation seeds no tuner used: refused before anything runs."""
+    if cfg.base.algo != "dqn":
+        raise UserError(f"tuners: {opts.study} trains {cfg.base.algo}; only DQN studies are compared so far (RL Zoo's "
                         "sample_dqn_params and its conversion)")
     used = set(cfg.settings.validation_seed_list) | set(opts.sampler_seeds)
     clash = sorted(set(opts.validation_seeds) & used)
     if clash:
         raise UserError(f"--validation-seeds {clash} were used by a tuner (the study's validation seeds "
                         f"{cfg.settings.validation_seed_list}, RL Zoo's --seed = the sampler seeds): choose fresh ones")
-    variants = [v for v in VARIANTS if v.name in opts.variants]
-    missing: list[str] = []  # searches or studies not finished: said inside the section, below its table
-    picks = searches(opts, base, variants, missing.append)
-    exps = [base] + [experiment_of(cfg, p) for p in picks]
+
+
+def _validate(opts: TunersOptions, cfg: Any, picks: list[Pick]) -> tuple[dict[str, Any], set[str]]:
+    """The baseline and every pick retrained on the validation seeds (read back where done): their scores by
+    config-id, and the config-ids left out with --no-run because a seed of theirs is not validated yet."""
+    from harness.tuning import scoring
+
+    exps = [cfg.base] + [experiment_of(cfg, p) for p in picks]
     pending: set[str] = set()
     if not opts.run:  # read back only: a configuration not validated on every seed yet is left out, and said so
         from harness.training.runfolder import is_complete, run_dir
@@ -453,22 +450,18 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     n_runs = len({e.config_id() for e in exps}) * len(opts.validation_seeds)
     _say(f"  validating {len({e.config_id() for e in exps})} configurations on seeds {fmt.seeds(opts.validation_seeds)} "
          f"({n_runs} runs; those already there are read back)")
-    scored = scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=opts.workers, report=_say)
-    conversion = check_conversions(cfg, picks, opts.validation_seeds[:2], opts.power_dir, workers=opts.workers,
-                                   run=opts.run)
-    if base.config_id() not in scored:
-        emit(f"  the baseline is not validated on seeds {fmt.seeds(opts.validation_seeds)} yet: run without --no-run")
-        return picks
+    return scoring.score(cfg, exps, opts.validation_seeds, "validation", workers=opts.workers, report=_say), pending
 
-    baseline = scored[base.config_id()]
+
+def _emit_heading(opts: TunersOptions, cfg: Any, variants: list[Variant], baseline: Any, emit: Emit) -> None:
+    from harness.perf.power import PROTOCOLS
+
     metric = cfg.spec.objective.describe()
     emit("## harness.tune beside RL Zoo's tuner, on the same budget (harness.perf tuners)")
     emit("")
-    from harness.perf.power import PROTOCOLS, minutes
-
     ours_is = ("make run's protocol" if opts.protocol == "current" else
                f"the `{opts.protocol}` protocol ({PROTOCOLS[opts.protocol].about})")
-    emit(f"Study `{opts.study}` at {base.total_timesteps:,} steps per run. For each sampler seed: ours is {ours_is} "
+    emit(f"Study `{opts.study}` at {cfg.base.total_timesteps:,} steps per run. For each sampler seed: ours is {ours_is} "
          "(the `harness.perf tuning-power` study: trials, race, validation); RL Zoo's is `python -m "
          "rl_zoo3.train -optimize --sampler tpe --pruner median --seed S --n-jobs 2`, its own space and defaults, "
          "run until its trials had spent at least the training env steps of our trials and race at that seed "
@@ -485,6 +478,14 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
     emit(f"Baseline (the study file's own configuration) validated: {baseline.mean:.1f} [{baseline.ci[0]:.1f}, "
          f"{baseline.ci[1]:.1f}], final {sum(baseline.final) / len(baseline.final):.1f}.")
     emit("")
+
+
+def _emit_rows(cfg: Any, picks: list[Pick], scored: dict[str, Any], pending: set[str], baseline: Any,
+               emit: Emit) -> dict[tuple[str, int], Any]:
+    """The table, one row per (tuner, sampler seed); returns each row's validated scores (None: not validated)."""
+    from harness.perf.power import minutes
+    from harness.reports.stats import mean_difference_ci
+
     emit("| tuner | sampler seed | trials (pruned) | env steps | runs' CPU | wall | reported | validated [95% CI] | "
          "final | drop | vs baseline [95% CI] |")
     emit("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -503,14 +504,16 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
              f"[{s.ci[0]:.1f}, {s.ci[1]:.1f}] | {sum(s.final) / len(s.final):.1f} | {p.reported - s.mean:+.1f} | "
              f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] |")
     emit("")
-    emit(started_line(picks))
-    emit("")
-    if missing:
-        emit("Not in the table: " + "; ".join(missing) + ".")
-        emit("")
-    from harness.experiment.envs import episode_cap
+    return got
 
-    cap = episode_cap(base.env_id)
+
+def _emit_verdicts(opts: TunersOptions, cfg: Any, variants: list[Variant], picks: list[Pick],
+                   got: dict[tuple[str, int], Any], emit: Emit) -> None:
+    """Ours minus RL Zoo's better-validated variant, per sampler seed, with the most any pick could show."""
+    from harness.experiment.envs import episode_cap
+    from harness.reports.stats import mean_difference_ci, side_of_zero, welch_p
+
+    cap = episode_cap(cfg.base.env_id)
     emit("Ours minus RL Zoo's, validated on the same seeds (RL Zoo's better-validated variant at each sampler seed, "
          "of those in the table; difference of means with its 95% CI (Welch's t); *better* / *worse* when the CI "
          "excludes 0)" + ("" if cap is None else
@@ -538,6 +541,10 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
         emit(f"| {seed} | {mine.mean:.1f} | {best.mean:.1f} ({p.tuner.split('(')[1].rstrip(')')}) | {d:+.1f} "
              f"[{lo:+.1f}, {hi:+.1f}] | {welch_p(mine.values, best.values):.3g} | {words} |{ceiling}")
     emit("")
+
+
+def _emit_picks_and_conversion(opts: TunersOptions, picks: list[Pick], got: dict[tuple[str, int], Any],
+                               conversion: dict[tuple[str, int], dict[int, float]], emit: Emit) -> None:
     emit("The picks (hyperparameters on top of the study file's; RL Zoo's converted by its convert_offpolicy_params):")
     emit("")
     for p in picks:
@@ -555,4 +562,34 @@ def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
         for k, z in zoo_scores.items():
             o = s.final[s.seeds.index(k)] if s is not None and k in s.seeds else float("nan")
             emit(f"| {tuner}, sampler seed {seed} | {k} | {z:.1f} | {o:.1f} | {'yes' if abs(z - o) < 1e-6 else 'no'} |")
+
+
+def tuners_section(opts: TunersOptions, emit: Emit) -> list[Pick]:
+    """The bench, in the order it runs: the searches (ours and RL Zoo's, made if missing), every pick and the
+    baseline validated on the same fresh seeds, RL Zoo's conversion checked, then the section's tables."""
+    from harness.perf.zoo import require_zoo
+
+    require_zoo()
+    _protocol(opts.study, opts.protocol)  # refused before anything is read or run
+    cfg = validation_config(opts.study, opts.power_dir)
+    _check_inputs(opts, cfg)
+    variants = [v for v in VARIANTS if v.name in opts.variants]
+    missing: list[str] = []  # searches or studies not finished: said inside the section, below its table
+    picks = searches(opts, cfg.base, variants, missing.append)
+    scored, pending = _validate(opts, cfg, picks)
+    conversion = check_conversions(cfg, picks, opts.validation_seeds[:2], opts.power_dir, workers=opts.workers,
+                                   run=opts.run)
+    if cfg.base.config_id() not in scored:
+        emit(f"  the baseline is not validated on seeds {fmt.seeds(opts.validation_seeds)} yet: run without --no-run")
+        return picks
+    baseline = scored[cfg.base.config_id()]
+    _emit_heading(opts, cfg, variants, baseline, emit)
+    got = _emit_rows(cfg, picks, scored, pending, baseline, emit)
+    emit(started_line(picks))
+    emit("")
+    if missing:
+        emit("Not in the table: " + "; ".join(missing) + ".")
+        emit("")
+    _emit_verdicts(opts, cfg, variants, picks, got, emit)
+    _emit_picks_and_conversion(opts, picks, got, conversion, emit)
     return picks
