@@ -93,10 +93,13 @@ and leaves the others as they were.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import platform
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 from harness.common.cli import ArgumentParser, add_results_flags, cli, step_count
 from harness.common.errors import UserError
@@ -187,9 +190,19 @@ def merge_sections(old: str, header: list[str], new: dict[str, list[str]]) -> st
     return "\n".join(out).rstrip() + "\n"
 
 
-@cli
-def main(argv: list[str] | None = None) -> int:
-    args = make_parser().parse_args(argv)
+@dataclass
+class _Options:
+    """The flags every section shares, checked once: a mistake is refused before any section runs."""
+
+    sampler_seeds: list[int]
+    protocols: list[str]
+    zoo: Any
+    tuners: Any
+    power_dir: Path | None
+    validation_seeds: list[int] | None
+
+
+def _checked(args: argparse.Namespace) -> _Options:
     unknown = [s for s in args.sections if s not in SECTIONS]
     if unknown:
         raise UserError(f"unknown section {unknown[0]!r}; allowed: {', '.join(SECTIONS)}")
@@ -229,13 +242,28 @@ def main(argv: list[str] | None = None) -> int:
                                                                   "--validation-seeds"),
                            power_dir=power_dir or PROJECT_ROOT / "results" / "tuning-power", variants=variants,
                            run=not args.no_run, workers=args.workers)
-    from harness.perf.sections import measure
+    return _Options(sampler_seeds=sampler_seeds, protocols=protocols, zoo=zoo, tuners=tuners, power_dir=power_dir,
+                    validation_seeds=parse_reporting_seeds(args.validation_seeds, "--validation-seeds")
+                    if args.validation_seeds else None)
+
+
+def _stamp() -> str:
+    """When, on what and at which commit a section was measured: its first line in bench.md."""
     from harness.training.provenance import git_state, machine, package_versions
 
     m = machine()
-    stamp = (f"_Measured {datetime.now(UTC):%Y-%m-%d %H:%M} UTC on {platform.processor() or platform.machine()}, "
-             f"{m['cpus']} cores, {m['platform']}; git {git_state()['commit']}; packages "
-             f"{json.dumps(package_versions())}._")
+    return (f"_Measured {datetime.now(UTC):%Y-%m-%d %H:%M} UTC on {platform.processor() or platform.machine()}, "
+            f"{m['cpus']} cores, {m['platform']}; git {git_state()['commit']}; packages "
+            f"{json.dumps(package_versions())}._")
+
+
+@cli
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    opts = _checked(args)
+    from harness.perf.sections import measure
+
+    stamp = _stamp()
     header = ["# Performance figures", "",
               "Made by `python -m harness.perf` (see its --help for what each section measures and how); each "
               "section says when and on what it was measured.", ""]
@@ -251,11 +279,10 @@ def main(argv: list[str] | None = None) -> int:
         measure(name, emit, repeats=repeats, pg_url=args.pg_url, tune_trials=args.tune_trials,
                 tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
                 study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
-                sampler_seeds=sampler_seeds, protocols=protocols if args.protocols is not None else None,
-                power_dir=power_dir, power_run=not args.no_run, zoo=zoo, tuners=tuners, workers=args.workers,
-                dimension=args.dimension, racing_seeds=args.racing_seeds,
-                validation_seeds=parse_reporting_seeds(args.validation_seeds, "--validation-seeds")
-                if args.validation_seeds else None)
+                sampler_seeds=opts.sampler_seeds, protocols=opts.protocols if args.protocols is not None else None,
+                power_dir=opts.power_dir, power_run=not args.no_run, zoo=opts.zoo, tuners=opts.tuners,
+                workers=args.workers, dimension=args.dimension, racing_seeds=args.racing_seeds,
+                validation_seeds=opts.validation_seeds)
         emit("")
     out = results_dir(args.results, args.published) / "bench.md"
     old = out.read_text() if out.is_file() else ""
