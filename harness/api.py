@@ -11,6 +11,8 @@
     api.leaderboard()                                    # the leaderboard rows (IQM with 95% CI, ...)
     api.compare("rooms_qlearning", "rooms_dqn")          # pairwise tests; .lines to print, .df the rows
     api.solve("course/GridWorld-v0", layout="six_state") # V*, Q*, the optimal policy (harness.solve)
+    api.tune("rooms_qlearning", trials=6)                # harness.tune: .answer, .verdict, .validated, .best
+    api.study("rooms_qlearning")                         # a finished study read back (harness.tune --report)
 
 Each function takes `results=` (a folder; default: $HARNESS_RESULTS or the project's results/) and does what the
 command of the same name does, with the same checks: a mistake raises `harness.common.errors.UserError` with the
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -32,7 +35,8 @@ if TYPE_CHECKING:
     from harness.experiment.experiment import Experiment
     from harness.reports.compare import Comparison
 
-__all__ = ["experiment", "experiments", "train", "runs", "curves", "plot_curves", "leaderboard", "compare", "solve"]
+__all__ = ["experiment", "experiments", "train", "runs", "curves", "plot_curves", "leaderboard", "compare", "solve",
+           "tune", "study", "Tuned"]
 
 
 def _root(results: str | Path | None) -> Path:
@@ -221,3 +225,101 @@ def solve(env_id: str, gamma: float | None = None, **env_kwargs: Any) -> dict[st
     check_env_id(env_id)
     check_env_kwargs(env_id, env_kwargs)
     return solve_env(gym.make(env_id, **env_kwargs), gamma)
+
+
+@dataclass
+class Tuned:
+    """A study as `harness.tune` leaves it: its answer to "did tuning help?", what was validated, where its files are."""
+
+    answer: str
+    """"better", "worse" or "no evidence of a difference" (the 95% CI of the difference decides); "" when nothing
+    was validated (top_k 0 and no race)."""
+    verdict: str
+    """The sentence report.md opens with (the scores, the difference with its CI, P(improvement), Welch's p)."""
+    validated: pd.DataFrame
+    """One row per configuration retrained on the validation seeds, best first: configuration (baseline or tuned),
+    trial, tuning_value, score, low, high (its 95% bootstrap CI), per_seed, final, hyperparams."""
+    trials: pd.DataFrame
+    """Every trial of the study (Optuna's trials_dataframe: number, value, state, params_...)."""
+    folder: Path
+    """The study's folder: report.md, best.toml, trials.csv, plots, the journal."""
+
+    @property
+    def best(self) -> Path:
+        """best.toml: what `train(name, params=...)` and `harness.train NAME --params` take."""
+        return self.folder / "best.toml"
+
+    @property
+    def report(self) -> Path:
+        return self.folder / "report.md"
+
+
+def _tuned(result: Any) -> Tuned:
+    v = result.validation
+    rows = [{"configuration": "baseline" if x.baseline else "tuned", "trial": x.trial, "tuning_value": x.tuning_value,
+             "score": x.mean, "low": x.ci[0], "high": x.ci[1], "per_seed": list(x.values),
+             "final": sum(x.final) / len(x.final) if x.final else None, "hyperparams": dict(x.hyperparams)}
+            for x in v.validated]
+    from harness.tuning.report import metric_words
+
+    return Tuned(answer=v.verdict.answer if v.verdict is not None else "",
+                 verdict=v.verdict.sentence(metric_words(result.cfg)) if v.verdict is not None else "",
+                 validated=pd.DataFrame(rows), trials=result.study.trials_dataframe(), folder=result.cfg.study_dir)
+
+
+def _study_config(name: str, results: str | Path | None, settings: Mapping[str, Any],
+                  sets: Mapping[str, Any] | None, command: str) -> Any:
+    import dataclasses
+
+    from harness.tuning import config
+
+    allowed = [f.name for f in dataclasses.fields(config.TuneSettings) if f.metadata.get("flag", True)]
+    unknown = sorted(set(settings) - set(allowed))
+    if unknown:
+        raise UserError(f"unknown tuning setting(s) {', '.join(unknown)}; allowed: {', '.join(allowed)} "
+                        "(the flags of harness.tune, with underscores)")
+    config.check_flags(dict(settings))
+    as_flags = [f"{key}={json.dumps(value)}" for key, value in (sets or {}).items()]  # what --set would parse
+    return config.load(name, _root(results), dict(settings), sets=as_flags, command=command)
+
+
+def _not_while_a_worker_imports_the_script(call: str) -> None:
+    """A script run as `python my_script.py` that calls `call` at its top level: each worker process the study
+    starts imports the script again (multiprocessing's forkserver), and would run the study again from inside
+    itself. Refused there, before it opens anything, with the remedy; a notebook or a guarded script never gets here."""
+    import multiprocessing
+
+    if getattr(multiprocessing.current_process(), "_inheriting", False):  # a child still importing its parent's main
+        raise UserError(f"{call} ran while a worker process was importing your script: put the call under "
+                        "`if __name__ == \"__main__\":` (a script whose work starts processes must; notebooks need not)")
+
+
+def tune(name: str, *, results: str | Path | None = None, workers: int | None = None,
+         sets: Mapping[str, Any] | None = None, fresh: bool = False, **settings: Any) -> Tuned:
+    """`harness.tune NAME`: the study file's [search] tuned by its [tune] protocol (trials, race, validation on
+    fresh seeds beside the study file's own configuration, the ablation), with `settings` on top: the flags of
+    `harness.tune` as keywords (trials=6, seeds_per_trial=1, validation_seeds="0-4", race=0, ablation=False,
+    sampler_seed=3, ...). A study already there is resumed (`fresh=True` deletes it first); `sets` are `--set`
+    keys as in `train`. It prints what the command prints and writes the same files; returns the answer.
+    Its trials run in worker processes: in a script (not a notebook), call it under `if __name__ == "__main__":`."""
+    _not_while_a_worker_imports_the_script("api.tune")
+    from harness.common.cli import console, default_workers
+    from harness.tuning import pipeline
+
+    n = default_workers() if workers is None else workers
+    if n < 1:
+        raise UserError(f"workers must be >= 1, got {n}")
+    shown = ", ".join([repr(name), *(f"{k}={v!r}" for k, v in settings.items())])
+    cfg = _study_config(name, results, settings, sets, command=f"harness.api.tune({shown})")
+    return _tuned(pipeline.tune(cfg, n, console(), fresh=fresh))
+
+
+def study(name: str, *, results: str | Path | None = None, **settings: Any) -> Tuned:
+    """A finished study read back from its folder (`harness.tune NAME --report`): nothing is trained. `settings`
+    as in `tune`, where the study was made with other ones (validation_seeds, study files' [tune] overrides)."""
+    from harness.tuning import pipeline
+
+    cfg = _study_config(name, results, settings, None, command=f"harness.api.study({name!r})")
+    if not cfg.study_dir.is_dir():
+        raise UserError(f"no study {cfg.spec.name!r} in {cfg.study_dir.parent}: run api.tune({name!r}) first")
+    return _tuned(pipeline.load(cfg))

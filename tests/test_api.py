@@ -63,3 +63,50 @@ def test_experiments_lists_every_study_file():
     df = api.experiments()
     assert {"rooms_qlearning", "cartpole_dqn", "lunarlander_ppo"} <= set(df["name"])
     assert df.set_index("name").loc["cartpole_dqn", "algo"] == "dqn"
+
+
+@pytest.mark.slow
+def test_tune_from_python_answers_and_a_finished_study_reads_back(tmp_path, capsys):
+    """api.tune is harness.tune from a notebook: the same stages and files, the answer returned as data; api.study
+    reads it back without training; a setting that is no flag of harness.tune is refused by name."""
+    small = {"trials": 2, "seeds_per_trial": 1, "validation_seeds": "0-1", "race": 0, "top_k": 1, "ablation": False}
+    tuned = api.tune("rooms_qlearning", results=tmp_path, workers=1, **small)
+    said = capsys.readouterr().out
+    assert tuned.answer in ("better", "worse", "no evidence of a difference")
+    assert tuned.verdict.split(":")[0] in said and tuned.verdict.endswith(".")  # what the command prints
+    assert sorted(tuned.validated.configuration) == ["baseline", "tuned"]
+    assert all(len(s) == 2 for s in tuned.validated.per_seed) and len(tuned.trials) == 2
+    assert tuned.best.is_file() and tuned.report.read_text().startswith("# Study rooms_qlearning")
+    assert tuned.folder == tmp_path / "studies" / "rooms_qlearning"
+    again = api.study("rooms_qlearning", results=tmp_path)
+    assert again.verdict == tuned.verdict and again.validated.equals(tuned.validated)
+    assert api.train("rooms_qlearning", seeds=0, params=tuned.best, results=tmp_path).score.notna().all()
+    with pytest.raises(UserError, match="unknown tuning setting.s. trial; allowed: trials, budget"):
+        api.tune("rooms_qlearning", results=tmp_path, trial=3)
+    with pytest.raises(UserError, match="--trials must be an integer >= 1, got 0"):
+        api.tune("rooms_qlearning", results=tmp_path, trials=0)
+    with pytest.raises(UserError, match="no study 'rooms_dqn'"):
+        api.study("rooms_dqn", results=tmp_path)
+
+
+@pytest.mark.slow
+def test_tune_at_a_scripts_top_level_says_to_guard_it(tmp_path):
+    """A student's script calling api.tune without `if __name__ == "__main__":`: each tuning worker imports the
+    script again. The worker refuses to run a study from inside itself and says what to write; the study stops with
+    one error, where it once validated the baseline beside no tuned trial and answered nothing."""
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    script = tmp_path / "my_study.py"
+    script.write_text("from harness import api\n\napi.tune('rooms_qlearning', trials=2, seeds_per_trial=1, "
+                      "validation_seeds='0-1', race=0, top_k=1, ablation=False, workers=1)\n")
+    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "HARNESS_RESULTS": str(tmp_path / "results"), "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert ("api.tune ran while a worker process was importing your script: put the call under "
+            '`if __name__ == "__main__":`') in done.stderr
+    assert "RuntimeError: every tuning worker failed (exit status [1]" in done.stderr
+    assert "validating" not in done.stdout

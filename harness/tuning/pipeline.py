@@ -235,8 +235,12 @@ def run_trials(cfg: TuneConfig, workers: int, console: Console) -> optuna.Study:
         raise
     for proc in procs:
         proc.join()
-    if any(proc.exitcode for proc in procs):
-        console.print(f"[red]a tuning worker exited with status {[proc.exitcode for proc in procs]}[/]")
+    codes = [proc.exitcode for proc in procs]
+    if all(codes):  # nobody finished the budget: stages on whatever trials there are would answer nothing
+        raise RuntimeError(f"every tuning worker failed (exit status {codes}; their errors are above); the study "
+                           "keeps the trials that finished, and the same command resumes it")
+    if any(codes):
+        console.print(f"[red]a tuning worker exited with status {codes}[/]")
     return open_study(cfg)
 
 
