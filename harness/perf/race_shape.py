@@ -136,14 +136,10 @@ def study_shapes(study_dir: Path, n: int, workers: int = 2, run: bool = True, sa
     return StudyShapes(picks, values, chosen, raced)
 
 
-def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers: int = 2, run: bool = True,
-                       n: int = 6) -> list[StudyShapes]:
-    """The tables: per study each entrant on every racing seed and validated; per shape how often its crown helped,
-    its picks' mean validated, and against make run's shape, paired by sampler seed."""
-    from scipy import stats
-
-    emit("## How many trials race, on how many seeds (harness.perf race-shape)")
-    emit("")
+def _read_studies(sampler_seeds: list[int], root: Path, n: int, workers: int,
+                  run: bool) -> tuple[list[StudyShapes], list[int], list[int]]:
+    """Each finished study's shapes; the sampler seeds with no finished study, and those whose field is not raced
+    on `n` seeds yet."""
     got, absent, waiting = [], [], []
     for seed in sampler_seeds:
         out = study_folder(root, "current", seed)
@@ -155,6 +151,73 @@ def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
             waiting.append(seed)
             continue
         got.append(s)
+    return got, absent, waiting
+
+
+def _emit_field(got: list[StudyShapes], n: int, emit: Emit) -> None:
+    """Per study, each entrant on every racing seed and validated, and the baseline."""
+    emit("| sampler seed | trial | tuning value | racing seeds 1-" + str(n) + " | validated [95% CI] |")
+    emit("|---|---|---|---|---|")
+    for s in got:
+        for e in sorted(s.picks.entrants, key=lambda e: -e.tuning_value):
+            v = s.picks.validated[e.trial]
+            emit(f"| {s.picks.sampler_seed} | {e.trial} | {e.tuning_value:.1f} | "
+                 f"{', '.join(f'{x:.0f}' for x in s.racing[e.trial])} | {v.mean:.1f} [{v.ci[0]:.1f}, {v.ci[1]:.1f}] |")
+        b = s.picks.baseline
+        emit(f"| {s.picks.sampler_seed} | baseline | | | {b.mean:.1f} [{b.ci[0]:.1f}, {b.ci[1]:.1f}] |")
+    emit("")
+
+
+def _emit_shapes(got: list[StudyShapes], ref: Shape, emit: Emit) -> None:
+    """Per shape: how often its pick helped, its picks' mean, and its picks minus make run's, paired."""
+    from scipy import stats
+
+    emit(f"Per shape over the {len(got)} studies: how often its pick helped, its picks' mean validated score, and its "
+         f"picks minus make run's ({ref.name}) paired by sampler seed (paired t 95% CI; where the two crown the same "
+         "trial the difference is 0).")
+    emit("")
+    emit("| shape (racers x racing seeds) | race runs | helped | mean validated | minus make run's [95% CI] | "
+         "other crown at |")
+    emit("|---|---|---|---|---|---|")
+    for shape in got[0].chosen:
+        helped = sum(s.chosen[shape][1].answer == "better" for s in got)
+        mine = [s.chosen[shape][1].tuned.mean for s in got]
+        theirs = [s.chosen[ref][1].tuned.mean for s in got]
+        diff = statistics.fmean(mine) - statistics.fmean(theirs)
+        other = [s.picks.sampler_seed for s in got if s.chosen[shape][0] != s.chosen[ref][0]]
+        if shape == ref or not other:
+            versus = "(the same)" if shape != ref else "(make run's)"
+        elif len(got) > 1:
+            ci = stats.ttest_rel(mine, theirs).confidence_interval(0.95)
+            versus = f"{diff:+.1f} [{ci.low:+.1f}, {ci.high:+.1f}]"
+        else:
+            versus = f"{diff:+.1f}"
+        emit(f"| {shape.name} | {shape.runs} | {helped} of {len(got)} | {statistics.fmean(mine):.1f} | {versus} | "
+             f"{fmt.seeds(other) if other else ''} |")
+    emit("")
+
+
+def _emit_same_cost(got: list[StudyShapes], ref: Shape, emit: Emit) -> None:
+    """The shapes that cost make run's race runs, side by side per sampler seed."""
+    same_cost = [sh for sh in got[0].chosen if sh.runs == ref.runs]
+    emit("The shapes that cost make run's race runs, per sampler seed (crowned trial: validated, verdict):")
+    emit("")
+    emit("| sampler seed | " + " | ".join(sh.name for sh in same_cost) + " |")
+    emit("|---|" + "---|" * len(same_cost))
+    for s in got:
+        cells = [f"{s.chosen[sh][0]}: {s.chosen[sh][1].tuned.mean:.1f} {WORDS[s.chosen[sh][1].answer]}"
+                 for sh in same_cost]
+        emit(f"| {s.picks.sampler_seed} | " + " | ".join(cells) + " |")
+    emit("")
+
+
+def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers: int = 2, run: bool = True,
+                       n: int = 6) -> list[StudyShapes]:
+    """The tables: per study each entrant on every racing seed and validated; per shape how often its crown helped,
+    its picks' mean validated, and against make run's shape, paired by sampler seed."""
+    emit("## How many trials race, on how many seeds (harness.perf race-shape)")
+    emit("")
+    got, absent, waiting = _read_studies(sampler_seeds, root, n, workers, run)
     raced = {s.raced for s in got} or {Shape(*MAKE_RUN)}
     if len(raced) > 1:
         raise RuntimeError(f"the studies in {place(root)} raced with different shapes: "
@@ -176,52 +239,10 @@ def race_shape_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
     if not got:
         return got
     emit("")
-    emit("| sampler seed | trial | tuning value | racing seeds 1-" + str(n) + " | validated [95% CI] |")
-    emit("|---|---|---|---|---|")
-    for s in got:
-        for e in sorted(s.picks.entrants, key=lambda e: -e.tuning_value):
-            v = s.picks.validated[e.trial]
-            emit(f"| {s.picks.sampler_seed} | {e.trial} | {e.tuning_value:.1f} | "
-                 f"{', '.join(f'{x:.0f}' for x in s.racing[e.trial])} | {v.mean:.1f} [{v.ci[0]:.1f}, {v.ci[1]:.1f}] |")
-        b = s.picks.baseline
-        emit(f"| {s.picks.sampler_seed} | baseline | | | {b.mean:.1f} [{b.ci[0]:.1f}, {b.ci[1]:.1f}] |")
-    emit("")
-    all_shapes = list(got[0].chosen)
-    emit(f"Per shape over the {len(got)} studies: how often its pick helped, its picks' mean validated score, and its "
-         f"picks minus make run's ({ref.name}) paired by sampler seed (paired t 95% CI; where the two crown the same "
-         "trial the difference is 0).")
-    emit("")
-    emit("| shape (racers x racing seeds) | race runs | helped | mean validated | minus make run's [95% CI] | "
-         "other crown at |")
-    emit("|---|---|---|---|---|---|")
-    for shape in all_shapes:
-        helped = sum(s.chosen[shape][1].answer == "better" for s in got)
-        mine = [s.chosen[shape][1].tuned.mean for s in got]
-        theirs = [s.chosen[ref][1].tuned.mean for s in got]
-        diff = statistics.fmean(mine) - statistics.fmean(theirs)
-        other = [s.picks.sampler_seed for s in got if s.chosen[shape][0] != s.chosen[ref][0]]
-        if shape == ref or not other:
-            versus = "(the same)" if shape != ref else "(make run's)"
-        elif len(got) > 1:
-            ci = stats.ttest_rel(mine, theirs).confidence_interval(0.95)
-            versus = f"{diff:+.1f} [{ci.low:+.1f}, {ci.high:+.1f}]"
-        else:
-            versus = f"{diff:+.1f}"
-        emit(f"| {shape.name} | {shape.runs} | {helped} of {len(got)} | {statistics.fmean(mine):.1f} | {versus} | "
-             f"{fmt.seeds(other) if other else ''} |")
-    emit("")
-    same_cost = [sh for sh in all_shapes if sh.runs == ref.runs]
-    emit("The shapes that cost make run's race runs, per sampler seed (crowned trial: validated, verdict):")
-    emit("")
-    emit("| sampler seed | " + " | ".join(sh.name for sh in same_cost) + " |")
-    emit("|---|" + "---|" * len(same_cost))
-    for s in got:
-        cells = [f"{s.chosen[sh][0]}: {s.chosen[sh][1].tuned.mean:.1f} {WORDS[s.chosen[sh][1].answer]}"
-                 for sh in same_cost]
-        emit(f"| {s.picks.sampler_seed} | " + " | ".join(cells) + " |")
-    emit("")
+    _emit_field(got, n, emit)
+    _emit_shapes(got, ref, emit)
+    _emit_same_cost(got, ref, emit)
     emit(f"Over {len(got)} sampler seed{'s' if len(got) > 1 else ''} ({fmt.seeds([s.picks.sampler_seed for s in got])}). "
          "A shape chosen on these studies is shaped on them: its power belongs to be measured on other sampler seeds "
          "(`harness.perf tuning-power` with a protocol of that shape).")
     return got
-
