@@ -146,6 +146,53 @@ def validate_field(study_dir: Path, workers: int = 2, run: bool = True, say: Emi
 WORDS = {"better": "helped", "worse": "worse", "no evidence of a difference": "no evidence"}
 
 
+def _emit_fields(studies: list[StudyPicks], emit: Emit) -> None:
+    """Per study, each entrant's tuning value, racing seeds and validated score against the baseline."""
+    emit("The fields: each entrant's one-seed tuning value, its racing seeds, and its validated score [95% CI]; "
+         "the baseline validated as shown.")
+    emit("")
+    emit("| sampler seed | trial | tuning value | racing seeds | racing mean | validated [95% CI] | vs baseline "
+         "[95% CI] |")
+    emit("|---|---|---|---|---|---|---|")
+    for s in studies:
+        for e in s.entrants:
+            v = s.validated[e.trial]
+            d, lo, hi = validation.verdict(v, s.baseline).difference
+            emit(f"| {s.sampler_seed} | {e.trial} | {e.tuning_value:.1f} | "
+                 f"{', '.join(f'{x:.0f}' for x in e.values)} | {e.mean:.1f} | {v.mean:.1f} "
+                 f"[{v.ci[0]:.1f}, {v.ci[1]:.1f}] | {d:+.1f} [{lo:+.1f}, {hi:+.1f}] |")
+        emit(f"| {s.sampler_seed} | baseline | | | | {s.baseline.mean:.1f} [{s.baseline.ci[0]:.1f}, "
+             f"{s.baseline.ci[1]:.1f}] | |")
+    emit("")
+
+
+def _emit_picks(studies: list[StudyPicks], emit: Emit) -> None:
+    """Each rule's pick per sampler seed, then per rule how often it helped and its picks' mean."""
+    names = [r.name for r in RULES] + ["oracle"]
+    emit("Each rule's pick per sampler seed: its trial and validated score, and *helped* where the 95% CI of its "
+         "difference against the baseline lies above 0 (each entrant's difference and interval are in the table "
+         "above). A row a sampler seed, so the table stays readable however many studies it pools.")
+    emit("")
+    emit("| sampler seed | " + " | ".join(names) + " |")
+    emit("|---|" + "---|" * len(names))
+    helped: dict[str, int] = dict.fromkeys(names, 0)
+    scores: dict[str, list[float]] = {name: [] for name in names}
+    for s in studies:
+        cells = []
+        for name in names:
+            p = next(p for p in s.picks if p.rule == name)
+            helped[name] += p.verdict.answer == "better"
+            scores[name].append(p.verdict.tuned.mean)
+            cells.append(f"{p.trial}: {p.verdict.tuned.mean:.1f} {WORDS[p.verdict.answer]}")
+        emit(f"| {s.sampler_seed} | " + " | ".join(cells) + " |")
+    emit("")
+    emit("| rule | helped | mean validated |")
+    emit("|---|---|---|")
+    for name in names:
+        emit(f"| {name} | {helped[name]} of {len(studies)} | {statistics.fmean(scores[name]):.1f} |")
+    emit("")
+
+
 def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers: int = 2,
                        run: bool = True, protocol: str = "current") -> list[StudyPicks]:
     """The tables: per study its field (each entrant's racing values and validated score), per rule its pick;
@@ -187,45 +234,8 @@ def race_rules_section(sampler_seeds: list[int], root: Path, emit: Emit, workers
                  f"and the oracle choose among its {len(s.entrants)} finalists only (a cut entrant has no mean "
                  "over the racing seeds to compare), so the oracle is the finalists' ceiling, not the field's")
     emit("")
-    emit("The fields: each entrant's one-seed tuning value, its racing seeds, and its validated score [95% CI]; "
-         "the baseline validated as shown.")
-    emit("")
-    emit("| sampler seed | trial | tuning value | racing seeds | racing mean | validated [95% CI] | vs baseline "
-         "[95% CI] |")
-    emit("|---|---|---|---|---|---|---|")
-    for s in studies:
-        for e in s.entrants:
-            v = s.validated[e.trial]
-            d, lo, hi = validation.verdict(v, s.baseline).difference
-            emit(f"| {s.sampler_seed} | {e.trial} | {e.tuning_value:.1f} | "
-                 f"{', '.join(f'{x:.0f}' for x in e.values)} | {e.mean:.1f} | {v.mean:.1f} "
-                 f"[{v.ci[0]:.1f}, {v.ci[1]:.1f}] | {d:+.1f} [{lo:+.1f}, {hi:+.1f}] |")
-        emit(f"| {s.sampler_seed} | baseline | | | | {s.baseline.mean:.1f} [{s.baseline.ci[0]:.1f}, "
-             f"{s.baseline.ci[1]:.1f}] | |")
-    emit("")
-    names = [r.name for r in RULES] + ["oracle"]
-    emit("Each rule's pick per sampler seed: its trial and validated score, and *helped* where the 95% CI of its "
-         "difference against the baseline lies above 0 (each entrant's difference and interval are in the table "
-         "above). A row a sampler seed, so the table stays readable however many studies it pools.")
-    emit("")
-    emit("| sampler seed | " + " | ".join(names) + " |")
-    emit("|---|" + "---|" * len(names))
-    helped: dict[str, int] = dict.fromkeys(names, 0)
-    scores: dict[str, list[float]] = {name: [] for name in names}
-    for s in studies:
-        cells = []
-        for name in names:
-            p = next(p for p in s.picks if p.rule == name)
-            helped[name] += p.verdict.answer == "better"
-            scores[name].append(p.verdict.tuned.mean)
-            cells.append(f"{p.trial}: {p.verdict.tuned.mean:.1f} {WORDS[p.verdict.answer]}")
-        emit(f"| {s.sampler_seed} | " + " | ".join(cells) + " |")
-    emit("")
-    emit("| rule | helped | mean validated |")
-    emit("|---|---|---|")
-    for name in names:
-        emit(f"| {name} | {helped[name]} of {len(studies)} | {statistics.fmean(scores[name]):.1f} |")
-    emit("")
+    _emit_fields(studies, emit)
+    _emit_picks(studies, emit)
     emit(f"Over {len(studies)} sampler seed{'s' if len(studies) > 1 else ''} "
          f"({fmt.seeds([s.sampler_seed for s in studies])}). A rule chosen on these studies is shaped on them: its "
          "power belongs to be measured on other sampler seeds.")
