@@ -20,6 +20,8 @@ def test_course_notebook_runs_end_to_end(tmp_path, monkeypatch):
     outputs = "\n".join(text(c) for c in nb.cells if c.cell_type == "code")
     assert "V*(start) = 0.7053" in outputs
     assert "QLEARNING > RANDOM on course/Rooms-v0" in outputs
+    assert "scored the same, 100.0 on every seed: nothing to tell apart" in outputs  # api.tune's verdict
+    assert (tmp_path / "results" / "studies" / "rooms_qlearning" / "best.toml").is_file()
     assert any("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))  # the curves
     runs = sorted((tmp_path / "results" / "runs").glob("*/*/seed_*/complete"))
     assert len(runs) == 15  # 5 seeds each of rooms_qlearning, rooms_random and the short rooms_qlearning
