@@ -255,13 +255,13 @@ class Tuned:
 
 
 def _tuned(result: Any) -> Tuned:
+    from harness.tuning.report import metric_words
+
     v = result.validation
     rows = [{"configuration": "baseline" if x.baseline else "tuned", "trial": x.trial, "tuning_value": x.tuning_value,
              "score": x.mean, "low": x.ci[0], "high": x.ci[1], "per_seed": list(x.values),
              "final": sum(x.final) / len(x.final) if x.final else None, "hyperparams": dict(x.hyperparams)}
             for x in v.validated]
-    from harness.tuning.report import metric_words
-
     return Tuned(answer=v.verdict.answer if v.verdict is not None else "",
                  verdict=v.verdict.sentence(metric_words(result.cfg)) if v.verdict is not None else "",
                  validated=pd.DataFrame(rows), trials=result.study.trials_dataframe(), folder=result.cfg.study_dir)
