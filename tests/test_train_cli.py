@@ -20,7 +20,9 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
     (["cartpole_dqn", "--set", "policy_kwargs.net_arch=[64,64"], "cannot parse value"),
     (["cartpole_dqn", "--set", "batch_size=big"], "batch_size: expected an integer"),
     (["cartpole_dqn", "--params", "missing/best.toml"], "--params file not found: missing/best.toml"),
-    (["cartpole_dqn", "--timesteps", "-100"], "total_timesteps must be an integer >= 1"),
+    (["cartpole_dqn", "--timesteps", "-100"], "argument --timesteps: expected at least 1 step, got '-100'"),
+    (["cartpole_dqn", "--set", "total_timesteps=0"], "total_timesteps must be an integer >= 1, got 0"),
+    (["cartpole_dqn", "--set", "final_eval_episodes=0.5"], "final_eval_episodes must be an integer >= 1, got 0.5"),
     (["cartpole_dqn", "--seeds", "4-0"], "range 4-0 is reversed"),
     (["cartpole_dqn", "--workers", "0"], "--workers must be >= 1"),
     (["cartpole_dqn", "--set", "env_id=NoSuchEnv-v0"], "unknown env id 'NoSuchEnv-v0'"),
@@ -67,7 +69,9 @@ def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monke
 
 @pytest.mark.parametrize("command,args", [
     ("harness.train", ["nosuch"]), ("harness.train", ["rooms_qlearning", "--seeds", "x"]),
-    ("harness.train", ["rooms_qlearning", "--workers", "0"]), ("harness.tune", ["nosuch"]),
+    ("harness.train", ["rooms_qlearning", "--workers", "0"]), ("harness.train", ["rooms_qlearning", "--timesteps", "0"]),
+    ("harness.train", ["rooms_qlearning", "--set", "n_envs=0"]), ("harness.tune", ["cartpole_dqn", "--set", "eval_freq=-1"]),
+    ("harness.tune", ["nosuch"]),
     ("harness.tune", ["cartpole_dqn", "--workers", "0"]), ("harness.tune", ["cartpole_dqn", "--stage-workers", "0"]),
     ("harness.tune", ["cartpole_dqn", "--trials", "0"]), ("harness.tune", ["cartpole_dqn", "--race-seeds", "1"]),
     ("harness.tune", ["cartpole_dqn", "--sampler-seed", "-1"]), ("harness.tune", ["cartpole_dqn", "--validation-seeds", "5"]),
@@ -89,7 +93,8 @@ def test_a_bad_name_or_flag_is_refused_before_torch_is_imported(command, args, t
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT,
                           env={**os.environ, "HARNESS_RESULTS": str(tmp_path)})
     assert "exit 2 torch imported: False" in done.stdout, done.stdout + done.stderr
-    assert done.stderr.startswith("error: ") and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert re.match(rf"(python -m {command}: )?error: ", done.stderr), done.stderr  # argparse names the command
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert not any(tmp_path.iterdir())  # nothing written
 
 

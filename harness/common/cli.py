@@ -131,13 +131,15 @@ def add_results_flags(p: argparse.ArgumentParser, what: str = "where outputs go"
 def step_count(text: str) -> int:
     """An argparse type for a number of env steps as people write them: 20000, 20_000 or 2e4 (what `--set
     total_timesteps=2e4` and SB3's `learn(2e4)` take); a fraction or a word is refused (the range is checked later,
-    with the experiment's other fields)."""
+    with the experiment's other fields) and so is a count below 1, here, before the command imports torch."""
     try:
         value = float(text)  # takes 20_000 too
     except ValueError:
         value = math.nan
     if not value.is_integer():
         raise argparse.ArgumentTypeError(f"expected a whole number of steps, e.g. 20000, 20_000 or 2e4, got {text!r}")
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected at least 1 step, got {text!r}")
     return int(value)
 
 

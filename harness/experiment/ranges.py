@@ -1,4 +1,5 @@
-"""The values a hyperparameter can take, by its name in any algorithm that has it, and the checks that use them.
+"""The values a hyperparameter can take, by its name in any algorithm that has it, the least each [experiment]
+count may be (n_envs, eval_freq, ...), and the checks that use them.
 
 Torch-free, so a command checks its `--set` values before it imports torch: `python -m harness.train cartpole_dqn
 --set gamma=1.5` is refused at once, not after the seconds torch takes to load (`check_sets`); the same rule checks
@@ -46,6 +47,21 @@ RANGES: dict[str, tuple[float | None, float | None, str]] = {
 OPEN_BELOW = {"learning_rate", "max_grad_norm", "clip_range", "theta", "tau"}  # tau = 0 never updates the target
 
 
+# The experiment's counts and the least each may be, in the order a study file's are checked (total_episodes
+# first: when it is given, total_timesteps is derived from it).
+COUNTS = {"total_episodes": 0, "total_timesteps": 1, "n_envs": 1, "eval_freq": 0, "eval_episodes": 1,
+          "final_eval_episodes": 1, "eval_envs": 1}
+
+
+def positive_int(value: Any, what: str, minimum: int = 1) -> int:
+    """`value` as an int >= minimum (a float with an integer value, such as TOML's 1e5, is accepted)."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise UserError(f"{what} must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
 def _layer_sizes(value: Any) -> list[Any]:
     """Every layer width in a net_arch: a list of ints, or a dict of such lists (pi/vf, qf)."""
     if isinstance(value, dict):
@@ -76,13 +92,15 @@ def check_range(name: str, value: Any, where: str) -> None:
 
 
 def check_sets(items: Sequence[str]) -> None:
-    """A command line's `--set key=value` items, each key's last value checked against the values it can take (a
-    top-level hyperparameter by its name, `policy_kwargs.net_arch` by its layers); what else a value must be (its
-    type, a name the algorithm has) is checked when the experiment is built."""
+    """A command line's `--set key=value` items, each key's last value checked against the values it can take (an
+    [experiment] count, a top-level hyperparameter by its name, `policy_kwargs.net_arch` by its layers); what else
+    a value must be (its type, a name the algorithm has) is checked when the experiment is built."""
     from harness.experiment.overrides import parse_sets
 
     for key, value in dict(parse_sets(items)).items():
-        if "." not in key:
+        if key in COUNTS:  # an [experiment] count: n_envs, eval_freq, ...
+            positive_int(value, key, minimum=COUNTS[key])
+        elif "." not in key:
             check_range(key, value, key)
         elif key == "policy_kwargs.net_arch":
             check_range("net_arch", value, key)

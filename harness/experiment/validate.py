@@ -6,15 +6,7 @@ from typing import Any
 
 from harness.common.errors import UserError, suggest
 from harness.experiment.experiment import VEC_ENV_KINDS, Experiment
-
-
-def positive_int(value: Any, what: str, minimum: int = 1) -> int:
-    """`value` as an int >= minimum (a float with an integer value, such as TOML's 1e5, is accepted)."""
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise UserError(f"{what} must be an integer >= {minimum}, got {value!r}")
-    return value
+from harness.experiment.ranges import COUNTS, positive_int
 
 
 def time_limit(env_id: str, env_kwargs: dict[str, Any]) -> int | None:
@@ -54,9 +46,17 @@ def episode_step_cap(exp: Experiment, spec: Any) -> int:
     return positive_int(exp.total_episodes, "total_episodes") * limit
 
 
+def _check_counts(exp: Experiment) -> None:
+    """Normalise the counts in place (TOML's 1e5 becomes 100000), or refuse the first one below its minimum
+    (total_timesteps only when total_episodes does not derive it)."""
+    for name, minimum in COUNTS.items():
+        if name != "total_timesteps" or not exp.total_episodes:
+            setattr(exp, name, positive_int(getattr(exp, name), name, minimum=minimum))
+
+
 def validate(exp: Experiment) -> Experiment:
     """Check every field; return a copy with numbers normalised (so equal configurations get equal ids)."""
-    from harness.experiment import algorithms, hyperparams
+    from harness.experiment import algorithms
     from harness.experiment.envs import check_env_id
 
     exp = copy.deepcopy(exp)
@@ -67,6 +67,7 @@ def validate(exp: Experiment) -> Experiment:
         raise UserError(f"env_kwargs must be a table, got {exp.env_kwargs!r}")
     if not isinstance(exp.hyperparams, dict):
         raise UserError(f"hyperparams must be a table, got {exp.hyperparams!r}")
+    _check_counts(exp)  # torch-free: a count below its minimum is refused before SB3 is imported
     check_env_id(exp.env_id)
     spec = algorithms.get_algo(exp.algo)
     policies = spec.policy_aliases()
@@ -75,15 +76,8 @@ def validate(exp: Experiment) -> Experiment:
     elif exp.policy not in policies:
         raise UserError(f"unknown policy {exp.policy!r} for {exp.algo}{suggest(exp.policy, policies)}; "
                         f"allowed: {', '.join(policies)}")
-    exp.total_episodes = positive_int(exp.total_episodes, "total_episodes", minimum=0)
     if exp.total_episodes:
-        exp.total_timesteps = episode_step_cap(exp, spec)
-    exp.total_timesteps = positive_int(exp.total_timesteps, "total_timesteps")
-    exp.n_envs = positive_int(exp.n_envs, "n_envs")
-    exp.eval_freq = positive_int(exp.eval_freq, "eval_freq", minimum=0)
-    exp.eval_episodes = positive_int(exp.eval_episodes, "eval_episodes")
-    exp.final_eval_episodes = positive_int(exp.final_eval_episodes, "final_eval_episodes")
-    exp.eval_envs = positive_int(exp.eval_envs, "eval_envs")
+        exp.total_timesteps = positive_int(episode_step_cap(exp, spec), "total_timesteps")
     if not isinstance(exp.tensorboard, bool):
         raise UserError(f"tensorboard must be true or false, got {exp.tensorboard!r}")
     if exp.tensorboard:
@@ -93,5 +87,7 @@ def validate(exp: Experiment) -> Experiment:
             raise UserError("tensorboard = true needs the tensorboard package: pip install -e '.[tensorboard]'")
     if exp.vec_env not in VEC_ENV_KINDS:
         raise UserError(f"vec_env must be one of {', '.join(VEC_ENV_KINDS)}, got {exp.vec_env!r}")
+    from harness.experiment import hyperparams  # imports torch (its activation and optimizer classes)
+
     exp.hyperparams = hyperparams.normalise(spec, exp.policy, exp.hyperparams)
     return exp
