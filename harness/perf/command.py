@@ -105,10 +105,10 @@ from harness.common.cli import ArgumentParser, add_results_flags, cli, step_coun
 from harness.common.errors import UserError
 from harness.common.fileio import write_text
 from harness.common.paths import PROJECT_ROOT, results_dir
+from harness.perf.sections import SECTIONS as RUNNERS
+from harness.perf.sections import Context, measure
 
-SECTIONS = ("overhead", "startup", "envsteps", "storage", "tuning", "solve", "parallel", "smallruns", "reports", "cluster",
-            "study", "tuning-power", "race-rules", "race-shape", "trial-mix", "zoo", "tuners", "interrupts",
-            "verdict-ci")
+SECTIONS = tuple(RUNNERS)
 LONG = ("tuning-power", "race-rules", "race-shape", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci")
 """Sections only run when named: they train for hours (interrupts: minutes, but it measures a bug, not speed;
 verdict-ci: a minute of simulation, a property of the statistics, not of this machine)."""
@@ -261,8 +261,6 @@ def _stamp() -> str:
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     opts = _checked(args)
-    from harness.perf.sections import measure
-
     stamp = _stamp()
     header = ["# Performance figures", "",
               "Made by `python -m harness.perf` (see its --help for what each section measures and how); each "
@@ -275,14 +273,15 @@ def main(argv: list[str] | None = None) -> int:
             print(line, flush=True)
             lines.append(line)
 
-        repeats = args.repeats or (VERDICT_CI_STUDIES if name == "verdict-ci" else 3)
-        measure(name, emit, repeats=repeats, pg_url=args.pg_url, tune_trials=args.tune_trials,
-                tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
-                study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
-                sampler_seeds=opts.sampler_seeds, protocols=opts.protocols if args.protocols is not None else None,
-                power_dir=opts.power_dir, power_run=not args.no_run, zoo=opts.zoo, tuners=opts.tuners,
-                workers=args.workers, dimension=args.dimension, racing_seeds=args.racing_seeds,
-                validation_seeds=opts.validation_seeds)
+        context = Context(
+            repeats=args.repeats or (VERDICT_CI_STUDIES if name == "verdict-ci" else 3), pg_url=args.pg_url,
+            tune_trials=args.tune_trials, tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
+            study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
+            sampler_seeds=opts.sampler_seeds, protocols=opts.protocols if args.protocols is not None else None,
+            power_dir=opts.power_dir or PROJECT_ROOT / "results" / "tuning-power", power_run=not args.no_run,
+            zoo=opts.zoo, tuners=opts.tuners, workers=args.workers, dimension=args.dimension,
+            racing_seeds=args.racing_seeds, validation_seeds=opts.validation_seeds)
+        measure(name, emit, context)
         emit("")
     out = results_dir(args.results, args.published) / "bench.md"
     old = out.read_text() if out.is_file() else ""

@@ -11,6 +11,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -449,88 +450,137 @@ def reports_section(emit: Emit) -> None:
     emit("Goal: <= 60 s with the testbed's 6000 runs.")
 
 
-def measure(name: str, emit: Emit, *, repeats: int, pg_url: str | None, tune_trials: int, tune_timesteps: int,
-            solve_study: str, study_dir: Path | None = None, testbed_seeds: str = "0-1999",
-            sampler_seeds: list[int] | None = None, protocols: list[str] | None = None,
-            power_dir: Path | None = None, power_run: bool = True, zoo: Any = None,
-            validation_seeds: list[int] | None = None, tuners: Any = None, workers: int = 2,
-            dimension: str = "train_freq,gradient_steps", racing_seeds: int = 6) -> None:
+@dataclass(frozen=True)
+class Context:
+    """What `python -m harness.perf` was asked, checked once (harness.perf.command): each section reads the
+    fields it needs."""
+
+    repeats: int = 3
+    pg_url: str | None = None
+    tune_trials: int = 12
+    tune_timesteps: int = 10_000
+    solve_study: str = "cartpole_ppo,cartpole_ppo_fast"
+    study_dir: Path | None = None
+    testbed_seeds: str = "0-1999"
+    sampler_seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    protocols: list[str] | None = None
+    """--protocols as given, or None when it was not (each section has its own default)."""
+    power_dir: Path = PROJECT_ROOT / "results" / "tuning-power"
+    power_run: bool = True
+    zoo: Any = None
+    validation_seeds: list[int] | None = None
+    tuners: Any = None
+    workers: int = 2
+    dimension: str = "train_freq,gradient_steps"
+    racing_seeds: int = 6
+
+
+def _overhead_section(c: Context, emit: Emit) -> None:
+    for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
+                 "| algo | harness FPS (median) | plain SB3 FPS (median) | ratio | runs per side |",
+                 "|---|---|---|---|---|"]:
+        emit(line)
+    for algo in ("dqn", "ppo"):
+        r = overhead(algo, c.repeats)
+        emit(f"| {algo} | {r['harness_median']:.0f} | {r['plain_median']:.0f} | {r['ratio']:.3f} | {c.repeats} |")
+
+
+def _envsteps_section(c: Context, emit: Emit) -> None:
+    for line in ["## Raw env steps per second (random actions, gym.make wrappers included)", "",
+                 "| env | steps/s (median) | relative to FrozenLake-v1 |", "|---|---|---|"]:
+        emit(line)
+    rates = {e: statistics.median(env_steps_per_second(e) for _ in range(c.repeats)) for e in ENV_IDS}
+    for env_id, rate in rates.items():
+        emit(f"| {env_id} | {rate:,.0f} | {rate / rates['FrozenLake-v1']:.2f} |")
+
+
+def _startup(c: Context, emit: Emit) -> None:
+    from harness.perf.startup import startup_section
+
+    startup_section(c.repeats, emit)
+
+
+def _tuning_power(c: Context, emit: Emit) -> None:
+    from harness.perf.power import power_section
+
+    power_section(c.sampler_seeds, c.protocols or ["current", "round2"], c.power_dir, emit, run=c.power_run,
+                  validation_seeds=c.validation_seeds)
+
+
+def _race_rules(c: Context, emit: Emit) -> None:
+    from harness.perf.race_rules import race_rules_section
+
+    race_rules_section(c.sampler_seeds, c.power_dir, emit, workers=c.workers, run=c.power_run,
+                       protocol=(c.protocols or ["current"])[0])
+
+
+def _race_shape(c: Context, emit: Emit) -> None:
+    from harness.perf.race_shape import race_shape_section
+
+    if c.protocols and c.protocols != ["current"]:
+        from harness.common.errors import UserError
+
+        raise UserError(f"race-shape reads protocol current's studies only, got --protocols {','.join(c.protocols)}")
+    race_shape_section(c.sampler_seeds, c.power_dir, emit, workers=c.workers, run=c.power_run, n=c.racing_seeds)
+
+
+def _trial_mix(c: Context, emit: Emit) -> None:
+    from harness.perf.trial_mix import trial_mix_section
+
+    trial_mix_section(c.sampler_seeds, c.power_dir, emit, protocol=c.protocols or ["current"], dimension=c.dimension)
+
+
+def _zoo(c: Context, emit: Emit) -> None:
+    from harness.perf.zoo import zoo_section
+
+    zoo_section(c.zoo, emit)
+
+
+def _verdict_ci(c: Context, emit: Emit) -> None:
+    from harness.perf.verdict_ci import verdict_ci_section
+
+    verdict_ci_section(emit, repeats=c.repeats)
+
+
+def _interrupts(c: Context, emit: Emit) -> None:
+    from harness.perf.interrupts import interrupts_section
+
+    interrupts_section(c.repeats, emit)
+
+
+def _tuners(c: Context, emit: Emit) -> None:
+    from harness.perf.tuners import tuners_section
+
+    tuners_section(c.tuners, emit)
+
+
+SECTIONS: dict[str, Callable[[Context, Emit], None]] = {
+    "overhead": _overhead_section,
+    "startup": _startup,
+    "envsteps": _envsteps_section,
+    "storage": lambda c, emit: storage_section(c.pg_url, emit),
+    "tuning": lambda c, emit: tuning(c.tune_trials, c.tune_timesteps, emit),
+    "solve": lambda c, emit: solve_section([s.strip() for s in c.solve_study.split(",") if s.strip()], emit,
+                                           repeats=c.repeats),
+    "parallel": lambda c, emit: parallel_section(c.repeats, emit),
+    "smallruns": lambda c, emit: smallruns_section(c.testbed_seeds, emit),
+    "reports": lambda c, emit: reports_section(emit),
+    "cluster": lambda c, emit: cluster_section(c.repeats, emit),
+    "study": lambda c, emit: study_section(c.study_dir or PROJECT_ROOT / "results" / "studies" / "cartpole_dqn", emit),
+    "tuning-power": _tuning_power,
+    "race-rules": _race_rules,
+    "race-shape": _race_shape,
+    "trial-mix": _trial_mix,
+    "zoo": _zoo,
+    "tuners": _tuners,
+    "interrupts": _interrupts,
+    "verdict-ci": _verdict_ci,
+}
+"""Every section, in bench.md's order: its name (`python -m harness.perf NAME`) and what runs it."""
+
+
+def measure(name: str, emit: Emit, context: Context) -> None:
     """Run section `name` (one of SECTIONS), emitting its lines."""
-    if name == "overhead":
-        for line in ["## Harness overhead (CartPole-v1, training FPS, one torch thread, evaluation off)", "",
-                     "| algo | harness FPS (median) | plain SB3 FPS (median) | ratio | runs per side |",
-                     "|---|---|---|---|---|"]:
-            emit(line)
-        for algo in ("dqn", "ppo"):
-            r = overhead(algo, repeats)
-            emit(f"| {algo} | {r['harness_median']:.0f} | {r['plain_median']:.0f} | {r['ratio']:.3f} | {repeats} |")
-    elif name == "envsteps":
-        for line in ["## Raw env steps per second (random actions, gym.make wrappers included)", "",
-                     "| env | steps/s (median) | relative to FrozenLake-v1 |", "|---|---|---|"]:
-            emit(line)
-        rates = {e: statistics.median(env_steps_per_second(e) for _ in range(repeats)) for e in ENV_IDS}
-        for env_id, rate in rates.items():
-            emit(f"| {env_id} | {rate:,.0f} | {rate / rates['FrozenLake-v1']:.2f} |")
-    elif name == "storage":
-        storage_section(pg_url, emit)
-    elif name == "tuning":
-        tuning(tune_trials, tune_timesteps, emit)
-    elif name == "study":
-        study_section(study_dir or PROJECT_ROOT / "results" / "studies" / "cartpole_dqn", emit)
-    elif name == "solve":
-        solve_section([s.strip() for s in solve_study.split(",") if s.strip()], emit, repeats=repeats)
-    elif name == "parallel":
-        parallel_section(repeats, emit)
-    elif name == "startup":
-        from harness.perf.startup import startup_section
-
-        startup_section(repeats, emit)
-    elif name == "cluster":
-        cluster_section(repeats, emit)
-    elif name == "smallruns":
-        smallruns_section(testbed_seeds, emit)
-    elif name == "reports":
-        reports_section(emit)
-    elif name == "tuning-power":
-        from harness.perf.power import power_section
-
-        power_section(sampler_seeds or [0, 1, 2], protocols or ["current", "round2"],
-                      power_dir or PROJECT_ROOT / "results" / "tuning-power", emit, run=power_run,
-                      validation_seeds=validation_seeds)
-    elif name == "race-rules":
-        from harness.perf.race_rules import race_rules_section
-
-        race_rules_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
-                           workers=workers, run=power_run, protocol=(protocols or ["current"])[0])
-    elif name == "race-shape":
-        from harness.perf.race_shape import race_shape_section
-
-        if protocols and protocols != ["current"]:
-            from harness.common.errors import UserError
-
-            raise UserError(f"race-shape reads protocol current's studies only, got --protocols {','.join(protocols)}")
-        race_shape_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
-                           workers=workers, run=power_run, n=racing_seeds)
-    elif name == "trial-mix":
-        from harness.perf.trial_mix import trial_mix_section
-
-        trial_mix_section(sampler_seeds or [0, 1, 2], power_dir or PROJECT_ROOT / "results" / "tuning-power", emit,
-                          protocol=protocols or ["current"], dimension=dimension)
-    elif name == "zoo":
-        from harness.perf.zoo import zoo_section
-
-        zoo_section(zoo, emit)
-    elif name == "verdict-ci":
-        from harness.perf.verdict_ci import verdict_ci_section
-
-        verdict_ci_section(emit, repeats=repeats)
-    elif name == "interrupts":
-        from harness.perf.interrupts import interrupts_section
-
-        interrupts_section(repeats, emit)
-    elif name == "tuners":
-        from harness.perf.tuners import tuners_section
-
-        tuners_section(tuners, emit)
-    else:
+    if name not in SECTIONS:
         raise ValueError(f"unknown section {name!r}")
+    SECTIONS[name](context, emit)
