@@ -409,8 +409,33 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
     """The table: per protocol and sampler seed, the verdict, both validated scores, the difference with its CI,
     wall time and env steps; then per protocol how often tuning helped and the goal was met. `run=False` reads
     back the finished studies only and says which were not run."""
-    from harness.reports.stats import rate_ci
+    _emit_power_heading(protocols, emit)
+    done: dict[tuple[str, int], Outcome] = {}
+    for seed in seeds:  # sampler seed by sampler seed, so that an interrupted bench leaves whole pairs behind
+        for name in protocols:
+            if run or finished(root, name, seed):
+                done[name, seed] = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True),
+                                                validation_seeds=validation_seeds, revalidate=run)
+    rows = []
+    not_run: dict[str, list[int]] = {}
+    for name in protocols:
+        for seed in seeds:
+            if (name, seed) not in done:
+                not_run.setdefault(name, []).append(seed)  # said once under the table, not as a row a seed
+                continue
+            rows.append(done[name, seed])
+            emit(_power_row(done[name, seed]))
+    emit("")
+    for name, missing in not_run.items():
+        emit(not_run_line(name, missing, root))
+    for name in protocols:
+        emit(_protocol_summary(name, [o for o in rows if o.protocol == name]))
+    for line in paired_lines(rows, protocols):
+        emit(line)
+    return rows
 
+
+def _emit_power_heading(protocols: list[str], emit: Emit) -> None:
     emit("## Tuning power: make run's protocol, once per sampler seed (harness.perf tuning-power)")
     emit("")
     emit("Each row is a fresh `harness.tune cartpole_dqn` study (trials, race, validation; no ablation: it does not "
@@ -430,50 +455,36 @@ def power_section(seeds: list[int], protocols: list[str], root: Path, emit: Emit
     emit("| protocol | sampler seed | verdict | tuned (trial) [95% CI] | baseline [95% CI] | difference [95% CI] | "
          "validation seeds | wall | runs' CPU | env steps | goal met |")
     emit("|---|---|---|---|---|---|---|---|---|---|---|")
-    done: dict[tuple[str, int], Outcome] = {}
-    for seed in seeds:  # sampler seed by sampler seed, so that an interrupted bench leaves whole pairs behind
-        for name in protocols:
-            if run or finished(root, name, seed):
-                done[name, seed] = run_protocol(PROTOCOLS[name], seed, root, say=lambda line: print(line, flush=True),
-                                                validation_seeds=validation_seeds, revalidate=run)
-    rows = []
-    not_run: dict[str, list[int]] = {}
-    for name in protocols:
-        for seed in seeds:
-            if (name, seed) not in done:
-                not_run.setdefault(name, []).append(seed)  # said once under the table, not as a row a seed
-                continue
-            o = done[name, seed]
-            rows.append(o)
-            d, lo, hi = o.difference
-            words = {"better": "tuning helped", "worse": "tuning did not help (worse)",
-                     "no evidence of a difference": "no evidence"}[o.answer]
-            emit(f"| {name} | {seed} | {words} | {o.tuned:.1f} ({o.tuned_trial}) [{o.tuned_ci[0]:.1f}, "
-                 f"{o.tuned_ci[1]:.1f}] | {o.baseline:.1f} [{o.baseline_ci[0]:.1f}, {o.baseline_ci[1]:.1f}] | "
-                 f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {o.seeds[0]}-{o.seeds[-1]} | {minutes(o.wall_seconds)}"
-                 f"{' (reused)' if o.reused else ''}{', ablation included' if o.wall_has_ablation else ''} | {o.cpu_seconds / 60:.1f} min | {o.env_steps:,} | "
-                 f"{'yes' if o.meets_goal else 'no'} |")
-    emit("")
-    for name, missing in not_run.items():
-        emit(not_run_line(name, missing, root))
-    for name in protocols:
-        mine = [o for o in rows if o.protocol == name]
-        if not mine:  # nothing to count or average (it said "0 of 0 ... a mean wall of 0.0 min")
-            emit(f"- {name}: no finished study at these sampler seeds")
-            continue
-        helped = sum(o.answer == "better" for o in mine)
-        goal = sum(o.meets_goal for o in mine)
-        walls = [o.wall_seconds for o in mine if o.wall_seconds is not None]
-        wall = (f"{sum(walls) / len(walls) / 60:.1f} min" + (f" (of the {len(walls)} known)" if len(walls) < len(mine)
-                                                           else "")) if walls else "not known"
-        cpu = sum(o.cpu_seconds for o in mine) / len(mine)
-        lo, hi = rate_ci(helped, len(mine))
-        rate = f" (exact 95% CI of the rate [{lo:.2f}, {hi:.2f}])"
-        emit(f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds{rate}, the goal met in {goal} of "
-             f"{len(mine)}; per study a mean wall of {wall} and {cpu / 60:.1f} min of the runs' CPU.")
-    for line in paired_lines(rows, protocols):
-        emit(line)
-    return rows
+
+
+def _power_row(o: Outcome) -> str:
+    d, lo, hi = o.difference
+    words = {"better": "tuning helped", "worse": "tuning did not help (worse)",
+             "no evidence of a difference": "no evidence"}[o.answer]
+    wall = (f"{minutes(o.wall_seconds)}{' (reused)' if o.reused else ''}"
+            f"{', ablation included' if o.wall_has_ablation else ''}")
+    return (f"| {o.protocol} | {o.sampler_seed} | {words} | {o.tuned:.1f} ({o.tuned_trial}) [{o.tuned_ci[0]:.1f}, "
+            f"{o.tuned_ci[1]:.1f}] | {o.baseline:.1f} [{o.baseline_ci[0]:.1f}, {o.baseline_ci[1]:.1f}] | "
+            f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}] | {o.seeds[0]}-{o.seeds[-1]} | {wall} | {o.cpu_seconds / 60:.1f} min | "
+            f"{o.env_steps:,} | {'yes' if o.meets_goal else 'no'} |")
+
+
+def _protocol_summary(name: str, mine: list[Outcome]) -> str:
+    """How often one protocol's studies said "tuning helped" and met the goal, and what a study cost."""
+    from harness.reports.stats import rate_ci
+
+    if not mine:  # nothing to count or average (it said "0 of 0 ... a mean wall of 0.0 min")
+        return f"- {name}: no finished study at these sampler seeds"
+    helped = sum(o.answer == "better" for o in mine)
+    goal = sum(o.meets_goal for o in mine)
+    walls = [o.wall_seconds for o in mine if o.wall_seconds is not None]
+    wall = (f"{sum(walls) / len(walls) / 60:.1f} min" + (f" (of the {len(walls)} known)" if len(walls) < len(mine)
+                                                       else "")) if walls else "not known"
+    cpu = sum(o.cpu_seconds for o in mine) / len(mine)
+    lo, hi = rate_ci(helped, len(mine))
+    rate = f" (exact 95% CI of the rate [{lo:.2f}, {hi:.2f}])"
+    return (f"- {name}: tuning helped in {helped} of {len(mine)} sampler seeds{rate}, the goal met in {goal} of "
+            f"{len(mine)}; per study a mean wall of {wall} and {cpu / 60:.1f} min of the runs' CPU.")
 
 
 def paired_lines(rows: list[Outcome], protocols: list[str]) -> list[str]:
