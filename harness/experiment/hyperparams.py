@@ -123,69 +123,20 @@ def coerce(value: Any, annotation: Any, where: str) -> Any:
     if annotation is inspect.Parameter.empty or annotation is Any:
         return value
     if _is_union(annotation):
-        if isinstance(value, dict) and _accepts_schedule(annotation):
-            return _schedule(value, where)  # a table for a schedulable argument can only mean a schedule
-        for alt in _args(annotation):  # the first alternative that accepts the value wins
-            try:
-                return coerce(value, alt, where)
-            except UserError:
-                pass
-        if _accepts_schedule(annotation):  # say how a schedule is written (RL Zoo writes "lin_0.001")
-            hint = (f"; RL Zoo's {value!r} is {{linear_to_zero = {value[4:]}}} here"
-                    if isinstance(value, str) and value.startswith("lin_") else "")
-            raise UserError(f"{where}: expected a number or a schedule ({{linear = [start, end]}} or "
-                            f"{{linear_to_zero = start}}), got {type(value).__name__} {value!r}{hint}")
-        raise UserError(f"{where}: expected {_describe(annotation)}, got {type(value).__name__} {value!r}")
+        return _coerce_union(value, annotation, where)
     if annotation is type(None):
         if value is None:
             return None
         raise UserError(f"{where}: expected none, got {value!r}")
-    origin = typing.get_origin(annotation)
-    if origin is collections.abc.Callable:
-        if isinstance(value, dict):
-            return _schedule(value, where)
-        raise UserError(f"{where}: expected a number or a schedule, got {value!r}")
-    if origin is type:
-        target = _type_target(annotation)
-        for base, table in NAME_TABLES:
-            if target is base:
-                if isinstance(value, str) and value.lower() in table:
-                    return table[value.lower()]
-                raise UserError(f"{where}: unknown name {value!r}; allowed: {', '.join(table)}")
-        raise UserError(f"{where}: classes cannot be set from a file (expected {_describe(annotation)})")
-    if origin in (list, collections.abc.Sequence):
-        if not isinstance(value, list):
-            raise UserError(f"{where}: expected a list ({_describe(annotation)}), got {value!r}")
-        (item,) = _args(annotation) or (Any,)
-        return [coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value)]
-    if origin is tuple:
-        items = _args(annotation)
-        if not isinstance(value, (list, tuple)) or len(value) != len(items):
-            raise UserError(f"{where}: expected {len(items)} values ({_describe(annotation)}), got {value!r}")
-        return tuple(coerce(v, t, f"{where}[{i}]") for i, (v, t) in enumerate(zip(value, items)))
-    if origin is dict:
-        if not isinstance(value, dict):
-            raise UserError(f"{where}: expected a table ({_describe(annotation)}), got {value!r}")
-        _, vtype = _args(annotation) or (str, Any)
-        return {k: coerce(v, vtype, f"{where}.{k}") for k, v in value.items()}
-    if annotation is bool:
-        if isinstance(value, bool):
-            return value
-        raise UserError(f"{where}: expected true or false, got {value!r}")
-    if annotation is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        if isinstance(value, float) and value.is_integer():
-            return int(value)
-        raise UserError(f"{where}: expected an integer, got {value!r}")
-    if annotation is float:
-        if _is_number(value):
-            return float(value)
-        raise UserError(f"{where}: expected a number, got {value!r}")
-    if annotation is str:
-        if isinstance(value, str):
-            return value
-        raise UserError(f"{where}: expected a string, got {value!r}")
+    generic = _BY_ORIGIN.get(typing.get_origin(annotation))
+    if generic is not None:
+        return generic(value, annotation, where)
+    plain = _PLAIN.get(annotation) if isinstance(annotation, type) else None
+    if plain is not None:
+        kind, accepts, convert = plain
+        if accepts(value):
+            return convert(value)
+        raise UserError(f"{where}: expected {kind}, got {value!r}")
     if annotation is torch.device:
         raise UserError(f"{where}: the device is chosen by the harness (CPU)")
     if isinstance(annotation, type):
@@ -193,6 +144,76 @@ def coerce(value: Any, annotation: Any, where: str) -> Any:
             return value
         raise UserError(f"{where}: expected {_describe(annotation)}, got {value!r}")
     return value
+
+
+def _coerce_union(value: Any, annotation: Any, where: str) -> Any:
+    if isinstance(value, dict) and _accepts_schedule(annotation):
+        return _schedule(value, where)  # a table for a schedulable argument can only mean a schedule
+    for alt in _args(annotation):  # the first alternative that accepts the value wins
+        try:
+            return coerce(value, alt, where)
+        except UserError:
+            pass
+    if _accepts_schedule(annotation):  # say how a schedule is written (RL Zoo writes "lin_0.001")
+        hint = (f"; RL Zoo's {value!r} is {{linear_to_zero = {value[4:]}}} here"
+                if isinstance(value, str) and value.startswith("lin_") else "")
+        raise UserError(f"{where}: expected a number or a schedule ({{linear = [start, end]}} or "
+                        f"{{linear_to_zero = start}}), got {type(value).__name__} {value!r}{hint}")
+    raise UserError(f"{where}: expected {_describe(annotation)}, got {type(value).__name__} {value!r}")
+
+
+def _coerce_callable(value: Any, annotation: Any, where: str) -> Any:
+    if isinstance(value, dict):
+        return _schedule(value, where)
+    raise UserError(f"{where}: expected a number or a schedule, got {value!r}")
+
+
+def _coerce_class(value: Any, annotation: Any, where: str) -> Any:
+    """A class by its name in NAME_TABLES (`activation_fn = "tanh"`): the only classes a file may name."""
+    target = _type_target(annotation)
+    for base, table in NAME_TABLES:
+        if target is base:
+            if isinstance(value, str) and value.lower() in table:
+                return table[value.lower()]
+            raise UserError(f"{where}: unknown name {value!r}; allowed: {', '.join(table)}")
+    raise UserError(f"{where}: classes cannot be set from a file (expected {_describe(annotation)})")
+
+
+def _coerce_list(value: Any, annotation: Any, where: str) -> Any:
+    if not isinstance(value, list):
+        raise UserError(f"{where}: expected a list ({_describe(annotation)}), got {value!r}")
+    (item,) = _args(annotation) or (Any,)
+    return [coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value)]
+
+
+def _coerce_tuple(value: Any, annotation: Any, where: str) -> Any:
+    items = _args(annotation)
+    if not isinstance(value, (list, tuple)) or len(value) != len(items):
+        raise UserError(f"{where}: expected {len(items)} values ({_describe(annotation)}), got {value!r}")
+    return tuple(coerce(v, t, f"{where}[{i}]") for i, (v, t) in enumerate(zip(value, items)))
+
+
+def _coerce_dict(value: Any, annotation: Any, where: str) -> Any:
+    if not isinstance(value, dict):
+        raise UserError(f"{where}: expected a table ({_describe(annotation)}), got {value!r}")
+    _, vtype = _args(annotation) or (str, Any)
+    return {k: coerce(v, vtype, f"{where}.{k}") for k, v in value.items()}
+
+
+_BY_ORIGIN: dict[Any, collections.abc.Callable[[Any, Any, str], Any]] = {
+    collections.abc.Callable: _coerce_callable, type: _coerce_class, list: _coerce_list,
+    collections.abc.Sequence: _coerce_list, tuple: _coerce_tuple, dict: _coerce_dict}
+"""How a generic annotation (`list[int]`, `dict[str, Any]`, `type[nn.Module]`, ...) takes a value, by its origin."""
+
+_PLAIN: dict[type, tuple[str, collections.abc.Callable[[Any], bool], collections.abc.Callable[[Any], Any]]] = {
+    bool: ("true or false", lambda v: isinstance(v, bool), lambda v: v),
+    int: ("an integer", lambda v: (isinstance(v, int) and not isinstance(v, bool))
+          or (isinstance(v, float) and v.is_integer()), int),
+    float: ("a number", lambda v: _is_number(v), float),
+    str: ("a string", lambda v: isinstance(v, str), lambda v: v),
+}
+"""A plain annotation: what it is called in a message, what it accepts, and how an accepted value is converted
+(TOML's 1e5 for an int is 100000)."""
 
 
 def sb3_hyperparams(exp: Experiment) -> dict[str, Any]:
