@@ -205,7 +205,8 @@ def leaderboard(results: str | Path | None = None, env: str | None = None, min_s
 
 def compare(*names: str, results: str | Path | None = None) -> Comparison:
     """`harness.compare NAME NAME ...` (NAME or NAME@CONFIG, on one env): `.lines` are its sentences (who is
-    ahead, P(improvement) with its CI, Welch's p), `.df` the rows of the compared configurations."""
+    ahead, decided by Welch's 95% interval of the difference of the means as harness.tune's verdict is, with
+    P(improvement) and its CI and Welch's p), `.df` the rows of the compared configurations."""
     from harness.reports.compare import compare as compare_runs
 
     if len(names) < 2:

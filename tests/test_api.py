@@ -42,7 +42,8 @@ def test_runs_curves_and_the_leaderboard_read_the_same_runs(trained):
 def test_compare_says_who_is_ahead_and_the_picture_draws_both(trained):
     results, _, _ = trained
     c = api.compare("rooms_qlearning", "rooms_random", results=results)
-    assert c.lines[-1].startswith("QLEARNING > RANDOM on course/Rooms-v0: P(QLEARNING > RANDOM) 1.00"), c.lines
+    assert c.lines[-1].startswith("QLEARNING > RANDOM on course/Rooms-v0: mean 100.0 vs "), c.lines
+    assert "P(QLEARNING > RANDOM) 1.00" in c.lines[-1], c.lines
     assert "3 vs 3 seeds" in c.lines[-1] and "has only 3 seed(s)" in c.lines[0]  # and it says 3 seeds are few
     assert set(c.df["experiment"]) == {"rooms_qlearning", "rooms_random"}
     ax = api.plot_curves(results)

@@ -70,7 +70,8 @@ def test_leaderboard_command_writes_md_csv_html_and_pictures(course_results, mon
 def test_compare_line_and_refusals(course_results, monkeypatch, capsys):
     proc = run_here("harness.compare", "rooms_qlearning", "rooms_random", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert proc.returncode == 0, proc.stderr
-    assert "QLEARNING > RANDOM on course/Rooms-v0: P(QLEARNING > RANDOM) 1.00" in proc.stdout
+    assert "QLEARNING > RANDOM on course/Rooms-v0: mean 100.0 vs " in proc.stdout
+    assert "(Welch's 95% CI), P(QLEARNING > RANDOM) 1.00" in proc.stdout
     assert "3 vs 3 seeds" in proc.stdout and "only 3 seed(s)" in proc.stdout
     mixed = run_here("harness.compare", "rooms_qlearning", "knapsack_qlearning", results=course_results, monkeypatch=monkeypatch, capsys=capsys)
     assert mixed.returncode == 2 and "refusing to compare different envs" in mixed.stderr

@@ -114,17 +114,31 @@ def _group(name, algo, scores):
     return Group("CartPole-v1", name, "abc", algo, runs)
 
 
-def test_compare_headline_claims_an_order_only_when_its_ci_excludes_one_half():
+def test_compare_headline_claims_an_order_only_when_welchs_interval_leaves_out_zero():
+    """harness.compare decides by the verdict's rule (Welch's interval of the difference of the means), not by the
+    bootstrap CI of P(improvement), which at 5 seeds a side claims an order in 7-9% of null comparisons."""
     from harness.reports.compare import headline
 
     overlapping = headline(_group("a", "a2c", [500, 120, 480, 300, 90]), _group("p", "ppo", [410, 200, 460, 350, 150]),
                            "CartPole-v1")
-    assert overlapping.startswith("no evidence of a difference between ")
+    assert overlapping.startswith("no evidence of a difference between PPO and A2C on CartPole-v1: mean 314.0 vs "
+                                  "298.0, difference +16.0 [")
     apart = headline(_group("a", "a2c", [10, 12, 11, 9, 13]), _group("p", "ppo", [400, 410, 420, 430, 440]),
                      "CartPole-v1")
-    assert apart.startswith("PPO > A2C on CartPole-v1: P(PPO > A2C) 1.00 [1.00, 1.00]")
+    assert apart.startswith("PPO > A2C on CartPole-v1: mean 420.0 vs 11.0, difference +409.0 [+389.4, +428.6] "
+                            "(Welch's 95% CI), P(PPO > A2C) 1.00 [1.00, 1.00], Welch p = ")
+    assert apart.endswith("5 vs 5 seeds (p@abc vs a@abc)")
+    # every seed of one above every seed of the other, but the other's spread is wide: the bootstrap CI of
+    # P(improvement) is [1.00, 1.00] (the rule before said "A2C > PPO"), Welch's interval holds 0 (tune would say
+    # "no evidence" of the same scores)
+    separated = headline(_group("a", "a2c", [0.69, 0.67, 0.70, 0.68, 0.71]), _group("p", "ppo", [0.6, -0.9, 0.5, 0.55, -0.4]),
+                         "CartPole-v1")
+    assert separated.startswith("no evidence of a difference between A2C and PPO"), separated
+    assert "P(A2C > PPO) 1.00 [1.00, 1.00]" in separated
     flat = headline(_group("a", "a2c", [5, 5, 5]), _group("p", "ppo", [5, 5, 5]), "CartPole-v1")
     assert "no evidence of a difference" in flat and "Welch p = n/a (no spread)" in flat
+    one = headline(_group("a", "a2c", [5]), _group("p", "ppo", [7, 9]), "CartPole-v1")
+    assert one.startswith("no evidence of a difference between PPO and A2C") and "no interval (a side of one seed)" in one
 
 
 def test_slm_lab_metrics_are_blank_where_undefined():

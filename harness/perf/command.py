@@ -87,6 +87,9 @@ verdict-ci: how often the verdict's 95% interval of mean(tuned) - mean(baseline)
           (harness.perf.verdict_ci): simulated studies (--repeats, default 2000) at 6 and 12 seeds a side, on score
           distributions like cartpole_dqn's, for the percentile bootstrap it used before and Welch's t it uses now;
           and the power of each under an effect of +80. Nothing is trained.
+compare-rule: the same for harness.compare's "A > B" (harness.perf.verdict_ci): at 5 and 10 seeds a side, its rule
+          before (the percentile bootstrap CI of P(improvement) leaving out 0.5) and now (the verdict's Welch's t),
+          on the same cases and a null with ties at CartPole's cap. Nothing is trained.
 
 Sections are kept between runs: `python -m harness.perf solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
@@ -109,9 +112,10 @@ from harness.perf.sections import SECTIONS as RUNNERS
 from harness.perf.sections import Context, measure
 
 SECTIONS = tuple(RUNNERS)
-LONG = ("tuning-power", "race-rules", "race-shape", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci")
+LONG = ("tuning-power", "race-rules", "race-shape", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci",
+        "compare-rule")
 """Sections only run when named: they train for hours (interrupts: minutes, but it measures a bug, not speed;
-verdict-ci: a minute of simulation, a property of the statistics, not of this machine)."""
+verdict-ci and compare-rule: minutes of simulation, a property of the statistics, not of this machine)."""
 VERDICT_CI_STUDIES = 2000
 
 
@@ -274,7 +278,8 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(line)
 
         context = Context(
-            repeats=args.repeats or (VERDICT_CI_STUDIES if name == "verdict-ci" else 3), pg_url=args.pg_url,
+            repeats=args.repeats or (VERDICT_CI_STUDIES if name in ("verdict-ci", "compare-rule") else 3),
+            pg_url=args.pg_url,
             tune_trials=args.tune_trials, tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
             study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,
             sampler_seeds=opts.sampler_seeds, protocols=opts.protocols if args.protocols is not None else None,

@@ -542,6 +542,12 @@ def _verdict_ci(c: Context, emit: Emit) -> None:
     verdict_ci_section(emit, repeats=c.repeats)
 
 
+def _compare_rule(c: Context, emit: Emit) -> None:
+    from harness.perf.verdict_ci import compare_rule_section
+
+    compare_rule_section(emit, repeats=c.repeats)
+
+
 def _interrupts(c: Context, emit: Emit) -> None:
     from harness.perf.interrupts import interrupts_section
 
@@ -575,6 +581,7 @@ SECTIONS: dict[str, Callable[[Context, Emit], None]] = {
     "tuners": _tuners,
     "interrupts": _interrupts,
     "verdict-ci": _verdict_ci,
+    "compare-rule": _compare_rule,
 }
 """Every section, in bench.md's order: its name (`python -m harness.perf NAME`) and what runs it."""
 

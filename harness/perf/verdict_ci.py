@@ -16,6 +16,10 @@ bootstrap (what harness.reports.stats used until the verdict became Welch's) and
 - an effect that is there (+80: N(150, 40) against N(230, 80)), where the rate is the interval's power.
 
 Each rate is over `repeats` simulated studies, with its exact 95% CI (Clopper-Pearson). Nothing is trained.
+
+`harness.perf compare-rule` asks the same of harness.compare's "A > B" at 5 and 10 seeds a side: its rule before
+(the percentile bootstrap CI of P(improvement) leaving out 0.5) and now (the verdict's Welch's t), on these cases
+and a null with ties at CartPole's cap of 500.
 """
 from __future__ import annotations
 
@@ -44,7 +48,8 @@ def percentile_difference_ci(a: np.ndarray, b: np.ndarray, confidence: float = 0
     return diff, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
-METHODS: dict[str, Callable[[np.ndarray, np.ndarray], tuple[float, float, float]]] = {
+Interval = Callable[[np.ndarray, np.ndarray], tuple[float, float, float]]
+METHODS: dict[str, Interval] = {
     "percentile bootstrap (before)": percentile_difference_ci,
     "Welch's t (now)": lambda a, b: mean_difference_ci(a, b),
 }
@@ -95,13 +100,16 @@ def cases() -> list[Case]:
     ]
 
 
-def rates(case: Case, n: int, repeats: int, seed: int = SIMULATION_SEED) -> dict[str, tuple[int, int]]:
-    """Per method, (studies whose interval lies above 0, studies whose interval lies below 0), of `repeats`."""
+def rates(case: Case, n: int, repeats: int, seed: int = SIMULATION_SEED,
+          methods: dict[str, Interval] | None = None) -> dict[str, tuple[int, int]]:
+    """Per method (default METHODS), (studies whose interval lies above 0, studies whose interval lies below 0), of
+    `repeats`; every method is asked about the same simulated studies."""
+    methods = METHODS if methods is None else methods
     rng = np.random.default_rng([seed, n])
-    out = {m: [0, 0] for m in METHODS}
+    out = {m: [0, 0] for m in methods}
     for _ in range(repeats):
         a, b = case.tuned(rng, n), case.baseline(rng, n)
-        for m, ci in METHODS.items():
+        for m, ci in methods.items():
             _, lo, hi = ci(a, b)
             out[m][0] += lo > 0
             out[m][1] += hi < 0
@@ -127,3 +135,57 @@ def verdict_ci_section(emit: Emit, repeats: int = 2000, sizes: tuple[int, ...] =
                      f"{(above + below) / repeats:.1%} [{elo:.1%}, {ehi:.1%}] |")
     emit("")
     emit("Goal: under every null, \"either side\" within 5% (its CI holding 5%), and \"above 0\" within 2.5%.")
+
+
+def improvement_interval(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+    """harness.compare's rule before it took the verdict's: P(a > b) with its percentile bootstrap CI
+    (harness.reports.stats), less 0.5, so that "above 0" is "A > B" as for a difference."""
+    from harness.reports.stats import probability_of_improvement, probability_of_improvement_ci
+
+    p = probability_of_improvement(a, b)
+    lo, hi = probability_of_improvement_ci(a, b)
+    return p - 0.5, lo - 0.5, hi - 0.5
+
+
+COMPARE_METHODS: dict[str, Interval] = {
+    "P(improvement), percentile bootstrap (before)": improvement_interval,
+    "Welch's t, the verdict's (now)": lambda a, b: mean_difference_ci(a, b),
+}
+
+
+def capped(p_top: float, top: float, mean: float, sd: float) -> Draw:
+    """A score at the env's cap with probability p_top, else N(mean, sd) below it: CartPole's 500, with ties."""
+    def draw(rng: np.random.Generator, n: int) -> np.ndarray:
+        return np.where(rng.random(n) < p_top, top, np.minimum(rng.normal(mean, sd, n), top))
+    return draw
+
+
+def compare_cases() -> list[Case]:
+    """The verdict's cases, and a null with ties at a cap (two algorithms that both often solve CartPole)."""
+    return [*cases(), Case("null with ties: both 500 w.p. 0.6, else N(300, 100)", capped(0.6, 500, 300, 100),
+                           capped(0.6, 500, 300, 100), False)]
+
+
+def compare_rule_section(emit: Emit, repeats: int = 2000, sizes: tuple[int, ...] = (5, 10)) -> None:
+    """harness.compare's "A > B" against its "no evidence", asked of the same simulated pairs of algorithms: how
+    often each rule claims an order when there is none, and how often it finds one that is there."""
+    emit("## harness.compare's order: how often it says \"A > B\" (harness.perf compare-rule)")
+    emit("")
+    emit(f"Simulated comparisons ({repeats:,} per row, seeded): each draws two configurations' scores on n seeds a "
+         "side (5: a student's `--seeds 0-4`; 10: the published LunarLander rows) and asks each rule whether one is "
+         "ahead. *Before*: an order where the percentile bootstrap 95% CI of P(improvement) leaves out 0.5; *now*: "
+         "where Welch's 95% interval of the difference of the means leaves out 0, the rule harness.tune's verdict, "
+         "the ablation, the tuners table and the benchmark targets decide by. Under a null an order should be "
+         "claimed in 5% of comparisons; under the effect, the rate above 0 is the power. Exact 95% CIs of the rates.")
+    emit("")
+    emit("| case | seeds a side | rule | A > B [95% CI] | an order either way [95% CI] |")
+    emit("|---|---|---|---|---|")
+    for case in compare_cases():
+        for n in sizes:
+            for m, (above, below) in rates(case, n, repeats, methods=COMPARE_METHODS).items():
+                lo, hi = rate_ci(above, repeats)
+                elo, ehi = rate_ci(above + below, repeats)
+                emit(f"| {case.name} | {n} | {m} | {above / repeats:.1%} [{lo:.1%}, {hi:.1%}] | "
+                     f"{(above + below) / repeats:.1%} [{elo:.1%}, {ehi:.1%}] |")
+    emit("")
+    emit("Goal: under every null, \"an order either way\" within 5% (its CI holding 5%).")

@@ -1,5 +1,6 @@
-"""Experiments on one env, side by side, with tests: for each pair, Welch's t-test p-value and the probability of
-improvement (Mann-Whitney U / (n m), rliable's definition) with a 95% bootstrap CI, over the per-seed final scores.
+"""Experiments on one env, side by side, with tests: for each pair, over the per-seed final scores, the difference
+of the means with Welch's 95% interval (which decides who is ahead, as it decides harness.tune's verdict), and the
+probability of improvement (Mann-Whitney U / (n m), rliable's definition) with a 95% bootstrap CI.
 
 NAME is the study file's own configuration (else the only configuration there is); NAME@CONFIG another one.
 """
@@ -16,7 +17,13 @@ from harness.common.errors import UserError
 from harness.common.format import count
 from harness.experiment.files import check_known, own_config_id
 from harness.reports.rows import Group, Warn, collect, compute_rows, score
-from harness.reports.stats import probability_of_improvement, probability_of_improvement_ci, welch_p
+from harness.reports.stats import (
+    mean_difference_ci,
+    probability_of_improvement,
+    probability_of_improvement_ci,
+    side_of_zero,
+    welch_p,
+)
 
 MIN_SEEDS = 5
 
@@ -88,17 +95,22 @@ def compare(results: Path, names: list[str], warn: Warn = print) -> Comparison:
 
 
 def headline(a: Group, b: Group, env: str) -> str:
-    """One sentence on a pair: an order only where the 95% CI of P(improvement) excludes 0.5, else "no evidence of
-    a difference" (with the numbers either way)."""
+    """One sentence on a pair: an order only where Welch's 95% interval of the difference of the means leaves out 0
+    (harness.tune's rule: `python -m harness.perf compare-rule` measured that the percentile bootstrap CI of
+    P(improvement) leaving out 0.5, the rule before, claims an order in 7-9% of comparisons with nothing to find at
+    5 seeds a side), else "no evidence of a difference"; the higher mean first, with the numbers either way."""
     x, y = [score(r) for r in a.runs], [score(r) for r in b.runs]
-    p = probability_of_improvement(x, y)
-    lo, hi = probability_of_improvement_ci(x, y)
-    first, second, p_show, lo_show, hi_show = (a, b, p, lo, hi) if p >= 0.5 else (b, a, 1 - p, 1 - hi, 1 - lo)
+    (first, fx), (second, sx) = ((a, x), (b, y)) if np.mean(x) >= np.mean(y) else ((b, y), (a, x))
+    diff = mean_difference_ci(fx, sx)
+    p = probability_of_improvement(fx, sx)
+    plo, phi = probability_of_improvement_ci(fx, sx)
     welch = welch_p(x, y)
-    numbers = (f"P({_algo(first)} > {_algo(second)}) {p_show:.2f} [{lo_show:.2f}, {hi_show:.2f}], "
+    interval = "no interval (a side of one seed)" if np.isnan(diff[1]) else f"[{diff[1]:+.1f}, {diff[2]:+.1f}]"
+    numbers = (f"mean {np.mean(fx):.1f} vs {np.mean(sx):.1f}, difference {diff[0]:+.1f} {interval} (Welch's 95% CI), "
+               f"P({_algo(first)} > {_algo(second)}) {p:.2f} [{plo:.2f}, {phi:.2f}], "
                f"Welch p = {'n/a (no spread)' if np.isnan(welch) else f'{welch:.3g}'}, "
                f"{len(first.runs)} vs {count(len(second.runs), 'seed')} ({_label(first)} vs {_label(second)})")
-    if lo_show > 0.5:
+    if side_of_zero(diff) > 0:
         return f"{_algo(first)} > {_algo(second)} on {env}: {numbers}"
     return f"no evidence of a difference between {_algo(first)} and {_algo(second)} on {env}: {numbers}"
 
