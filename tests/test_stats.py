@@ -137,6 +137,8 @@ def test_compare_headline_claims_an_order_only_when_welchs_interval_leaves_out_z
     assert "P(A2C > PPO) 1.00 [1.00, 1.00]" in separated
     flat = headline(_group("a", "a2c", [5, 5, 5]), _group("p", "ppo", [5, 5, 5]), "CartPole-v1")
     assert "no evidence of a difference" in flat and "Welch p = n/a (no spread)" in flat
+    same = headline(_group("shipped", "dqn", [100, 120, 110]), _group("tuned", "dqn", [300, 320, 310]), "CartPole-v1")
+    assert same.startswith("tuned@abc > shipped@abc on CartPole-v1: mean 310.0 vs 110.0"), same
     one = headline(_group("a", "a2c", [5]), _group("p", "ppo", [7, 9]), "CartPole-v1")
     assert one.startswith("no evidence of a difference between PPO and A2C") and "no interval (a side of one seed)" in one
 

@@ -98,7 +98,9 @@ def headline(a: Group, b: Group, env: str) -> str:
     """One sentence on a pair: an order only where Welch's 95% interval of the difference of the means leaves out 0
     (harness.tune's rule: `python -m harness.perf compare-rule` measured that the percentile bootstrap CI of
     P(improvement) leaving out 0.5, the rule before, claims an order in 7-9% of comparisons with nothing to find at
-    5 seeds a side), else "no evidence of a difference"; the higher mean first, with the numbers either way."""
+    5 seeds a side), else "no evidence of a difference"; the higher mean first, with the numbers either way. Each
+    side is named by its algorithm, or by NAME@CONFIG where both have the same one (a tuned DQN against the
+    shipped one)."""
     x, y = [score(r) for r in a.runs], [score(r) for r in b.runs]
     (first, fx), (second, sx) = ((a, x), (b, y)) if np.mean(x) >= np.mean(y) else ((b, y), (a, x))
     diff = mean_difference_ci(fx, sx)
@@ -106,13 +108,14 @@ def headline(a: Group, b: Group, env: str) -> str:
     plo, phi = probability_of_improvement_ci(fx, sx)
     welch = welch_p(x, y)
     interval = "no interval (a side of one seed)" if np.isnan(diff[1]) else f"[{diff[1]:+.1f}, {diff[2]:+.1f}]"
+    one, two = (_algo(first), _algo(second)) if _algo(first) != _algo(second) else (_label(first), _label(second))
     numbers = (f"mean {np.mean(fx):.1f} vs {np.mean(sx):.1f}, difference {diff[0]:+.1f} {interval} (Welch's 95% CI), "
-               f"P({_algo(first)} > {_algo(second)}) {p:.2f} [{plo:.2f}, {phi:.2f}], "
+               f"P({one} > {two}) {p:.2f} [{plo:.2f}, {phi:.2f}], "
                f"Welch p = {'n/a (no spread)' if np.isnan(welch) else f'{welch:.3g}'}, "
                f"{len(first.runs)} vs {count(len(second.runs), 'seed')} ({_label(first)} vs {_label(second)})")
     if side_of_zero(diff) > 0:
-        return f"{_algo(first)} > {_algo(second)} on {env}: {numbers}"
-    return f"no evidence of a difference between {_algo(first)} and {_algo(second)} on {env}: {numbers}"
+        return f"{one} > {two} on {env}: {numbers}"
+    return f"no evidence of a difference between {one} and {two} on {env}: {numbers}"
 
 
 def _label(g: Group) -> str:
