@@ -118,21 +118,10 @@ def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol
                       dimension: str = DEFAULT_DIMENSION) -> list[StudyMix]:
     """The section over the finished studies of each protocol in `protocol` (one name or several, as
     --protocols gives them) at `sampler_seeds`: one row per (protocol, sampler seed), pooled per protocol."""
-    from harness.perf.power import not_run_line, place, study_folder
+    from harness.perf.power import place
 
     protocols = [protocol] if isinstance(protocol, str) else list(protocol)
-    found: list[tuple[str, StudyMix]] = []
-    missing: list[str] = []  # read first: a dimension no study searches is refused before anything is printed
-    for name in protocols:
-        absent = []
-        for seed in sampler_seeds:
-            out = study_folder(root, name, seed)
-            if (out / "validation.json").is_file():
-                found.append((name, study_mix(out, seed, dimension)))
-            else:
-                absent.append(seed)
-        if absent:
-            missing.append(not_run_line(name, absent, root))
+    found, missing = _read_studies(protocols, sampler_seeds, root, dimension)
     emit(f"## What the sampler drew, by {dimension} (harness.perf trial-mix)")
     emit("")
     emit(f"The finished `harness.perf tuning-power` studies of protocol{'s' if len(protocols) > 1 else ''} "
@@ -156,22 +145,47 @@ def trial_mix_section(sampler_seeds: list[int], root: Path, emit: Emit, protocol
              f"({s.pruned_on_own}) | {s.pick_value} ({s.pick_trial}) | {score} |")
     for name in protocols:
         studies = [s for n, s in found if n == name]
-        if not studies:
-            continue
-        emit("")
-        emit(f"`{name}` pooled over sampler seeds {', '.join(str(s.sampler_seed) for s in studies)}, per value of "
-             f"{dimension} (trial 0's: {studies[0].own_value}):")
-        emit("")
-        emit("| value | drawn | share of drawn | pruned | completed: mean value | best value | picks | picks' mean "
-             "validated |")
-        emit("|---|---|---|---|---|---|---|---|")
-        rows = pooled(studies)
-        total = sum(r.drawn for r in rows) or 1
-        for r in rows:
-            mean = f"{statistics.fmean(r.completed):.1f}" if r.completed else "n/a"
-            best = f"{max(r.completed):.1f}" if r.completed else "n/a"
-            share = f"{r.pruned / r.drawn:.0%}" if r.drawn else "n/a"
-            picks = f"{statistics.fmean(r.picks):.1f}" if r.picks else ""
-            emit(f"| {r.value} | {r.drawn} | {r.drawn / total:.0%} | {r.pruned} ({share}) | {mean} | {best} | "
-                 f"{len(r.picks)} | {picks} |")
+        if studies:
+            _emit_pooled(name, studies, dimension, emit)
     return [s for _, s in found]
+
+
+def _read_studies(protocols: list[str], sampler_seeds: list[int], root: Path,
+                  dimension: str) -> tuple[list[tuple[str, StudyMix]], list[str]]:
+    """Every finished study's mix, and a line per protocol naming the sampler seeds it has not finished. Read before
+    anything is printed: a dimension no study searches is refused first."""
+    from harness.perf.power import not_run_line, study_folder
+
+    found: list[tuple[str, StudyMix]] = []
+    missing: list[str] = []
+    for name in protocols:
+        absent = []
+        for seed in sampler_seeds:
+            out = study_folder(root, name, seed)
+            if (out / "validation.json").is_file():
+                found.append((name, study_mix(out, seed, dimension)))
+            else:
+                absent.append(seed)
+        if absent:
+            missing.append(not_run_line(name, absent, root))
+    return found, missing
+
+
+def _emit_pooled(name: str, studies: list[StudyMix], dimension: str, emit: Emit) -> None:
+    """One protocol's studies pooled, per value of the dimension."""
+    emit("")
+    emit(f"`{name}` pooled over sampler seeds {', '.join(str(s.sampler_seed) for s in studies)}, per value of "
+         f"{dimension} (trial 0's: {studies[0].own_value}):")
+    emit("")
+    emit("| value | drawn | share of drawn | pruned | completed: mean value | best value | picks | picks' mean "
+         "validated |")
+    emit("|---|---|---|---|---|---|---|---|")
+    rows = pooled(studies)
+    total = sum(r.drawn for r in rows) or 1
+    for r in rows:
+        mean = f"{statistics.fmean(r.completed):.1f}" if r.completed else "n/a"
+        best = f"{max(r.completed):.1f}" if r.completed else "n/a"
+        share = f"{r.pruned / r.drawn:.0%}" if r.drawn else "n/a"
+        picks = f"{statistics.fmean(r.picks):.1f}" if r.picks else ""
+        emit(f"| {r.value} | {r.drawn} | {r.drawn / total:.0%} | {r.pruned} ({share}) | {mean} | {best} | "
+             f"{len(r.picks)} | {picks} |")
