@@ -45,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     from harness.experiment.ranges import check_sets
 
     check_sets(args.sets)
+    from harness.experiment.names import check_command_sets
+
+    check_command_sets(args.name, args.algo, args.sets)  # a key the algorithm does not take, from its source
     from harness.common.processes import start_early
 
     start_early()

@@ -67,10 +67,29 @@ def test_bad_input_one_line_exit_2_nothing_written(args, message, results, monke
     assert files_under(results) == []
 
 
+def test_the_names_read_from_source_are_the_signatures_names():
+    """harness.experiment.names reads what each built-in algorithm and policy takes from its source, without
+    importing it; the names must be those the imported class's signature gives (a new SB3 that moves or renames a
+    constructor fails here, not by refusing a good key)."""
+    from harness.experiment import names
+    from harness.experiment.algorithms import FAMILIES, get_algo
+
+    assert set(names.ALGORITHM_SOURCES) == set(FAMILIES)
+    for algo in FAMILIES:
+        assert names.hyperparameter_names(algo) == set(get_algo(algo).parameters()), algo
+    for (algo, policy) in names.POLICY_SOURCES:
+        assert names.policy_keyword_names(algo, policy) == set(get_algo(algo).policy_parameters(policy)), algo
+    assert names.hyperparameter_names("my_agent:MyAgent") is None and names.policy_keyword_names("dqn", "CnnPolicy") is None
+
+
 @pytest.mark.parametrize("command,args", [
     ("harness.train", ["nosuch"]), ("harness.train", ["rooms_qlearning", "--seeds", "x"]),
     ("harness.train", ["rooms_qlearning", "--workers", "0"]), ("harness.train", ["rooms_qlearning", "--timesteps", "0"]),
     ("harness.train", ["rooms_qlearning", "--set", "n_envs=0"]), ("harness.tune", ["cartpole_dqn", "--set", "eval_freq=-1"]),
+    ("harness.train", ["cartpole_dqn", "--set", "learning_rat=1e-3"]), ("harness.tune", ["cartpole_ppo", "--set", "n_step=5"]),
+    ("harness.train", ["cartpole_a2c", "--set", "policy_kwargs.ortho_ini=false"]),
+    ("harness.train", ["cartpole_dqn", "--algo", "ppo", "--set", "train_freq=4"]),
+    ("harness.train", ["rooms_qlearning", "--set", "gama=0.9"]),
     ("harness.tune", ["nosuch"]),
     ("harness.tune", ["cartpole_dqn", "--workers", "0"]), ("harness.tune", ["cartpole_dqn", "--stage-workers", "0"]),
     ("harness.tune", ["cartpole_dqn", "--trials", "0"]), ("harness.tune", ["cartpole_dqn", "--race-seeds", "1"]),

@@ -22,8 +22,9 @@ import torch
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 
 from harness.common.dotted import SCHEDULE_KINDS
-from harness.common.errors import UserError, suggest
-from harness.experiment.experiment import EXPERIMENT_FIELDS, Experiment
+from harness.common.errors import UserError
+from harness.experiment.experiment import Experiment
+from harness.experiment.names import unknown_hyperparameter, unknown_policy_key
 from harness.experiment.ranges import check_range
 from harness.experiment.ranges import is_number as _is_number
 
@@ -227,12 +228,7 @@ def resolve(spec: AlgoSpec, policy: str, hyperparams: dict[str, Any]) -> dict[st
     out: dict[str, Any] = {}
     for name, value in hyperparams.items():
         if name not in params:
-            hint = (f" (a keyword of its {policy}: write policy_kwargs.{name})" if name in _policy_keys(spec, policy)
-                    else suggest(name, [*params, *EXPERIMENT_FIELDS]))
-            raise UserError(
-                f"unknown hyperparameter {name!r} for {spec.name}{hint}; "
-                f"valid: {', '.join(sorted(params))}; [experiment] fields: {', '.join(EXPERIMENT_FIELDS)}"
-            )
+            raise unknown_hyperparameter(name, spec.name, params, _policy_keys(spec, policy), policy)
         if name == "policy_kwargs":
             out[name] = resolve_policy_kwargs(spec, policy, value)
         else:
@@ -257,10 +253,7 @@ def resolve_policy_kwargs(spec: AlgoSpec, policy: str, value: Any) -> dict[str, 
     out = {}
     for key, v in value.items():
         if key not in params:
-            raise UserError(
-                f"unknown policy_kwargs key {key!r} for {spec.name} {policy}{suggest(key, params)}; "
-                f"valid: {', '.join(sorted(params))}"
-            )
+            raise unknown_policy_key(key, spec.name, policy, params)
         out[key] = coerce(v, params[key].annotation, f"policy_kwargs.{key}")
         check_range(key, out[key], f"policy_kwargs.{key}")
     return out
