@@ -16,6 +16,8 @@ from conftest import ROOT, files_under, run_cli, run_here, run_main
 @pytest.mark.parametrize("args,message", [
     (["cartpol_dqn"], "unknown experiment 'cartpol_dqn' (did you mean: cartpole_dqn"),
     (["cartpole_dqn", "--set", "learning_rat=1e-3"], "unknown hyperparameter 'learning_rat'"),
+    (["rooms_random", "--set", "epsilon=0.1"], "unknown hyperparameter 'epsilon' for random"),
+    (["rooms_random", "--set", "epsilon=0.1"], "random takes no hyperparameters; [experiment] fields: env_id"),
     (["cartpole_dqn", "--set", "learning_rate"], "malformed --set 'learning_rate'"),
     (["cartpole_dqn", "--set", "policy_kwargs.net_arch=[64,64"], "cannot parse value"),
     (["cartpole_dqn", "--set", "batch_size=big"], "batch_size: expected an integer"),
