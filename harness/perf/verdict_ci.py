@@ -116,6 +116,19 @@ def rates(case: Case, n: int, repeats: int, seed: int = SIMULATION_SEED,
     return {m: (above, below) for m, (above, below) in out.items()}
 
 
+def _emit_rates(studies: list[Case], sizes: tuple[int, ...], repeats: int, methods: dict[str, Interval],
+                emit: Emit) -> None:
+    """A row per (case, seeds a side, method): how often its interval lay above 0, and on either side, with exact
+    95% CIs of the rates."""
+    for case in studies:
+        for n in sizes:
+            for m, (above, below) in rates(case, n, repeats, methods=methods).items():
+                lo, hi = rate_ci(above, repeats)
+                elo, ehi = rate_ci(above + below, repeats)
+                emit(f"| {case.name} | {n} | {m} | {above / repeats:.1%} [{lo:.1%}, {hi:.1%}] | "
+                     f"{(above + below) / repeats:.1%} [{elo:.1%}, {ehi:.1%}] |")
+
+
 def verdict_ci_section(emit: Emit, repeats: int = 2000, sizes: tuple[int, ...] = (6, 12)) -> None:
     emit("## The verdict's interval: how often it says \"different\" (harness.perf verdict-ci)")
     emit("")
@@ -126,13 +139,7 @@ def verdict_ci_section(emit: Emit, repeats: int = 2000, sizes: tuple[int, ...] =
     emit("")
     emit("| case | seeds a side | interval | above 0 [95% CI] | either side [95% CI] |")
     emit("|---|---|---|---|---|")
-    for case in cases():
-        for n in sizes:
-            for m, (above, below) in rates(case, n, repeats).items():
-                lo, hi = rate_ci(above, repeats)
-                elo, ehi = rate_ci(above + below, repeats)
-                emit(f"| {case.name} | {n} | {m} | {above / repeats:.1%} [{lo:.1%}, {hi:.1%}] | "
-                     f"{(above + below) / repeats:.1%} [{elo:.1%}, {ehi:.1%}] |")
+    _emit_rates(cases(), sizes, repeats, METHODS, emit)
     emit("")
     emit("Goal: under every null, \"either side\" within 5% (its CI holding 5%), and \"above 0\" within 2.5%.")
 
@@ -180,12 +187,6 @@ def compare_rule_section(emit: Emit, repeats: int = 2000, sizes: tuple[int, ...]
     emit("")
     emit("| case | seeds a side | rule | A > B [95% CI] | an order either way [95% CI] |")
     emit("|---|---|---|---|---|")
-    for case in compare_cases():
-        for n in sizes:
-            for m, (above, below) in rates(case, n, repeats, methods=COMPARE_METHODS).items():
-                lo, hi = rate_ci(above, repeats)
-                elo, ehi = rate_ci(above + below, repeats)
-                emit(f"| {case.name} | {n} | {m} | {above / repeats:.1%} [{lo:.1%}, {hi:.1%}] | "
-                     f"{(above + below) / repeats:.1%} [{elo:.1%}, {ehi:.1%}] |")
+    _emit_rates(compare_cases(), sizes, repeats, COMPARE_METHODS, emit)
     emit("")
     emit("Goal: under every null, \"an order either way\" within 5% (its CI holding 5%).")
