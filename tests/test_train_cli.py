@@ -84,6 +84,28 @@ def test_the_names_read_from_source_are_the_signatures_names():
     assert names.hyperparameter_names("my_agent:MyAgent") is None and names.policy_keyword_names("dqn", "CnnPolicy") is None
 
 
+@pytest.mark.parametrize("algo,key,meant", [
+    ("dqn", "epsilon", "did you mean: exploration_final_eps, exploration_initial_eps?"),  # was: description
+    ("dqn", "eps", "did you mean: exploration_final_eps, exploration_initial_eps?"),  # was: n_steps
+    ("dqn", "lr", "did you mean: learning_rate?"), ("qlearning", "alpha", "did you mean: learning_rate?"),  # was: none
+    ("qlearning", "epsilon_decay", "did you mean: epsilon_decay_rate, epsilon_decay_episodes?"),  # lecture note 004's
+    ("ppo", "entropy", "did you mean: ent_coef?"), ("ppo", "lambda", "did you mean: gae_lambda?"),
+    ("dqn", "target_update", "did you mean: target_update_interval?"), ("ppo", "n_env", "did you mean: n_envs?"),
+    ("dqn", "learning_rat", "did you mean: learning_rate"), ("dqn", "timesteps", "did you mean: total_timesteps?"),
+    ("dqn", "hidden_sizes", "net_arch: write policy_kwargs.net_arch=[64, 64]"), ("ppo", "net_arch", "write policy_kwargs.net_arch)"),
+    ("dqn", "seed", "RNG seeds are not a hyperparameter: harness.train takes --seeds"),
+])
+def test_an_unknown_hyperparameter_is_answered_with_the_name_it_means(algo, key, meant):
+    """Another library's or the lecture notes' word for a hyperparameter is answered with ours (`epsilon` was
+    answered "did you mean: description"), a word of a name with the names it is part of, a typo with look-alikes."""
+    from harness.experiment import names
+
+    err = names.unknown_hyperparameter(key, algo, names.hyperparameter_names(algo) or (),
+                                       names.policy_keyword_names(algo, "MlpPolicy") or (), "MlpPolicy")
+    assert meant in str(err), str(err)
+    assert "description" not in str(err).split("; valid")[0], str(err)
+
+
 @pytest.mark.parametrize("command,args", [
     ("harness.train", ["nosuch"]), ("harness.train", ["rooms_qlearning", "--seeds", "x"]),
     ("harness.train", ["rooms_qlearning", "--workers", "0"]), ("harness.train", ["rooms_qlearning", "--timesteps", "0"]),

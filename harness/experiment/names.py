@@ -78,12 +78,35 @@ def policy_keyword_names(algo: str, policy: str) -> set[str] | None:
     return {a.arg for a in every if a.arg not in RESERVED_POLICY_ARGS}
 
 
+ALIASES: dict[str, tuple[str, ...]] = {
+    "lr": ("learning_rate",), "alpha": ("learning_rate",), "step_size": ("learning_rate",),
+    "discount": ("gamma",), "discount_factor": ("gamma",),
+    "epsilon": ("exploration_final_eps", "exploration_initial_eps"),
+    "epsilon_min": ("exploration_final_eps",), "epsilon_start": ("exploration_initial_eps",),
+    "entropy": ("ent_coef",), "entropy_coef": ("ent_coef",), "lambda": ("gae_lambda",),
+    "clip_param": ("clip_range",), "polyak": ("tau",), "target_update_freq": ("target_update_interval",),
+    "steps": ("total_timesteps",), "timesteps": ("total_timesteps",),
+}
+"""Other libraries' and textbooks' words for our hyperparameters (SLM Lab, RLlib, CleanRL, the lecture notes'
+alpha and epsilon): offered first when a `--set` or [hyperparams] key is one of them and the algorithm takes it."""
+
+
+LAYER_WORDS = ("hidden_sizes", "hidden_size", "hidden_layers", "hidden", "layers", "network", "architecture")
+"""Words for the network's layers, which SB3 takes as policy_kwargs.net_arch."""
+
+
 def unknown_hyperparameter(name: str, algo: str, valid: Iterable[str], policy_keys: Iterable[str],
                            policy: str) -> UserError:
     """The one line for a hyperparameter `algo` does not take, with the name it may have meant."""
     valid, policy_keys = sorted(valid), set(policy_keys)
-    hint = (f" (a keyword of its {policy}: write policy_kwargs.{name})" if name in policy_keys
-            else suggest(name, [*valid, *EXPERIMENT_FIELDS]))
+    if name in policy_keys:
+        hint = f" (a keyword of its {policy}: write policy_kwargs.{name})"
+    elif name.lower() in LAYER_WORDS and "net_arch" in policy_keys:
+        hint = f" (the layers are its {policy}'s net_arch: write policy_kwargs.net_arch=[64, 64])"
+    elif name.lower() in ("seed", "seeds"):
+        hint = " (RNG seeds are not a hyperparameter: harness.train takes --seeds 0-4, harness.tune its seed flags)"
+    else:
+        hint = suggest(name, [*valid, *EXPERIMENT_FIELDS], aliases=ALIASES)
     takes = f"valid: {', '.join(valid)}" if valid else f"{algo} takes no hyperparameters"
     return UserError(f"unknown hyperparameter {name!r} for {algo}{hint}; {takes}; [experiment] "
                      f"fields: {', '.join(EXPERIMENT_FIELDS)}")
