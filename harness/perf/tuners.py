@@ -185,64 +185,87 @@ def _fail_running(folder: Path) -> None:
         study.tell(t.number, state=TrialState.FAIL)
 
 
+def _n_evaluations(base: Any, variant: Variant) -> int:
+    """The evaluations an RL Zoo trial reports (its pruner's steps): ours' grid with pruning, else one at the end."""
+    return max(1, base.total_timesteps // base.eval_freq) if variant.pruning else 1
+
+
+def _finished_for(folder: Path, budget: int) -> bool:
+    """Whether the search in `folder` finished having spent at least `budget` env steps. One finished for a
+    smaller budget (our side spent more at this seed: another protocol, or a larger space) is reopened, to be
+    extended from its journal, so that ours never has more env steps than RL Zoo's."""
+    if not (folder / COMPLETE).is_file():
+        return False
+    meta_path = folder / "meta.json"
+    spent = int(json.loads(meta_path.read_text()).get("env_steps", 0)) if meta_path.is_file() else 0
+    if spent >= budget:
+        return True
+    (folder / COMPLETE).unlink()
+    return False
+
+
+def _spent(folder: Path, base: Any, n_eval: int) -> tuple[int, int, int]:
+    """(env steps its trials spent, trials, trials RL Zoo counts toward --max-total-trials) of the journal so far;
+    trials an interrupted process left running are failed first."""
+    if not (folder / "journal.log").is_file():
+        return 0, 0, 0
+    _fail_running(folder)
+    study = zoo_study(folder)
+    counted = sum(t.state.name in ("COMPLETE", "PRUNED") for t in study.trials)
+    return zoo_env_steps(study, base.total_timesteps, n_eval), len(study.trials), counted
+
+
+def _zoo_round(cmd: list[str], folder: Path, meta: dict[str, Any], target: int, progress: Callable[[], None]) -> None:
+    """One run of RL Zoo's tuner to `target` trials; its CPU (its own: other searches may run beside it), wall
+    and exit are added to `meta` and written, an interrupted round's too (the search resumes from its trials)."""
+    from harness.perf.power import Interrupted, run_process
+    from harness.perf.zoo import zoo_environment
+
+    start = time.perf_counter()
+    code: int | str = "interrupted"
+    cpu = 0.0
+    try:
+        with open(folder / "zoo.log", "a") as log:
+            code, cpu = run_process(cmd, log, tick=(PROGRESS_SECONDS, progress), env=zoo_environment(folder / "logs"))
+    except Interrupted as stop:
+        cpu = stop.cpu_seconds
+        raise
+    finally:
+        meta["cpu_seconds"] += cpu
+        meta["wall_seconds"] += time.perf_counter() - start
+        meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": code,
+                               "ended_at": utc_now()})
+        write_json(folder / "meta.json", meta, durable=False)
+    if code != 0:
+        tail = (folder / "zoo.log").read_text().strip().splitlines()[-1:] or ["(no output)"]
+        raise RuntimeError(f"RL Zoo's tuner (sampler seed {meta['sampler_seed']}) exited {code}: {tail[0]} "
+                           f"({folder / 'zoo.log'})")
+
+
 def run_zoo_tuner(base: Any, variant: Variant, seed: int, budget: int, power_dir: Path, emit: Emit) -> Path:
     """RL Zoo's tuner at `seed` until its trials have spent at least `budget` training env steps (resumable)."""
-    from harness.perf.power import Interrupted, run_process
-    from harness.perf.zoo import require_zoo, zoo_environment
+    from harness.perf.zoo import require_zoo
 
     folder = zoo_folder(power_dir, variant, seed)
-    meta_path = folder / "meta.json"
-    if (folder / COMPLETE).is_file():
-        spent = int(json.loads(meta_path.read_text()).get("env_steps", 0)) if meta_path.is_file() else 0
-        if spent >= budget:
-            return folder
-        # finished for a smaller budget (our side spent more at this seed: another protocol, or a larger space):
-        # extended from its journal to this one, so that ours never has more env steps than RL Zoo's
-        (folder / COMPLETE).unlink()
+    if _finished_for(folder, budget):
+        return folder
     require_zoo()
     folder.mkdir(parents=True, exist_ok=True)
+    meta_path = folder / "meta.json"
     meta: dict[str, Any] = json.loads(meta_path.read_text()) if meta_path.is_file() else {
         "variant": variant.name, "sampler_seed": seed, "budget_env_steps": budget, "rounds": [],
         "cpu_seconds": 0.0, "wall_seconds": 0.0, "started_at": utc_now()}
     meta["budget_env_steps"] = max(int(meta.get("budget_env_steps", 0)), budget)
-    n_eval = max(1, base.total_timesteps // base.eval_freq) if variant.pruning else 1
-    while True:
-        have = trials = counted = 0
-        if (folder / "journal.log").is_file():
-            _fail_running(folder)
-            study = zoo_study(folder)
-            have, trials = zoo_env_steps(study, base.total_timesteps, n_eval), len(study.trials)
-            counted = sum(t.state.name in ("COMPLETE", "PRUNED") for t in study.trials)  # what RL Zoo counts
-        if have >= budget:
-            break
-        # the trials still missing, at a full trial each
-        target = counted + math.ceil((budget - have) / base.total_timesteps)
+    n_eval = _n_evaluations(base, variant)
+    while (spent := _spent(folder, base, n_eval))[0] < budget:
+        have, _, counted = spent
+        target = counted + math.ceil((budget - have) / base.total_timesteps)  # the trials missing, a full one each
         cmd = zoo_tune_command(base, variant, seed, folder, target)
         emit(f"  RL Zoo ({variant.name}), sampler seed {seed}: {have:,} of {budget:,} env steps spent; running to "
              f"{target} trials: {shlex.join(cmd[1:])}")
-        start = time.perf_counter()
-        code: int | str = "interrupted"
-        cpu = 0.0
-        progress = _Progress(f"RL Zoo ({variant.name}), sampler seed {seed}", folder, base.total_timesteps, n_eval,
-                             have, budget)
-        try:
-            with open(folder / "zoo.log", "a") as log:  # its own CPU: other searches may run beside it
-                code, cpu = run_process(cmd, log, tick=(PROGRESS_SECONDS, progress),
-                                        env=zoo_environment(folder / "logs"))
-        except Interrupted as stop:
-            cpu = stop.cpu_seconds
-            raise
-        finally:  # an interrupted round's cost counts too: the search resumes from its trials
-            meta["cpu_seconds"] += cpu
-            meta["wall_seconds"] += time.perf_counter() - start
-            meta["rounds"].append({"command": shlex.join(cmd[1:]), "trials_to": target, "exit": code,
-                                   "ended_at": utc_now()})
-            write_json(meta_path, meta, durable=False)
-        if code != 0:
-            tail = (folder / "zoo.log").read_text().strip().splitlines()[-1:] or ["(no output)"]
-            raise RuntimeError(f"RL Zoo's tuner (sampler seed {seed}) exited {code}: {tail[0]} "
-                               f"({folder / 'zoo.log'})")
-    meta.update(ended_at=utc_now(), env_steps=have, trials=trials)
+        _zoo_round(cmd, folder, meta, target, _Progress(f"RL Zoo ({variant.name}), sampler seed {seed}", folder,
+                                                        base.total_timesteps, n_eval, have, budget))
+    meta.update(ended_at=utc_now(), env_steps=spent[0], trials=spent[1])
     write_json(meta_path, meta, durable=False)
     write_text(folder / COMPLETE, utc_now() + "\n")
     return folder
@@ -281,7 +304,7 @@ def zoo_pick(base: Any, variant: Variant, seed: int, folder: Path) -> Pick:
     meta = json.loads((folder / "meta.json").read_text())
     best = study.best_trial
     params = convert_offpolicy_params(dict(best.params))
-    n_eval = max(1, base.total_timesteps // base.eval_freq) if variant.pruning else 1
+    n_eval = _n_evaluations(base, variant)
     return Pick(tuner=f"RL Zoo ({variant.name})", sampler_seed=seed, trials=len(study.trials),
                 pruned=sum(t.state == TrialState.PRUNED for t in study.trials),
                 env_steps=zoo_env_steps(study, base.total_timesteps, n_eval), cpu_seconds=float(meta["cpu_seconds"]),
