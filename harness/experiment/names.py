@@ -119,7 +119,11 @@ def unknown_policy_key(key: str, algo: str, policy: str, valid: Iterable[str]) -
 
 
 def check_command_sets(name: str, algo: str | None, items: Sequence[str]) -> None:
-    """A command line's `--set` keys for experiment `name` (a study in studies/ or a file's path) and its --algo."""
+    """A command line's `--set` keys for experiment `name` (a study in studies/ or a file's path) and its --algo.
+    Without any, the study file is not read here: the command starts its forkserver first (`start_early`), so that
+    torch loads on the other core while the file is checked."""
+    if not items:
+        return
     from harness.experiment.files import experiment_path, read_toml
     from harness.experiment.overrides import parse_sets
 
