@@ -26,11 +26,12 @@ def test_probability_of_improvement_counts_pairs():
     assert probability_of_improvement([7], [7]) == 0.5
 
 
-def test_the_probability_of_improvements_ci_is_the_bootstrap_of_one_score_per_resample(monkeypatch):
-    """Scored all at once, the resamples give the numbers scoring each resample alone (by counting pairs) gives."""
+def test_the_bootstrap_kept_to_measure_against_is_the_bootstrap_of_one_score_per_resample(monkeypatch):
+    """P(improvement)'s interval before Newcombe's (harness.perf.verdict_ci, for p-improvement-ci and compare-rule):
+    scored all at once, the resamples give the numbers scoring each resample alone (by counting pairs) gives."""
     from scipy import stats
 
-    import harness.reports.stats as module
+    import harness.perf.verdict_ci as module
 
     monkeypatch.setattr(module, "N_RESAMPLES", 1000)  # 200 resamples: the one-at-a-time reference is slow
 
@@ -43,8 +44,45 @@ def test_the_probability_of_improvements_ci_is_the_bootstrap_of_one_score_per_re
         res = stats.bootstrap((np.asarray(x, float), np.asarray(y, float)), pairs, confidence_level=0.95,
                               n_resamples=200, method="percentile", vectorized=False,
                               rng=np.random.default_rng(module.BOOTSTRAP_SEED))
-        assert probability_of_improvement_ci(x, y) == (res.confidence_interval.low, res.confidence_interval.high)
+        assert module.bootstrap_improvement_ci(x, y) == (res.confidence_interval.low, res.confidence_interval.high)
         assert probability_of_improvement(x, y) == pytest.approx(pairs(x, y), abs=1e-12)
+
+
+@pytest.mark.parametrize("x,y", [([18.6, 18.7], [11.8, 11.9]), ([1, 2], [3, 4]), ([500] * 5, [500] * 5),
+                                 ([5, 6, 7, 8], [1, 2, 3, 6]), ([3, 5, 5, 9], [1, 5, 7]),
+                                 (list(range(10)), [0.5, 2.5, 4.5, 6.5, 8.5])])
+def test_the_probability_of_improvements_ci_is_every_value_newcombes_rule_allows(x, y):
+    """Newcombe's method 5, by brute force: the interval is the set of theta in [0, 1] with (p - theta)^2 <=
+    z^2 V(theta), V the Hanley-McNeil variance at N = (n + m) / 2, found here on a grid of 200,001 points."""
+    from scipy import stats
+
+    n, m, p = len(x), len(y), probability_of_improvement(x, y)
+    theta = np.linspace(0, 1, 200_001)
+    big = (n + m) / 2 - 1
+    var = theta * (1 - theta) / (n * m) * (1 + big * (1 - theta) / (2 - theta) + big * theta / (1 + theta))
+    allowed = theta[(p - theta) ** 2 <= stats.norm.ppf(0.975) ** 2 * var + 1e-15]
+    lo, hi = probability_of_improvement_ci(x, y)
+    assert (lo, hi) == pytest.approx((allowed.min(), allowed.max()), abs=1e-5)
+    assert 0 <= lo <= p <= hi <= 1 and lo < hi  # never a point: 2 runs beating 2 was [1.00, 1.00]
+    flipped = probability_of_improvement_ci(y, x)  # the other side's view is the same interval, mirrored
+    assert flipped == pytest.approx((1 - hi, 1 - lo), abs=1e-9)
+
+
+def test_the_probability_of_improvements_ci_holds_the_truth_as_often_as_it_says_where_the_bootstrap_did_not():
+    """Seeded: 300 comparisons of N(2, 1) against N(0, 1) at 5 seeds a side (true P 0.921). Newcombe's holds it in
+    about 96% (harness.perf p-improvement-ci), the percentile bootstrap used before in about 65%."""
+    from scipy import stats
+
+    from harness.perf.verdict_ci import bootstrap_improvement_ci
+
+    truth, rng = stats.norm.cdf(2 / np.sqrt(2)), np.random.default_rng(7)
+    held = {"newcombe": 0, "bootstrap": 0}
+    for _ in range(300):
+        x, y = rng.normal(2, 1, 5), rng.normal(0, 1, 5)
+        for name, ci in (("newcombe", probability_of_improvement_ci), ("bootstrap", bootstrap_improvement_ci)):
+            lo, hi = ci(x, y)
+            held[name] += lo <= truth <= hi
+    assert held["newcombe"] / 300 >= 0.92 and held["bootstrap"] / 300 <= 0.8, held
 
 
 def test_welch_matches_the_formula():
@@ -126,15 +164,15 @@ def test_compare_headline_claims_an_order_only_when_welchs_interval_leaves_out_z
     apart = headline(_group("a", "a2c", [10, 12, 11, 9, 13]), _group("p", "ppo", [400, 410, 420, 430, 440]),
                      "CartPole-v1")
     assert apart.startswith("PPO > A2C on CartPole-v1: mean 420.0 vs 11.0, difference +409.0 [+389.4, +428.6] "
-                            "(Welch's 95% CI), P(PPO > A2C) 1.00 [1.00, 1.00], Welch p = ")
+                            "(Welch's 95% CI), P(PPO > A2C) 1.00 [0.64, 1.00], Welch p = ")
     assert apart.endswith("5 vs 5 seeds (p@abc vs a@abc)")
     # every seed of one above every seed of the other, but the other's spread is wide: the bootstrap CI of
-    # P(improvement) is [1.00, 1.00] (the rule before said "A2C > PPO"), Welch's interval holds 0 (tune would say
-    # "no evidence" of the same scores)
+    # P(improvement) was [1.00, 1.00] (the rule before said "A2C > PPO"), Newcombe's is [0.64, 1.00], and Welch's
+    # interval holds 0 (tune would say "no evidence" of the same scores)
     separated = headline(_group("a", "a2c", [0.69, 0.67, 0.70, 0.68, 0.71]), _group("p", "ppo", [0.6, -0.9, 0.5, 0.55, -0.4]),
                          "CartPole-v1")
     assert separated.startswith("no evidence of a difference between A2C and PPO"), separated
-    assert "P(A2C > PPO) 1.00 [1.00, 1.00]" in separated
+    assert "P(A2C > PPO) 1.00 [0.64, 1.00]" in separated
     flat = headline(_group("a", "a2c", [5, 5, 5]), _group("p", "ppo", [5, 5, 5]), "CartPole-v1")
     assert "no evidence of a difference" in flat and "Welch p = n/a (no spread)" in flat
     same = headline(_group("shipped", "dqn", [100, 120, 110]), _group("tuned", "dqn", [300, 320, 310]), "CartPole-v1")

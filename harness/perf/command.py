@@ -90,6 +90,9 @@ verdict-ci: how often the verdict's 95% interval of mean(tuned) - mean(baseline)
 compare-rule: the same for harness.compare's "A > B" (harness.perf.verdict_ci): at 5 and 10 seeds a side, its rule
           before (the percentile bootstrap CI of P(improvement) leaving out 0.5) and now (the verdict's Welch's t),
           on the same cases and a null with ties at CartPole's cap. Nothing is trained.
+p-improvement-ci: how often P(improvement)'s 95% interval holds the true value (harness.perf.p_improvement):
+          simulated comparisons (--repeats, default 2000) at 3 to 10 seeds a side, for the percentile bootstrap it
+          used before and Newcombe's score interval it uses now. Nothing is trained.
 
 Sections are kept between runs: `python -m harness.perf solve` replaces the solve section of results/bench.md
 and leaves the others as they were.
@@ -112,10 +115,11 @@ from harness.perf.sections import SECTIONS as RUNNERS
 from harness.perf.sections import Context, measure
 
 SECTIONS = tuple(RUNNERS)
-LONG = ("tuning-power", "race-rules", "race-shape", "trial-mix", "zoo", "tuners", "interrupts", "verdict-ci",
-        "compare-rule")
+SIMULATIONS = ("verdict-ci", "compare-rule", "p-improvement-ci")
+"""Sections that simulate the statistics (nothing trained): --repeats defaults to VERDICT_CI_STUDIES for them."""
+LONG = ("tuning-power", "race-rules", "race-shape", "trial-mix", "zoo", "tuners", "interrupts", *SIMULATIONS)
 """Sections only run when named: they train for hours (interrupts: minutes, but it measures a bug, not speed;
-verdict-ci and compare-rule: minutes of simulation, a property of the statistics, not of this machine)."""
+the simulations: minutes, a property of the statistics, not of this machine)."""
 VERDICT_CI_STUDIES = 2000
 
 
@@ -278,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(line)
 
         context = Context(
-            repeats=args.repeats or (VERDICT_CI_STUDIES if name in ("verdict-ci", "compare-rule") else 3),
+            repeats=args.repeats or (VERDICT_CI_STUDIES if name in SIMULATIONS else 3),
             pg_url=args.pg_url,
             tune_trials=args.tune_trials, tune_timesteps=args.tune_timesteps, solve_study=args.solve_study,
             study_dir=Path(args.study_dir) if args.study_dir else None, testbed_seeds=args.testbed_seeds,

@@ -548,6 +548,12 @@ def _compare_rule(c: Context, emit: Emit) -> None:
     compare_rule_section(emit, repeats=c.repeats)
 
 
+def _p_improvement_ci(c: Context, emit: Emit) -> None:
+    from harness.perf.p_improvement import p_improvement_section
+
+    p_improvement_section(emit, repeats=c.repeats)
+
+
 def _interrupts(c: Context, emit: Emit) -> None:
     from harness.perf.interrupts import interrupts_section
 
@@ -582,6 +588,7 @@ SECTIONS: dict[str, Callable[[Context, Emit], None]] = {
     "interrupts": _interrupts,
     "verdict-ci": _verdict_ci,
     "compare-rule": _compare_rule,
+    "p-improvement-ci": _p_improvement_ci,
 }
 """Every section, in bench.md's order: its name (`python -m harness.perf NAME`) and what runs it."""
 

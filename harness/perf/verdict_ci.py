@@ -144,13 +144,29 @@ def verdict_ci_section(emit: Emit, repeats: int = 2000, sizes: tuple[int, ...] =
     emit("Goal: under every null, \"either side\" within 5% (its CI holding 5%), and \"above 0\" within 2.5%.")
 
 
+def bootstrap_improvement_ci(x: np.ndarray, y: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
+    """P(improvement)'s interval before Newcombe's (harness.reports.stats until `harness.perf p-improvement-ci`
+    measured it): the percentile bootstrap, each side resampled on its own (scipy.stats.bootstrap, N_RESAMPLES / 5
+    resamples, fixed seed), (0.5, 0.5) when every score is the same; kept here to be measured against."""
+    from harness.reports.stats import _fraction_better
+
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if len(x) < 2 or len(y) < 2:
+        return (float("nan"), float("nan"))
+    if len(np.unique(np.concatenate([x, y]))) < 2:
+        return (0.5, 0.5)
+    res = stats.bootstrap((x, y), _fraction_better, confidence_level=confidence, n_resamples=N_RESAMPLES // 5,
+                          method="percentile", vectorized=True, rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return (float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
 def improvement_interval(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
-    """harness.compare's rule before it took the verdict's: P(a > b) with its percentile bootstrap CI
-    (harness.reports.stats), less 0.5, so that "above 0" is "A > B" as for a difference."""
-    from harness.reports.stats import probability_of_improvement, probability_of_improvement_ci
+    """harness.compare's rule before it took the verdict's: P(a > b) with its percentile bootstrap CI, less 0.5, so
+    that "above 0" is "A > B" as for a difference."""
+    from harness.reports.stats import probability_of_improvement
 
     p = probability_of_improvement(a, b)
-    lo, hi = probability_of_improvement_ci(a, b)
+    lo, hi = bootstrap_improvement_ci(a, b)
     return p - 0.5, lo - 0.5, hi - 0.5
 
 

@@ -123,18 +123,34 @@ def welch_p(x: Values, y: Values) -> float:
 
 
 def probability_of_improvement_ci(x: Values, y: Values, confidence: float = 0.95) -> tuple[float, float]:
-    """Bootstrap CI of the probability of improvement, resampling each side's runs independently."""
+    """Newcombe's score interval of the probability of improvement (Newcombe 2006, "Confidence intervals for an effect
+    size measure based on the Mann-Whitney statistic. Part 2: asymptotic methods and evaluation", method 5): every
+    theta whose Hanley-McNeil variance, with both sizes replaced by their mean N, allows the observed value,
+    (p - theta)^2 <= z^2 theta (1 - theta) / (n m) [1 + (N - 1)(1 - theta) / (2 - theta) + (N - 1) theta / (1 + theta)],
+    the way Wilson's interval of a rate is found. It stays inside [0, 1] and is not [1, 1] when every run of one
+    side beats every run of the other. `python -m harness.perf p-improvement-ci` measured it holding the true P in
+    95-97% of simulated comparisons at 3-10 seeds a side, where the percentile bootstrap used before held it in as
+    few as 11% (at P = 0.98, 3 seeds a side)."""
+    from scipy.optimize import brentq
+
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    if len(x) < 2 or len(y) < 2:
+    n, m = len(x), len(y)
+    if n < 2 or m < 2:
         return (float("nan"), float("nan"))
-    if len(np.unique(np.concatenate([x, y]))) < 2:
-        return (0.5, 0.5)
-    # vectorised: the same resamples and numbers as scoring them one call each, ~1000 times faster (4.4 CPU-s a
-    # CI before, on 6 runs against 6)
-    res = stats.bootstrap((x, y), _fraction_better, confidence_level=confidence,
-                          n_resamples=N_RESAMPLES // 5, method="percentile", vectorized=True,
-                          rng=np.random.default_rng(BOOTSTRAP_SEED))
-    return (float(res.confidence_interval.low), float(res.confidence_interval.high))
+    p = probability_of_improvement(x, y)
+    z2 = float(stats.norm.ppf(0.5 + confidence / 2)) ** 2
+    half = (n + m) / 2 - 1
+
+    def outside(theta: float) -> float:  # > 0 where theta is too far from p to be allowed
+        var = theta * (1 - theta) / (n * m) * (1 + half * (1 - theta) / (2 - theta) + half * theta / (1 + theta))
+        return (p - theta) ** 2 - z2 * var
+
+    # the allowed set is one interval around p; each end is a root of `outside` between p and 0 or 1 (or p itself
+    # when p is 0 or 1, where the variance vanishes)
+    eps = 1e-12
+    lo = 0.0 if p <= eps else brentq(outside, 0.0, p - eps) if outside(p - eps) < 0 else p
+    hi = 1.0 if p >= 1 - eps else brentq(outside, p + eps, 1.0) if outside(p + eps) < 0 else p
+    return (float(lo), float(hi))
 
 
 def rate_ci(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
