@@ -129,8 +129,8 @@ def probability_of_improvement_ci(x: Values, y: Values, confidence: float = 0.95
     (p - theta)^2 <= z^2 theta (1 - theta) / (n m) [1 + (N - 1)(1 - theta) / (2 - theta) + (N - 1) theta / (1 + theta)],
     the way Wilson's interval of a rate is found. It stays inside [0, 1] and is not [1, 1] when every run of one
     side beats every run of the other. `python -m harness.perf p-improvement-ci` measured it holding the true P in
-    95-97% of simulated comparisons at 3-10 seeds a side, where the percentile bootstrap used before held it in as
-    few as 11% (at P = 0.98, 3 seeds a side)."""
+    94.1-97.6% of simulated comparisons at 3-10 seeds a side (89.8% at P = 0.5 with 3 a side), where the percentile
+    bootstrap used before held it in 11.5-95.0% (11.5% at P = 0.98 with 3 a side, 22.8% with 5)."""
     from scipy.optimize import brentq
 
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
