@@ -80,9 +80,10 @@ tuners:   harness.tune beside RL Zoo's own tuner on the same budget (harness.per
           DQN study, default cartpole_dqn). RL Zoo's searches (about a core each) run --workers at once, each once
           our study at its sampler seed has set its budget. Resumable. Not part of the default set (about an hour
           per sampler seed).
-interrupts: a Ctrl-C to harness.tune's process group as it prints its first line (harness.perf.interrupts),
-          --repeats times (give 40 or so: the loss it checks for was rare): how many ended "interrupted" (exit 130)
-          and how many were lost (exit 0). About 10 s a try.
+interrupts: a Ctrl-C to the process group of harness.tune (a study) and of harness.train (two runs) as each
+          prints its first line (harness.perf.interrupts), --repeats times a command (give 40 or so: the losses it
+          checks for were rare): how many ended "interrupted" (exit 130) and how many were lost (exit 0). About
+          10 s a try.
 verdict-ci: how often the verdict's 95% interval of mean(tuned) - mean(baseline) leaves out 0 when nothing is there
           (harness.perf.verdict_ci): simulated studies (--repeats, default 2000) at 6 and 12 seeds a side, on score
           distributions like cartpole_dqn's, for the percentile bootstrap it used before and Welch's t it uses now;
