@@ -139,10 +139,10 @@ def probability_of_improvement_ci(x: Values, y: Values, confidence: float = 0.95
         return (float("nan"), float("nan"))
     p = probability_of_improvement(x, y)
     z2 = float(stats.norm.ppf(0.5 + confidence / 2)) ** 2
-    half = (n + m) / 2 - 1
+    big_n_less_1 = (n + m) / 2 - 1  # N - 1, N the mean of the two sizes
 
     def outside(theta: float) -> float:  # > 0 where theta is too far from p to be allowed
-        var = theta * (1 - theta) / (n * m) * (1 + half * (1 - theta) / (2 - theta) + half * theta / (1 + theta))
+        var = theta * (1 - theta) / (n * m) * (1 + big_n_less_1 * ((1 - theta) / (2 - theta) + theta / (1 + theta)))
         return (p - theta) ** 2 - z2 * var
 
     # the allowed set is one interval around p; each end is a root of `outside` between p and 0 or 1 (or p itself
