@@ -172,3 +172,24 @@ def test_the_command_refuses_another_protocol_and_a_bad_seed_count(tmp_path, mon
                             "--no-run", "--results", str(tmp_path), monkeypatch=monkeypatch, capsys=capsys)
     assert code == 2 and "--racing-seeds must be >= 1, got 0" in err
     assert not (tmp_path / "bench.md").exists()
+
+
+def test_a_race_asked_for_more_racers_than_finished_says_why_fewer_race(monkeypatch):
+    """`harness.tune NAME --trials 3 --race 10` races the two tuned trials it has (trial 0 is the baseline); it says
+    so instead of leaving a student to count."""
+    from types import SimpleNamespace
+
+    from harness.tuning import racing
+    from harness.tuning.study import Candidate
+
+    monkeypatch.setattr(racing, "_race", lambda cfg, field, seeds, workers, report: [])
+    cfg = SimpleNamespace(spec=SimpleNamespace(name="rooms_qlearning"), maximize=True,
+                          settings=SimpleNamespace(race=10, race_seeds=4, race_keep=0, sampler_seed=0))
+    said: list[str] = []
+    racing.run_race(cfg, [Candidate(1, 90.0, {}), Candidate(2, 80.0, {})], 1, report=said.append)
+    assert said[0] == ("race: 10 racers were asked for (race) and 2 tuned trials with distinct configurations finished "
+                       "(the study file's own, the baseline, is never a racer): all of them race")
+    said.clear()
+    cfg.settings.race = 2
+    racing.run_race(cfg, [Candidate(1, 90.0, {}), Candidate(2, 80.0, {})], 1, report=said.append)
+    assert said == ["race: trials 1, 2 (the 2 best by tuning value) on the same 4 racing seeds"]

@@ -60,6 +60,10 @@ def run_race(cfg: TuneConfig, field: Sequence[Candidate], workers: int,
     if not field:
         return Race(seeds, [], cfg.maximize)
     trials = ", ".join(str(c.trial) for c in field)
+    if len(field) < cfg.settings.race:  # --race 10 with 3 trials: say why fewer race than were asked for
+        report(f"race: {cfg.settings.race} racers were asked for (race) and {len(field)} tuned trials with distinct "
+               "configurations finished (the study file's own, the baseline, is never a racer): all of them "
+               "race")
     if not keep or keep >= len(field):
         report(f"race: trials {trials} (the {len(field)} best by tuning value) on the same {n_seeds} racing seeds")
         return Race(seeds, sorted(_race(cfg, field, seeds, workers, report), key=_order(cfg)), cfg.maximize)
